@@ -1,0 +1,709 @@
+r"""Exact global bound checking of polynomials (GBC, Algorithm 1 of Mao et al., "Active Visual
+Perching", appendix "Sturm's theorem").
+
+After the QP has produced a polynomial trajectory we must *prove* that a polynomial
+:math:`H(t)` (e.g. the squared thrust :math:`H = \lVert m\,a(t) + m g e_3 \rVert^2`, degree
+14-16) stays strictly below a bound :math:`b` on a closed interval :math:`[t_0, t_1]`:
+
+.. math::
+
+    H(t) < b \quad \forall t \in [t_0, t_1].
+
+The one guarantee that matters is that a violated bound is **never** reported as satisfied.
+Every decision is therefore taken in exact rational arithmetic (:class:`fractions.Fraction` and
+Python integers) on the exact rational values of the given coefficients: a binary float is a
+dyadic rational and ``Fraction(x)`` is exact, so no round-off enters the decision. (Round-off
+that happened *before* the call, while the coefficients were computed, is of course not undone:
+the statement proved is about the polynomial whose coefficients are exactly the floats passed.)
+
+Conventions
+-----------
+* Coefficients are **ascending**: ``coeffs[k]`` multiplies :math:`t^k`.
+* Inequalities are **strict**. A bound that is touched tangentially (:math:`\max H = b`, i.e. an
+  even-multiplicity root of :math:`H - b` inside the interval) counts as **not satisfied** -- the
+  conservative side. Equality at an end point is likewise a violation.
+* :func:`count_distinct_roots` counts distinct real roots in the half-open interval
+  :math:`(t_0, t_1]`: a root at :math:`t_0` is *not* counted, a root at :math:`t_1` is counted
+  (once, whatever its multiplicity).
+
+Algorithm of :func:`check_upper_bound` with :math:`F = H - b`
+-------------------------------------------------------------
+1. *endpoint*: if :math:`F(t_0) \ge 0` or :math:`F(t_1) \ge 0` the bound is violated.
+2. *bernstein*: writing :math:`F(t_0 + (t_1 - t_0)s) = \sum_i \beta_i B_{i,n}(s)` in the
+   Bernstein basis of :math:`[0, 1]`, the convex-hull property gives
+   :math:`F \le \max_i \beta_i` on the interval, so :math:`\max_i \beta_i < 0` proves the bound
+   (sufficient only).
+3. *sample*: if a float sample reaches the bound, :math:`F` is evaluated exactly at that sample
+   point (clamped into the interval); :math:`F \ge 0` there proves a violation.
+4. *sturm*: otherwise the distinct real roots of :math:`F` in :math:`(t_0, t_1]` are counted
+   exactly with Sturm's theorem. As :math:`F(t_0) < 0`, the bound holds iff there is none
+   (intermediate value theorem); any root, including a tangential touch, is a violation.
+
+Implementation note (primitive Sturm chain)
+-------------------------------------------
+Sturm chains over :math:`\mathbb{Q}` suffer from coefficient growth. Internally the chain is
+built over :math:`\mathbb{Z}`: the polynomial is scaled by the (positive) common denominator,
+each remainder is obtained as a pseudo-remainder :math:`\operatorname{rem}(|c|^k S_{i-1}, S_i)`
+with :math:`c = \operatorname{lc}(S_i)`, negated and divided by the (positive) gcd of its
+coefficients. Every element is then a *positive* multiple of the element of the rational chain
+:math:`S_{i+1} = -\operatorname{rem}(S_{i-1}, S_i)` (the remainder is linear in the dividend and
+unchanged when the divisor is scaled), so all signs -- and hence all sign-variation counts -- are
+unchanged. This is the standard "primitive PRS" trick.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+from collections.abc import Sequence
+from dataclasses import dataclass
+from fractions import Fraction
+from typing import Any, TypeAlias
+
+import numpy as np
+import numpy.typing as npt
+
+__all__ = [
+    "BoundCheck",
+    "bernstein_coefficients",
+    "check_lower_bound",
+    "check_upper_bound",
+    "count_distinct_roots",
+    "poly_eval_exact",
+    "sturm_sequence",
+    "to_fractions",
+]
+
+Real: TypeAlias = "int | float | Fraction | np.integer[Any] | np.floating[Any]"
+"""A real scalar accepted by this module (converted exactly to a :class:`Fraction`)."""
+
+CoeffsLike: TypeAlias = "Sequence[Real] | npt.NDArray[Any]"
+"""Ascending polynomial coefficients: a 1-D sequence or numpy array of real scalars."""
+
+_IntPoly: TypeAlias = list[int]  # ascending integer coefficients, no trailing zeros; [] is zero
+
+
+# --------------------------------------------------------------------------------------------
+# exact conversion and validation
+# --------------------------------------------------------------------------------------------
+
+
+def _exact(x: object, what: str) -> Fraction:
+    """Exact rational value of a finite real scalar ``x``.
+
+    Raises
+    ------
+    ValueError
+        If ``x`` is NaN or infinite.
+    TypeError
+        If ``x`` is not a real number (complex, string, ...).
+    """
+    if isinstance(x, Fraction):
+        return x
+    if isinstance(x, int):  # includes bool
+        return Fraction(x)
+    if isinstance(x, np.integer):
+        return Fraction(int(x))
+    if isinstance(x, float):
+        if not math.isfinite(x):
+            raise ValueError(f"{what} must be finite, got {x!r}")
+        return Fraction(x)
+    if isinstance(x, np.floating):
+        if not np.isfinite(x):
+            raise ValueError(f"{what} must be finite, got {x!r}")
+        num, den = x.as_integer_ratio()  # exact, also for float32 / longdouble
+        return Fraction(int(num), int(den))
+    if isinstance(x, numbers.Rational):
+        return Fraction(int(x.numerator), int(x.denominator))
+    raise TypeError(f"{what} must be a real number (int, float or Fraction), got {type(x)!r}")
+
+
+def _interval(lo: Real, hi: Real) -> tuple[Fraction, Fraction]:
+    lo_q = _exact(lo, "lo")
+    hi_q = _exact(hi, "hi")
+    if not lo_q < hi_q:
+        raise ValueError(f"need lo < hi, got lo={lo!r}, hi={hi!r}")
+    return lo_q, hi_q
+
+
+def to_fractions(coeffs: CoeffsLike) -> list[Fraction]:
+    r"""Convert polynomial coefficients exactly to :class:`~fractions.Fraction`.
+
+    A binary float :math:`x = m \cdot 2^e` is converted to the rational :math:`m \cdot 2^e`
+    exactly (e.g. ``0.1`` becomes ``3602879701896397/36028797018963968``, not ``1/10``).
+    Trailing exact zeros (highest-degree coefficients equal to 0) are stripped, but at least one
+    coefficient is kept, so the zero polynomial is returned as ``[Fraction(0)]``.
+
+    Parameters
+    ----------
+    coeffs : sequence or 1-D numpy array of int, float or Fraction
+        Ascending coefficients: ``coeffs[k]`` multiplies :math:`t^k`.
+
+    Returns
+    -------
+    list of Fraction
+        Exact coefficients :math:`a_0, \dots, a_n` with :math:`a_n \ne 0` unless :math:`n = 0`.
+
+    Raises
+    ------
+    ValueError
+        If ``coeffs`` is empty, not one-dimensional, or contains NaN or an infinity.
+    TypeError
+        If an entry is not a real number.
+    """
+    if isinstance(coeffs, (str, bytes)):
+        raise TypeError("coefficients must be a 1-D sequence of real numbers, not a string")
+    if isinstance(coeffs, np.ndarray):
+        if coeffs.ndim != 1:
+            raise ValueError(f"coefficients must be one-dimensional, got shape {coeffs.shape}")
+        items: list[Any] = list(coeffs)
+    else:
+        try:
+            items = list(coeffs)
+        except TypeError:
+            raise ValueError(
+                f"coefficients must be a 1-D sequence of real numbers, got {type(coeffs)!r}"
+            ) from None
+    if not items:
+        raise ValueError("coefficients must not be empty")
+    out = [_exact(c, f"coefficient {k}") for k, c in enumerate(items)]
+    while len(out) > 1 and out[-1] == 0:
+        out.pop()
+    return out
+
+
+def poly_eval_exact(coeffs: CoeffsLike, t: Real) -> Fraction:
+    r"""Exact value :math:`p(t) = \sum_k a_k t^k` by Horner's rule in rational arithmetic.
+
+    Parameters
+    ----------
+    coeffs : sequence or 1-D numpy array of int, float or Fraction
+        Ascending coefficients.
+    t : int, float or Fraction
+        Evaluation point (finite).
+
+    Returns
+    -------
+    Fraction
+        :math:`p(t)`, exactly: :math:`(\cdots((a_n t + a_{n-1}) t + a_{n-2}) \cdots) t + a_0`.
+    """
+    a = to_fractions(coeffs)
+    x = _exact(t, "t")
+    acc = Fraction(0)
+    for c in reversed(a):
+        acc = acc * x + c
+    return acc
+
+
+# --------------------------------------------------------------------------------------------
+# rational polynomial helpers (public Sturm sequence)
+# --------------------------------------------------------------------------------------------
+
+
+def _strip_q(a: list[Fraction]) -> list[Fraction]:
+    while a and a[-1] == 0:
+        a.pop()
+    return a
+
+
+def _rem_q(a: list[Fraction], b: list[Fraction]) -> list[Fraction]:
+    """Remainder of ``a`` divided by the nonzero ``b`` (both ascending, stripped)."""
+    r = list(a)
+    db = len(b) - 1
+    lb = b[-1]
+    while len(r) > db and r:
+        q = r[-1] / lb
+        shift = len(r) - 1 - db
+        for j in range(db):
+            r[shift + j] -= q * b[j]
+        r.pop()  # leading coefficient cancels exactly
+        _strip_q(r)
+    return r
+
+
+def _derivative_q(a: list[Fraction]) -> list[Fraction]:
+    return _strip_q([k * a[k] for k in range(1, len(a))])
+
+
+# --------------------------------------------------------------------------------------------
+# integer polynomial helpers (fast exact core)
+# --------------------------------------------------------------------------------------------
+
+
+def _integerize(a: list[Fraction]) -> _IntPoly:
+    """Positive multiple ``D * a`` with integer coefficients (``D`` = lcm of denominators)."""
+    den = math.lcm(*(c.denominator for c in a))
+    out = [c.numerator * (den // c.denominator) for c in a]
+    while out and out[-1] == 0:
+        out.pop()
+    return out
+
+
+def _primitive(a: _IntPoly) -> _IntPoly:
+    """Divide a nonzero integer polynomial by the (positive) gcd of its coefficients."""
+    g = math.gcd(*a)
+    if g == 1:
+        return a
+    return [c // g for c in a]
+
+
+def _derivative_z(a: _IntPoly) -> _IntPoly:
+    return [k * a[k] for k in range(1, len(a))]
+
+
+def _neg_prem_primitive(a: _IntPoly, b: _IntPoly) -> _IntPoly:
+    r"""Primitive part of :math:`-\operatorname{rem}(|c|^k a, b)`, :math:`c = \mathrm{lc}(b)`.
+
+    This is a positive multiple of :math:`-\operatorname{rem}(a, b)`; ``[]`` if it is zero.
+    Each reduction step ``r <- |c| r - sgn(c) lc(r) t^s b`` kills the leading term of ``r`` and
+    multiplies ``r`` by the positive number ``|c|`` modulo ``b``.
+    """
+    r = list(a)
+    db = len(b) - 1
+    c = b[-1]
+    ac = abs(c)
+    sc = 1 if c > 0 else -1
+    while len(r) > db and r:
+        f = sc * r[-1]
+        shift = len(r) - 1 - db
+        if ac != 1:
+            r = [ac * x for x in r]
+        for j in range(db):
+            r[shift + j] -= f * b[j]
+        r.pop()  # leading coefficient cancels exactly
+        while r and r[-1] == 0:
+            r.pop()
+    if not r:
+        return r
+    g = math.gcd(*r)
+    return [-x // g for x in r]
+
+
+def _exact_div_z(a: _IntPoly, g: _IntPoly) -> _IntPoly:
+    """Quotient ``a / g`` for integer polynomials where ``g`` is primitive and divides ``a``.
+
+    By Gauss's lemma the quotient has integer coefficients, so plain long division is exact.
+    """
+    r = list(a)
+    dg = len(g) - 1
+    lg = g[-1]
+    q = [0] * (len(r) - dg)
+    while len(r) > dg and r:
+        lead, rest = divmod(r[-1], lg)
+        if rest:
+            raise ArithmeticError("internal error: inexact polynomial division")  # pragma: no cover
+        shift = len(r) - 1 - dg
+        q[shift] = lead
+        for j in range(dg):
+            r[shift + j] -= lead * g[j]
+        r.pop()
+        while r and r[-1] == 0:
+            r.pop()
+    if r:
+        raise ArithmeticError(
+            "internal error: nonzero remainder in exact division"
+        )  # pragma: no cover
+    return q
+
+
+def _sturm_chain_z(p: _IntPoly) -> list[_IntPoly]:
+    """Primitive integer Sturm chain of the nonzero integer polynomial ``p``.
+
+    Element ``i`` is a positive multiple of ``S_i`` of the rational chain
+    ``S_0 = p, S_1 = p', S_{i+1} = -rem(S_{i-1}, S_i)``; the last element is (a multiple of)
+    ``gcd(p, p')``.
+    """
+    chain = [_primitive(p)]
+    if len(p) < 2:
+        return chain
+    chain.append(_primitive(_derivative_z(p)))
+    while True:
+        nxt = _neg_prem_primitive(chain[-2], chain[-1])
+        if not nxt:
+            return chain
+        chain.append(nxt)
+
+
+def _sign_at(a: _IntPoly, num: int, den: int) -> int:
+    r"""Sign of :math:`a(num/den)` for ``den > 0``: sign of :math:`den^n a(num/den)`, evaluated
+    by homogeneous Horner :math:`h \leftarrow h\,num + a_k\,den^{n-k}` in integers."""
+    if not a:
+        return 0
+    h = a[-1]
+    dpow = 1
+    for k in range(len(a) - 2, -1, -1):
+        dpow *= den
+        h = h * num + a[k] * dpow
+    return (h > 0) - (h < 0)
+
+
+def _variations(chain: list[_IntPoly], x: Fraction) -> int:
+    """Number of sign changes of ``chain`` evaluated at ``x``, zeros skipped."""
+    num, den = x.numerator, x.denominator
+    count = 0
+    last = 0
+    for s in chain:
+        sg = _sign_at(s, num, den)
+        if sg:
+            if last and sg != last:
+                count += 1
+            last = sg
+    return count
+
+
+def _count_roots_z(p: _IntPoly, lo: Fraction, hi: Fraction) -> int:
+    """Distinct real roots of the nonconstant integer polynomial ``p`` in ``(lo, hi]``."""
+    chain = _sturm_chain_z(p)
+    g = chain[-1]
+    if len(g) > 1:
+        # Multiple roots: divide the whole chain by g = gcd(p, p') (up to a constant). The
+        # quotients form a Sturm chain of the square-free part p/g, whose elements never vanish
+        # all at once, so the half-open counting formula below also holds at multiple roots.
+        chain = [_primitive(_exact_div_z(s, g)) for s in chain]
+    return _variations(chain, lo) - _variations(chain, hi)
+
+
+# --------------------------------------------------------------------------------------------
+# public exact primitives
+# --------------------------------------------------------------------------------------------
+
+
+def sturm_sequence(coeffs: CoeffsLike, *, primitive: bool = False) -> list[list[Fraction]]:
+    r"""Exact Sturm sequence of :math:`p` (paper eq. "sturm_seq").
+
+    .. math::
+
+        S_0 = p, \qquad S_1 = p', \qquad S_{i+1} = -\operatorname{rem}(S_{i-1}, S_i),
+
+    continued until the remainder is the zero polynomial; the last element :math:`S_m` is
+    (a constant multiple of) :math:`\gcd(p, p')`, a nonzero constant iff :math:`p` has no
+    multiple root. For a nonzero constant :math:`p` the sequence is ``[p]``.
+
+    Parameters
+    ----------
+    coeffs : sequence or 1-D numpy array of int, float or Fraction
+        Ascending coefficients of :math:`p`.
+    primitive : bool, default False
+        If True, every element is replaced by a *positive* multiple of itself with coprime
+        integer coefficients (computed with pseudo-remainders, see the module notes). Signs at
+        every point, and therefore all sign-variation counts, are the same as for the default
+        rational sequence; coefficients stay much smaller.
+
+    Returns
+    -------
+    list of list of Fraction
+        Ascending coefficient lists :math:`S_0, \dots, S_m`.
+
+    Raises
+    ------
+    ValueError
+        If :math:`p` is the zero polynomial (its Sturm sequence is undefined) or the
+        coefficients are invalid (see :func:`to_fractions`).
+    """
+    p = to_fractions(coeffs)
+    if p == [0]:
+        raise ValueError("the Sturm sequence of the zero polynomial is undefined")
+    if primitive:
+        return [[Fraction(c) for c in s] for s in _sturm_chain_z(_integerize(p))]
+    seq = [p]
+    dp = _derivative_q(p)
+    if not dp:
+        return seq
+    seq.append(dp)
+    while True:
+        r = _rem_q(seq[-2], seq[-1])
+        if not r:
+            return seq
+        seq.append([-c for c in r])
+
+
+def count_distinct_roots(coeffs: CoeffsLike, lo: Real, hi: Real) -> int:
+    r"""Exact number of **distinct** real roots of :math:`p` in the half-open interval
+    :math:`(lo, hi]`.
+
+    Sturm's theorem: with :math:`V(x)` the number of sign changes (zeros skipped) of the Sturm
+    sequence evaluated at :math:`x`,
+
+    .. math::
+
+        \#\{\, r \in (lo, hi] : p(r) = 0 \,\} = V(lo) - V(hi).
+
+    The count is correct for polynomials with multiple roots and for roots exactly at ``lo``
+    or ``hi``: when :math:`g = \gcd(p, p')` is not constant the sequence is divided by
+    :math:`g`, giving the Sturm sequence of the square-free part :math:`p/g` (same distinct
+    roots, all simple). For a square-free sequence, :math:`S_0(r) = 0` implies
+    :math:`V(r) = V(r^+) = V(r^-) - 1` (the pair :math:`S_0, S_1` loses its sign change when
+    crossing :math:`r` and vanishing inner elements never change the count), so
+
+    * a root **at lo is not counted** (:math:`V(lo) = V(lo^+)`),
+    * a root **at hi is counted once** (:math:`V(hi) = V(hi^+)`), whatever its multiplicity.
+
+    Parameters
+    ----------
+    coeffs : sequence or 1-D numpy array of int, float or Fraction
+        Ascending coefficients of :math:`p`.
+    lo, hi : int, float or Fraction
+        Interval end points, finite, ``lo < hi``; used exactly.
+
+    Returns
+    -------
+    int
+        Number of distinct real roots in :math:`(lo, hi]`; ``0`` for a nonzero constant.
+
+    Raises
+    ------
+    ValueError
+        If :math:`p \equiv 0` (infinitely many roots), ``lo >= hi``, or the input contains
+        NaN / infinities / no coefficients.
+    """
+    p = to_fractions(coeffs)
+    lo_q, hi_q = _interval(lo, hi)
+    if p == [0]:
+        raise ValueError("the zero polynomial has infinitely many roots")
+    if len(p) == 1:
+        return 0
+    return _count_roots_z(_integerize(p), lo_q, hi_q)
+
+
+def _bernstein_z(p: _IntPoly, lo: Fraction, hi: Fraction) -> tuple[list[int], int]:
+    r"""Integer Bernstein coefficients of the integer polynomial ``p`` on ``[lo, hi]``.
+
+    Returns ``(B, scale)`` with ``scale > 0`` and ``B[i] / scale`` the exact Bernstein
+    coefficient :math:`\beta_i`. With :math:`lo = A/E`, :math:`hi - lo = W/E`,
+
+    .. math::
+
+        E^n p(lo + (hi - lo)s) = \sum_k p_k E^{n-k} (A + W s)^k = \sum_j c_j s^j,
+        \qquad n!\,E^n \beta_i = \sum_{k \le i} c_k \frac{i!}{(i-k)!} (n-k)!,
+
+    which is :math:`\beta_i = \sum_{k \le i} \binom{i}{k} \binom{n}{k}^{-1} a_k` multiplied by
+    :math:`n!\,E^n`.
+    """
+    n = len(p) - 1
+    e = math.lcm(lo.denominator, hi.denominator)
+    a0 = lo.numerator * (e // lo.denominator)
+    w = hi.numerator * (e // hi.denominator) - a0
+    # Horner in the variable s: q <- q * (A + W s) + p_k E^(n-k)
+    q = [p[n]]
+    epow = 1
+    for k in range(n - 1, -1, -1):
+        epow *= e
+        nq = [a0 * x for x in q]
+        nq.append(0)
+        for j, x in enumerate(q):
+            nq[j + 1] += w * x
+        nq[0] += p[k] * epow
+        q = nq
+    fact = [math.factorial(i) for i in range(n + 1)]
+    out = []
+    for i in range(n + 1):
+        fi = fact[i]
+        out.append(sum(q[k] * (fi // fact[i - k]) * fact[n - k] for k in range(i + 1)))
+    return out, fact[n] * epow
+
+
+def bernstein_coefficients(coeffs: CoeffsLike, lo: Real, hi: Real) -> list[Fraction]:
+    r"""Exact Bernstein coefficients of :math:`p` (degree :math:`n`) on :math:`[lo, hi]`.
+
+    Substituting :math:`t = lo + (hi - lo)s` gives :math:`p(t) = \sum_k a_k s^k`, and on
+    :math:`[0, 1]`
+
+    .. math::
+
+        \sum_k a_k s^k = \sum_{i=0}^{n} \beta_i \binom{n}{i} s^i (1-s)^{n-i},
+        \qquad \beta_i = \sum_{k=0}^{i} \frac{\binom{i}{k}}{\binom{n}{k}} a_k .
+
+    Convex-hull property: :math:`\min_i \beta_i \le p(t) \le \max_i \beta_i` on
+    :math:`[lo, hi]`, with :math:`\beta_0 = p(lo)` and :math:`\beta_n = p(hi)`.
+
+    Parameters
+    ----------
+    coeffs : sequence or 1-D numpy array of int, float or Fraction
+        Ascending coefficients (trailing zeros are stripped first, so :math:`n` is the true
+        degree; the zero polynomial gives ``[0]``).
+    lo, hi : int, float or Fraction
+        Interval, finite, ``lo < hi``.
+
+    Returns
+    -------
+    list of Fraction
+        :math:`\beta_0, \dots, \beta_n`.
+    """
+    a = to_fractions(coeffs)
+    lo_q, hi_q = _interval(lo, hi)
+    if a == [0]:
+        return [Fraction(0)]
+    den = math.lcm(*(c.denominator for c in a))
+    p = [c.numerator * (den // c.denominator) for c in a]
+    b, scale = _bernstein_z(p, lo_q, hi_q)
+    return [Fraction(x, scale * den) for x in b]
+
+
+# --------------------------------------------------------------------------------------------
+# bound checks
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class BoundCheck:
+    """Result of :func:`check_upper_bound` / :func:`check_lower_bound`.
+
+    Attributes
+    ----------
+    satisfied : bool
+        True iff the strict bound holds at every point of the closed interval, proved exactly.
+        A tangential touch or equality at an end point gives False.
+    method : str
+        Which step decided: ``"endpoint"`` (exact value at ``lo`` or ``hi`` violates),
+        ``"bernstein"`` (exact Bernstein coefficients prove the bound), ``"sample"`` (exact
+        value at the worst float sample point violates) or ``"sturm"`` (exact root count).
+    max_value : float
+        Largest value of :math:`H` found on the float sample grid (end points included); for
+        :func:`check_lower_bound` the *smallest* value. For messages only, never decides.
+    t_at_max : float
+        Where ``max_value`` was sampled.
+    roots_in_interval : int
+        Distinct roots of :math:`H - b` in :math:`(lo, hi]` if the Sturm step ran, else -1.
+    """
+
+    satisfied: bool
+    method: str
+    max_value: float
+    t_at_max: float
+    roots_in_interval: int = -1
+
+
+def _to_float(x: Fraction) -> float:
+    try:
+        return float(x)
+    except OverflowError:
+        return math.inf if x > 0 else -math.inf
+
+
+def _check_upper(
+    h: list[Fraction], b: Fraction, lo: Fraction, hi: Fraction, samples: int
+) -> BoundCheck:
+    # float report (never decides)
+    hf = np.array([_to_float(c) for c in h], dtype=float)
+    ts = np.linspace(_to_float(lo), _to_float(hi), samples)
+    with np.errstate(all="ignore"):
+        vals = np.polynomial.polynomial.polyval(ts, hf)
+    if np.all(np.isnan(vals)):
+        max_value, t_at_max = math.nan, math.nan
+    else:
+        idx = int(np.nanargmax(vals))
+        max_value, t_at_max = float(vals[idx]), float(ts[idx])
+
+    def result(ok: bool, method: str, roots: int = -1) -> BoundCheck:
+        return BoundCheck(ok, method, max_value, t_at_max, roots)
+
+    f = list(h)
+    f[0] -= b
+    p = _integerize(f)  # positive multiple of F = H - b
+    if not p:  # F == 0: H == b everywhere
+        return result(False, "endpoint")
+
+    # (1)+(2): beta_0 ~ F(lo), beta_n ~ F(hi) (positive multiples), max beta < 0 proves F < 0
+    bz, _ = _bernstein_z(p, lo, hi)
+    if bz[0] >= 0 or bz[-1] >= 0:
+        return result(False, "endpoint")
+    if max(bz) < 0:
+        return result(True, "bernstein")
+    if len(p) == 1:  # pragma: no cover - a negative constant is decided by the Bernstein step
+        return result(True, "bernstein")
+
+    # (3) quick exact rejection at the worst float sample (clamped into [lo, hi])
+    if math.isfinite(t_at_max) and max_value >= _to_float(b):
+        t = min(max(Fraction(t_at_max), lo), hi)
+        if _sign_at(p, t.numerator, t.denominator) >= 0:
+            return result(False, "sample")
+
+    # (4) exact Sturm count; F(lo) < 0, so F < 0 on [lo, hi] iff F has no root in (lo, hi]
+    roots = _count_roots_z(p, lo, hi)
+    return result(roots == 0, "sturm", roots)
+
+
+def _check_args(
+    coeffs: CoeffsLike, bound: Real, lo: Real, hi: Real, samples: int
+) -> tuple[list[Fraction], Fraction, Fraction, Fraction]:
+    h = to_fractions(coeffs)
+    b = _exact(bound, "bound")
+    lo_q, hi_q = _interval(lo, hi)
+    if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 2:
+        raise ValueError(f"samples must be an integer >= 2, got {samples!r}")
+    return h, b, lo_q, hi_q
+
+
+def check_upper_bound(
+    coeffs: CoeffsLike, bound: Real, lo: Real, hi: Real, samples: int = 64
+) -> BoundCheck:
+    r"""Prove (or refute) :math:`H(t) < b` for every :math:`t \in [lo, hi]`, exactly.
+
+    Algorithm 1 (GBC) of the paper made exact, with :math:`F = H - b` in rational arithmetic:
+
+    1. ``"endpoint"``: :math:`F(lo) \ge 0` or :math:`F(hi) \ge 0` :math:`\Rightarrow` violated.
+    2. ``"bernstein"``: :math:`\max_i \beta_i < 0` for the Bernstein coefficients of :math:`F`
+       on :math:`[lo, hi]` :math:`\Rightarrow` satisfied (convex hull; sufficient only).
+    3. ``"sample"``: the worst float sample reaches :math:`b` and the exact :math:`F` at that
+       point (clamped into the interval) is :math:`\ge 0` :math:`\Rightarrow` violated.
+    4. ``"sturm"``: :math:`F(lo) < 0` is known, so by the intermediate value theorem
+       :math:`F < 0` on :math:`[lo, hi]` iff :math:`F` has no root in :math:`(lo, hi]`; the
+       distinct roots are counted exactly (:func:`count_distinct_roots`). Any root -- also an
+       even-multiplicity root where :math:`H` only touches :math:`b` -- means *not satisfied*.
+
+    Parameters
+    ----------
+    coeffs : sequence or 1-D numpy array of int, float or Fraction
+        Ascending coefficients of :math:`H`, used at their exact rational values.
+    bound : int, float or Fraction
+        The bound :math:`b` (strict: :math:`H = b` anywhere is a violation).
+    lo, hi : int, float or Fraction
+        Closed interval, ``lo < hi``.
+    samples : int, default 64
+        Number of equally spaced float sample points, end points included, used for
+        ``max_value`` / ``t_at_max`` (messages) and to pick the point of step 3.
+
+    Returns
+    -------
+    BoundCheck
+        ``satisfied`` is exact; ``max_value`` / ``t_at_max`` are the largest sampled
+        :math:`H` and its location (floats).
+
+    Raises
+    ------
+    ValueError
+        For NaN / infinite / missing coefficients, a non-finite bound, ``lo >= hi`` or
+        ``samples < 2``.
+    """
+    h, b, lo_q, hi_q = _check_args(coeffs, bound, lo, hi, samples)
+    return _check_upper(h, b, lo_q, hi_q, int(samples))
+
+
+def check_lower_bound(
+    coeffs: CoeffsLike, bound: Real, lo: Real, hi: Real, samples: int = 64
+) -> BoundCheck:
+    r"""Prove (or refute) :math:`H(t) > b` for every :math:`t \in [lo, hi]`, exactly.
+
+    Implemented as :func:`check_upper_bound` on :math:`-H < -b`; same strictness (a touch
+    :math:`\min H = b` is a violation), same methods. Here ``max_value`` and ``t_at_max``
+    report the **smallest** sampled value of :math:`H` and where it occurs, and
+    ``roots_in_interval`` counts the distinct roots of :math:`H - b` in :math:`(lo, hi]`.
+
+    Parameters
+    ----------
+    coeffs : sequence or 1-D numpy array of int, float or Fraction
+        Ascending coefficients of :math:`H`.
+    bound : int, float or Fraction
+        The lower bound :math:`b`.
+    lo, hi : int, float or Fraction
+        Closed interval, ``lo < hi``.
+    samples : int, default 64
+        Number of float sample points (end points included).
+
+    Returns
+    -------
+    BoundCheck
+    """
+    h, b, lo_q, hi_q = _check_args(coeffs, bound, lo, hi, samples)
+    r = _check_upper([-c for c in h], -b, lo_q, hi_q, int(samples))
+    return BoundCheck(r.satisfied, r.method, -r.max_value, r.t_at_max, r.roots_in_interval)

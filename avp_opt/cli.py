@@ -1,0 +1,186 @@
+"""The ``avp-opt`` command line.
+
+Exit codes: 0 success, 2 bad input (one line on stderr), 3 no trajectory can meet the request,
+4 solver failure, 5 code generation failure (:data:`avp_opt.errors.EXIT_CODES`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from . import __version__
+from .errors import EXIT_CODES, AvpError
+from .scenario import Perch, PlannerSettings, Scenario, load_scenario, scenario_from_flags
+
+__all__ = ["main", "build_parser"]
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that reports bad usage as one line and exit code 2 (no usage dump)."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(2, f"avp-opt: error: {message} (see --help)\n")
+
+
+def _velocity(text: str) -> float | None:
+    if text.lower() == "free":
+        return None
+    try:
+        return float(text)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(f"expected a number in m/s or 'free', got {text!r}") from e
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(
+        prog="avp-opt",
+        description="Active Visual Perching: plan, check and simulate quadrotor perching "
+        "maneuvers on surfaces inclined up to 90 degrees.",
+    )
+    parser.add_argument("--version", action="version", version=f"avp-opt {__version__}")
+    parser.add_argument("-v", "--verbose", action="store_true", help="log progress to stderr")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    p = sub.add_parser(
+        "plan",
+        help="plan one perching trajectory",
+        description="Plan a perching trajectory (QP on flat-output splines, exact Sturm thrust "
+        "checks with time extension) and write it as avp_opt.trajectory/1 JSON. Give a scenario "
+        "file, or place the pad relative to the start (0, 0, 1.5) m with the flags.",
+    )
+    p.add_argument("--scenario", type=Path, help="scenario TOML file (shared/conventions.md)")
+    p.add_argument(
+        "--distance", type=float, help="horizontal distance start to pad along the approach, m"
+    )
+    p.add_argument("--incline", type=float, help="pad inclination, deg (0 = floor, 90 = wall)")
+    p.add_argument("--lateral", type=float, help="sideways offset of the pad, m (+ = left)")
+    p.add_argument("--height", type=float, help="height of the pad above the start, m")
+    p.add_argument("--azimuth", type=float, help="approach azimuth phi, deg (default 0: along +x)")
+    p.add_argument(
+        "--v-in",
+        type=_velocity,
+        default=argparse.SUPPRESS,
+        help="speed into the pad at touchdown, m/s, or 'free' (default 0.3)",
+    )
+    p.add_argument(
+        "--v-slope",
+        type=_velocity,
+        default=argparse.SUPPRESS,
+        help="up-slope velocity at touchdown, m/s, or 'free' (default -2.0)",
+    )
+    p.add_argument("--duration", type=float, help="initial total duration, s (default: guess)")
+    p.add_argument("--segments", type=int, help="number of polynomial segments (default 2)")
+    p.add_argument("--degree", type=int, help="polynomial degree per segment (default 9)")
+    p.add_argument(
+        "--cost-derivative", type=int, help="minimised derivative: 4 snap (default), 3 jerk"
+    )
+    p.add_argument("--solver", help="QP backend: osqp (default), proxsuite or cvxpy")
+    p.add_argument(
+        "--fov",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="impose the field-of-view constraint (accepted; arrives with the models issue)",
+    )
+    p.add_argument("--out", type=Path, required=True, help="output trajectory JSON file")
+    p.add_argument("--plot", type=Path, help="also draw the path and thrust to this PNG")
+    p.set_defaults(func=_cmd_plan)
+    return parser
+
+
+_FLAG_TARGET = ("distance", "incline", "lateral", "height", "azimuth")
+
+
+def _scenario_from_args(args: argparse.Namespace) -> Scenario:
+    flags = {k: getattr(args, k) for k in _FLAG_TARGET if getattr(args, k) is not None}
+    if args.scenario is not None:
+        if flags:
+            raise _UsageError(
+                "give either --scenario or the placement flags "
+                f"({', '.join('--' + k for k in flags)}), not both"
+            )
+        scenario = load_scenario(args.scenario)
+    else:
+        scenario = scenario_from_flags(
+            distance=flags.get("distance", 3.5),
+            incline_deg=flags.get("incline", 90.0),
+            lateral=flags.get("lateral", 0.0),
+            height=flags.get("height", 0.0),
+            azimuth_deg=flags.get("azimuth", 0.0),
+        )
+    perch = scenario.perch
+    perch_changes = {k: getattr(args, k) for k in ("v_in", "v_slope") if hasattr(args, k)}
+    if perch_changes:
+        perch = Perch(**{**perch.__dict__, **perch_changes})
+    planner = scenario.planner
+    changes = {
+        key: getattr(args, attr)
+        for key, attr in (
+            ("duration", "duration"),
+            ("segments", "segments"),
+            ("degree", "degree"),
+            ("cost_derivative", "cost_derivative"),
+            ("solver", "solver"),
+            ("fov", "fov"),
+        )
+        if getattr(args, attr) is not None
+    }
+    if changes:
+        planner = PlannerSettings(**{**planner.__dict__, **changes})
+    return scenario.replace(perch=perch, planner=planner)
+
+
+class _UsageError(AvpError):
+    pass
+
+
+def _cmd_plan(args: argparse.Namespace) -> int:
+    from .planner import plan, summary
+
+    scenario = _scenario_from_args(args)
+    result = plan(scenario)
+    result.trajectory.save(args.out)
+    print(summary(result))
+    print(f"  wrote           {args.out}")
+    if args.plot is not None:
+        from .plotting import plot_trajectory
+
+        plot_trajectory(result.trajectory, scenario, args.plot)
+        print(f"  wrote           {args.plot}")
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``avp-opt`` console script; returns the exit code."""
+    parser = build_parser()
+    try:
+        args = parser.parse_args(None if argv is None else list(argv))
+    except SystemExit as e:  # --help, --version, or a usage error already printed as one line
+        return int(e.code or 0)
+    logging.basicConfig(
+        level=logging.INFO if args.verbose else logging.WARNING,
+        format="avp-opt: %(message)s",
+    )
+    try:
+        return int(args.func(args))
+    except AvpError as e:
+        code = 2 if isinstance(e, _UsageError) else _exit_code(e)
+        print(f"avp-opt: error: {e}", file=sys.stderr)
+        return code
+    except OSError as e:
+        print(f"avp-opt: error: {e}", file=sys.stderr)
+        return 2
+
+
+def _exit_code(e: AvpError) -> int:
+    for cls in type(e).__mro__:
+        if cls in EXIT_CODES:
+            return EXIT_CODES[cls]
+    return 1
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

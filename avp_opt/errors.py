@@ -1,0 +1,57 @@
+"""Exception hierarchy of avp-opt.
+
+Every failure the library can explain is one of these types; the CLI turns them into one line on
+stderr and an exit code (:data:`EXIT_CODES`). Messages say what is wrong and how to fix it.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "AvpError",
+    "ScenarioError",
+    "InfeasibleError",
+    "SolverError",
+    "SolverNotFound",
+    "CodegenError",
+    "EXIT_CODES",
+]
+
+
+class AvpError(Exception):
+    """Base class of every error raised by avp-opt."""
+
+
+class ScenarioError(AvpError, ValueError):
+    """The scenario (file, flags or dataclass fields) is malformed or out of the supported range."""
+
+
+class InfeasibleError(AvpError):
+    """No trajectory meets the request: e.g. motors too weak to hover, or a bound still violated
+    after the last time extension. ``details`` holds machine-readable figures."""
+
+    def __init__(self, message: str, details: dict[str, object] | None = None) -> None:
+        super().__init__(message)
+        self.details: dict[str, object] = dict(details or {})
+
+
+class SolverError(AvpError):
+    """A QP backend failed (iteration limit, numerical trouble, inaccurate answer)."""
+
+
+class SolverNotFound(SolverError):
+    """The requested backend is unknown or its Python package is not installed."""
+
+
+class CodegenError(AvpError):
+    """C code generation or compilation failed."""
+
+
+EXIT_CODES: dict[type[AvpError], int] = {
+    ScenarioError: 2,
+    SolverNotFound: 2,
+    InfeasibleError: 3,
+    SolverError: 4,
+    CodegenError: 5,
+}
+"""CLI exit code per error type: 2 bad input, 3 no trajectory can meet the request, 4 solver
+failure, 5 code generation failure."""

@@ -1,0 +1,101 @@
+"""Quality figures of a perching trajectory, computed on a dense time grid.
+
+These are reports, not guarantees: the thrust guarantee is the exact check of
+:mod:`avp_opt.thrust_bounds`. Angles in degrees, speeds in m/s, thrust in N.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from .models import evaluate_many, fov_function, rotation_function, thrust_function
+from .scenario import Scenario
+from .trajectory import Trajectory
+
+__all__ = ["TrajectoryMetrics", "compute_metrics", "b3_along", "visibility"]
+
+
+@dataclass(frozen=True)
+class TrajectoryMetrics:
+    """Dense-grid figures of one trajectory (the JSON's ``metrics`` block)."""
+
+    duration_s: float
+    thrust_max_N: float
+    thrust_min_N: float
+    visibility_time: float
+    """Share of the duration with the pad centre inside the camera cone (eq. "fov nonlinear")."""
+    visibility_space: float
+    """Share of the path length with the pad centre inside the camera cone."""
+    touchdown_b3_error_deg: float
+    """Angle between b3 at touchdown and the pad normal."""
+    window_b3_max_deg: float
+    """Largest angle between b3 and the pad normal over the pre-impact window [t_f - t_k, t_f]."""
+    touchdown_position_error_m: float
+    v_in: float
+    """Achieved speed into the pad, ``-v(t_f) . n``."""
+    v_slope: float
+    """Achieved up-slope velocity, ``v(t_f) . u``."""
+
+    def as_dict(self) -> dict[str, float]:
+        return {k: float(v) for k, v in asdict(self).items()}
+
+
+def b3_along(traj: Trajectory, t: np.ndarray) -> np.ndarray:
+    """Thrust axis ``b3`` at times ``t`` (eq. "b3"), shape (K, 3)."""
+    acc = traj.evaluate(t, 2)[:, :3]
+    (R,) = evaluate_many(rotation_function(), acc, traj.evaluate(t, 0)[:, 3])
+    return R[:, :, 2]
+
+
+def _angle_deg(v: np.ndarray, n: np.ndarray) -> np.ndarray:
+    return np.degrees(np.arccos(np.clip(v @ n / np.linalg.norm(v, axis=-1), -1.0, 1.0)))
+
+
+def visibility(traj: Trajectory, scenario: Scenario, t: np.ndarray) -> np.ndarray:
+    """Boolean mask: pad centre visible from the front camera at times ``t``."""
+    flat = traj.evaluate(t, 0)
+    acc = traj.evaluate(t, 2)[:, :3]
+    cam = scenario.camera
+    front, cone = evaluate_many(
+        fov_function(),
+        flat[:, :3],
+        flat[:, 3],
+        acc,
+        np.asarray(scenario.target.position, float),
+        np.asarray(cam.offset, float),
+        math.radians(cam.tilt_deg),
+        math.tan(math.radians(cam.fov_deg) / 2.0),
+    )
+    return np.asarray((front > 0.0) & (cone >= 0.0))
+
+
+def compute_metrics(traj: Trajectory, scenario: Scenario, samples: int = 2001) -> TrajectoryMetrics:
+    """All figures of :class:`TrajectoryMetrics` on ``samples`` equally spaced times."""
+    t = traj.sample(samples)
+    acc = traj.evaluate(t, 2)[:, :3]
+    (thrust,) = evaluate_many(thrust_function(), acc, scenario.vehicle.mass)
+    pos = traj.evaluate(t, 0)[:, :3]
+    vis = visibility(traj, scenario, t)
+    ds = np.linalg.norm(np.diff(pos, axis=0), axis=1)
+    path = float(ds.sum())
+    pad = scenario.pad
+    tf = traj.t_final
+    tw = np.linspace(tf - min(scenario.perch.t_k, traj.duration), tf, 151)
+    v_end = traj.evaluate(tf, 1)[:3]
+    return TrajectoryMetrics(
+        duration_s=traj.duration,
+        thrust_max_N=float(thrust.max()),
+        thrust_min_N=float(thrust.min()),
+        visibility_time=float(vis.mean()),
+        visibility_space=float((ds * vis[:-1]).sum() / path) if path > 0 else float(vis[0]),
+        touchdown_b3_error_deg=float(_angle_deg(b3_along(traj, np.array([tf]))[0], pad.normal)),
+        window_b3_max_deg=float(_angle_deg(b3_along(traj, tw), pad.normal).max()),
+        touchdown_position_error_m=float(
+            np.linalg.norm(traj.evaluate(tf, 0)[:3] - np.asarray(scenario.target.position))
+        ),
+        v_in=float(-v_end @ pad.normal),
+        v_slope=float(v_end @ pad.upslope),
+    )

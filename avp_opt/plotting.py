@@ -1,0 +1,102 @@
+"""Figures of a planned trajectory (matplotlib, imported only by the CLI and notebooks).
+
+:func:`plot_trajectory` draws the 3-D path with the pad as an inclined square, ``b3`` arrows along
+the path and the visible part of the path highlighted; and the thrust against time with the limits.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg", force=False)
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
+
+from .metrics import b3_along, visibility  # noqa: E402
+from .models import evaluate_many, thrust_function  # noqa: E402
+from .scenario import Scenario  # noqa: E402
+from .trajectory import Trajectory  # noqa: E402
+
+__all__ = ["plot_trajectory"]
+
+
+def _pad_corners(scenario: Scenario, side: float) -> np.ndarray:
+    pad = scenario.pad
+    s = np.asarray(scenario.target.position, float)
+    h = side / 2.0
+    return np.array(
+        [
+            s + h * (a * pad.upslope + b * pad.lateral)
+            for a, b in ((-1, -1), (-1, 1), (1, 1), (1, -1))
+        ]
+    )
+
+
+def plot_trajectory(
+    traj: Trajectory, scenario: Scenario, path: str | Path | None = None, arrows: int = 14
+) -> Figure:
+    """Draw the path (m) and the thrust (N) of ``traj``; save to ``path`` (PNG) when given."""
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    t = traj.sample(600)
+    pos = traj.evaluate(t, 0)[:, :3]
+    (thrust,) = evaluate_many(thrust_function(), traj.evaluate(t, 2)[:, :3], scenario.vehicle.mass)
+    vis = visibility(traj, scenario, t)
+
+    fig = plt.figure(figsize=(12, 5.2))
+    ax = fig.add_subplot(1, 2, 1, projection="3d")
+    ax.plot(*pos.T, color="0.6", lw=1.2, label="path")
+    shown = np.where(vis, pos[:, 2], np.nan)
+    ax.plot(pos[:, 0], pos[:, 1], shown, color="tab:green", lw=2.5, label="tag in view")
+    ta = np.linspace(traj.t0, traj.t_final, arrows)
+    pa = traj.evaluate(ta, 0)[:, :3]
+    b3 = b3_along(traj, ta)
+    scale = 0.08 * max(float(np.ptp(pos, axis=0).max()), 0.5)
+    ax.quiver(*pa.T, *(scale * b3).T, color="tab:red", lw=1.0, label="b3")
+    side = max(scenario.target.size * 2.0, 0.4)
+    ax.add_collection3d(
+        Poly3DCollection([_pad_corners(scenario, side)], facecolor="tab:blue", alpha=0.35)
+    )
+    ax.scatter(*pos[0], color="k", s=20, label="start")
+    ax.scatter(*scenario.target.position, color="tab:blue", s=25, label="pad centre")
+    lo = np.minimum(pos.min(axis=0), np.asarray(scenario.target.position) - side)
+    hi = np.maximum(pos.max(axis=0), np.asarray(scenario.target.position) + side)
+    centre, half = (lo + hi) / 2.0, float((hi - lo).max()) / 2.0
+    ax.set(
+        xlim=(centre[0] - half, centre[0] + half),
+        ylim=(centre[1] - half, centre[1] + half),
+        zlim=(centre[2] - half, centre[2] + half),
+        xlabel="x [m]",
+        ylabel="y [m]",
+        zlabel="z [m]",
+        title=f"{scenario.target.inclination_deg:g} deg pad, {traj.duration:.2f} s",
+    )
+    ax.legend(loc="upper left", fontsize=8)
+
+    ax2 = fig.add_subplot(1, 2, 2)
+    v = scenario.vehicle
+    ax2.plot(t - traj.t0, thrust, color="k", label="thrust")
+    ax2.axhline(v.thrust_max, color="tab:red", ls="--", label=f"thrust_max {v.thrust_max:g} N")
+    ax2.axhline(v.thrust_min, color="tab:orange", ls="--", label=f"thrust_min {v.thrust_min:g} N")
+    for b in traj.breaks[1:-1] - traj.t0:
+        ax2.axvline(b, color="0.8", lw=0.8)
+    ax2.axvspan(
+        traj.duration - scenario.perch.t_k,
+        traj.duration,
+        color="tab:blue",
+        alpha=0.12,
+        label="attitude window",
+    )
+    ax2.set(xlabel="t [s]", ylabel="thrust [N]", title="thrust against the limits")
+    ax2.set_ylim(0.0, max(v.thrust_max, float(thrust.max())) * 1.1)
+    ax2.legend(fontsize=8)
+    ax2.grid(alpha=0.3)
+    fig.tight_layout()
+    if path is not None:
+        p = Path(path)
+        p.parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(p, dpi=110)
+    return fig

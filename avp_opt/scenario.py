@@ -1,0 +1,481 @@
+"""Scenarios: the perching request as frozen dataclasses, loaded from TOML or built from flags.
+
+The file format and the frames are the contract of ``shared/conventions.md``: SI units inside the
+code, degrees only in user-facing fields suffixed ``_deg``. Every field has a default; a file gives
+only what differs; unknown keys are an error.
+
+One rule is specific to the two impact-velocity fields: in a scenario *file*, an omitted ``v_in`` or
+``v_slope`` key means "free" (conventions.md, "each free when omitted"); the string ``"free"`` is
+accepted too. The dataclass defaults (used by the CLI flags and by ``Scenario()``) are the paper's
+values, 0.3 m/s into the pad and -2.0 m/s along it (paper, Results/Setup).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .errors import ScenarioError
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - exercised on Python 3.10 only
+    import tomli as tomllib
+
+__all__ = [
+    "G",
+    "Target",
+    "Start",
+    "Perch",
+    "Vehicle",
+    "Camera",
+    "PlannerSettings",
+    "Scenario",
+    "PadFrame",
+    "load_scenario",
+    "scenario_from_flags",
+]
+
+G = 9.81
+"""Gravitational acceleration, m/s^2 (conventions.md: gravity is ``-g e3``)."""
+
+Vec3 = tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class Target:
+    """The landing pad."""
+
+    position: Vec3 = (3.5, 0.0, 1.5)
+    """Pad centre ``s`` in the world frame, m."""
+    inclination_deg: float = 90.0
+    """Angle between the floor and the pad, deg: 0 = floor, 90 = wall. Supported range 0..90."""
+    azimuth_deg: float = 0.0
+    """Approach azimuth ``phi``, deg: ``d = (cos phi, sin phi, 0)`` points from vehicle to pad."""
+    size: float = 0.3
+    """Side of the tag's black square, m (vision only)."""
+
+
+@dataclass(frozen=True)
+class Start:
+    """The vehicle's initial flat state; omitted derivatives are zero."""
+
+    position: Vec3 = (0.0, 0.0, 1.5)
+    """Initial position, m."""
+    velocity: Vec3 = (0.0, 0.0, 0.0)
+    """Initial velocity, m/s."""
+    acceleration: Vec3 = (0.0, 0.0, 0.0)
+    """Initial acceleration, m/s^2 (thrust direction follows from it, eq. "b3")."""
+    jerk: Vec3 = (0.0, 0.0, 0.0)
+    """Initial jerk, m/s^3 (set by replanning; zero for a start from hover)."""
+    snap: Vec3 = (0.0, 0.0, 0.0)
+    """Initial snap, m/s^4 (set by replanning; zero for a start from hover)."""
+    yaw_deg: float = 0.0
+    """Initial yaw, deg; yaw rate and its derivatives start at zero."""
+
+
+@dataclass(frozen=True)
+class Perch:
+    """Touchdown conditions (paper eqs. "acceleration constraint" and
+    "acceleration discrete ineq constraint")."""
+
+    alpha: float = 4.0
+    """Thrust acceleration at touchdown, m/s^2: ``a(t_f) = alpha n - g e3``."""
+    v_in: float | None = 0.3
+    """Speed into the surface ``-v(t_f) . n``, m/s; ``None`` leaves it free (paper's v_S1 in the
+    FoV-velocity section)."""
+    v_slope: float | None = -2.0
+    """Velocity along the up-slope axis ``v(t_f) . u``, m/s; ``None`` leaves it free (paper's
+    v_S3 in the FoV-velocity section; negative slides down the wall)."""
+    t_k: float = 0.15
+    """Length of the pre-impact attitude window, s."""
+    dt: float = 0.01
+    """Sampling step of that window, s."""
+    q: float = 0.1
+    """Relative tolerance of that window (dimensionless)."""
+
+
+@dataclass(frozen=True)
+class Vehicle:
+    """Rigid-body and actuator parameters (paper eq. "model", "global constraint")."""
+
+    mass: float = 0.25
+    """Mass ``m``, kg."""
+    inertia: Vec3 = (6.0e-4, 6.0e-4, 1.1e-3)
+    """Diagonal of the inertia matrix ``J``, kg m^2."""
+    thrust_min: float = 0.3
+    """Smallest total thrust ``tau_min``, N."""
+    thrust_max: float = 7.0
+    """Largest total thrust ``tau_max``, N."""
+
+
+@dataclass(frozen=True)
+class Camera:
+    """Front camera used to see the tag."""
+
+    fov_deg: float = 70.0
+    """Full field of view, deg; the cone ratio is ``r/h = tan(fov/2)`` (eq. "fov nonlinear")."""
+    tilt_deg: float = 0.0
+    """Downward tilt ``beta`` of the optical axis, deg: ``c_B = (cos beta, 0, -sin beta)``."""
+    offset: Vec3 = (0.0, 0.0, 0.0)
+    """Camera centre in the body frame, m."""
+    resolution: tuple[int, int] = (640, 480)
+    """Image width and height, px."""
+
+
+@dataclass(frozen=True)
+class PlannerSettings:
+    """Spline parameterisation, cost and solver choice (eqs. "poly spline", "cost integral")."""
+
+    degree: int = 9
+    """Polynomial degree ``N`` of every segment (N + 1 coefficients per axis)."""
+    segments: int = 2
+    """Number of polynomial segments."""
+    cost_derivative: int = 4
+    """Order ``j`` of the minimised derivative: 4 = snap, 3 = jerk, 2 = acceleration."""
+    fov: bool = True
+    """Impose the field-of-view constraint (linearised cone, eq. "FoV linear")."""
+    fov_points: int = 8
+    """Number ``n_p`` of points that carry the FoV constraint."""
+    solver: str = "osqp"
+    """QP backend: "osqp", "proxsuite" or "cvxpy" (reference)."""
+    duration: float | None = None
+    """Initial total duration, s; ``None`` uses :func:`avp_opt.planner.initial_duration`."""
+    yaw_weight: float = 1.0
+    """Weight of the yaw term in the cost, (m/rad)^2."""
+    max_extensions: int = 10
+    """How many times time may be added when a global bound fails (Algorithm "GBC")."""
+    extension_s: float = 0.1
+    """Time added to every segment per extension, s."""
+
+
+@dataclass(frozen=True)
+class PadFrame:
+    """Pad axes in the world frame (conventions.md): outward normal ``n``, up-slope ``u``,
+    lateral ``l = n x u``, and the horizontal approach direction ``d``."""
+
+    normal: np.ndarray
+    upslope: np.ndarray
+    lateral: np.ndarray
+    approach: np.ndarray
+
+    @classmethod
+    def from_angles(cls, inclination: float, azimuth: float) -> PadFrame:
+        """Axes for an inclination and azimuth in rad:
+        ``n = cos(theta) e3 - sin(theta) d``, ``u = sin(theta) e3 + cos(theta) d``."""
+        d = np.array([math.cos(azimuth), math.sin(azimuth), 0.0])
+        e3 = np.array([0.0, 0.0, 1.0])
+        n = math.cos(inclination) * e3 - math.sin(inclination) * d
+        u = math.sin(inclination) * e3 + math.cos(inclination) * d
+        return cls(normal=n, upslope=u, lateral=np.cross(n, u), approach=d)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A complete perching request. Build with :func:`load_scenario`, :func:`scenario_from_flags`
+    or directly; :meth:`validate` is called on construction."""
+
+    target: Target = field(default_factory=Target)
+    start: Start = field(default_factory=Start)
+    perch: Perch = field(default_factory=Perch)
+    vehicle: Vehicle = field(default_factory=Vehicle)
+    camera: Camera = field(default_factory=Camera)
+    planner: PlannerSettings = field(default_factory=PlannerSettings)
+
+    def __post_init__(self) -> None:
+        self.validate()
+
+    # -- derived quantities -------------------------------------------------------------------
+    @property
+    def pad(self) -> PadFrame:
+        """Pad axes from the target's inclination and azimuth."""
+        return PadFrame.from_angles(
+            math.radians(self.target.inclination_deg), math.radians(self.target.azimuth_deg)
+        )
+
+    @property
+    def touchdown_acceleration(self) -> np.ndarray:
+        """``alpha n - g e3``, m/s^2 (eq. "acceleration constraint": b3 equals the pad normal)."""
+        return self.perch.alpha * self.pad.normal - np.array([0.0, 0.0, G])
+
+    @property
+    def touchdown_yaw(self) -> float:
+        """Yaw at touchdown, rad: ``b2_des = (-sin psi, cos psi, 0)`` parallel to ``l``.
+
+        Since ``l = n x u = e3 x d = (-sin phi, cos phi, 0)``, the yaw equals the azimuth ``phi``;
+        it is unwrapped to the branch nearest the start yaw so that the vehicle turns the short way.
+        """
+        phi = math.radians(self.target.azimuth_deg)
+        psi0 = math.radians(self.start.yaw_deg)
+        return psi0 + math.remainder(phi - psi0, 2.0 * math.pi)
+
+    def replace(self, **sections: Any) -> Scenario:
+        """A copy with whole sections replaced, e.g. ``s.replace(planner=PlannerSettings(...))``."""
+        return dataclasses.replace(self, **sections)
+
+    # -- validation ---------------------------------------------------------------------------
+    def validate(self) -> None:
+        """Raise :class:`ScenarioError` with a fix-it message for any bad field."""
+        t, s, p, v, c, pl = (
+            self.target,
+            self.start,
+            self.perch,
+            self.vehicle,
+            self.camera,
+            self.planner,
+        )
+        for name, vec in (
+            ("target.position", t.position),
+            ("start.position", s.position),
+            ("start.velocity", s.velocity),
+            ("start.acceleration", s.acceleration),
+            ("start.jerk", s.jerk),
+            ("start.snap", s.snap),
+            ("camera.offset", c.offset),
+        ):
+            _check_vector(name, vec, 3)
+        _check_vector("vehicle.inertia", v.inertia, 3)
+        for name, val in (
+            ("target.inclination_deg", t.inclination_deg),
+            ("target.azimuth_deg", t.azimuth_deg),
+            ("target.size", t.size),
+            ("start.yaw_deg", s.yaw_deg),
+            ("perch.alpha", p.alpha),
+            ("perch.t_k", p.t_k),
+            ("perch.dt", p.dt),
+            ("perch.q", p.q),
+            ("vehicle.mass", v.mass),
+            ("vehicle.thrust_min", v.thrust_min),
+            ("vehicle.thrust_max", v.thrust_max),
+            ("camera.fov_deg", c.fov_deg),
+            ("camera.tilt_deg", c.tilt_deg),
+            ("planner.yaw_weight", pl.yaw_weight),
+            ("planner.extension_s", pl.extension_s),
+        ):
+            _check_finite(name, val)
+        for name, opt in (("perch.v_in", p.v_in), ("perch.v_slope", p.v_slope)):
+            if opt is not None:
+                _check_finite(name, opt)
+        if not 0.0 <= t.inclination_deg <= 90.0:
+            raise ScenarioError(
+                f"target.inclination_deg = {t.inclination_deg:g} is outside the supported range "
+                "0..90 deg (0 = floor, 90 = wall)"
+            )
+        _positive("target.size", t.size, "m")
+        _positive("perch.alpha", p.alpha, "m/s^2")
+        _positive("perch.t_k", p.t_k, "s")
+        _positive("perch.dt", p.dt, "s")
+        if p.dt > p.t_k:
+            raise ScenarioError(f"perch.dt = {p.dt:g} s must not exceed perch.t_k = {p.t_k:g} s")
+        if p.q < 0.0:
+            raise ScenarioError(f"perch.q = {p.q:g} must be >= 0 (a relative tolerance)")
+        if p.v_in is not None and p.v_in < 0.0:
+            raise ScenarioError(
+                f"perch.v_in = {p.v_in:g} m/s must be >= 0: it is the speed INTO the pad "
+                "(omit it to leave it free)"
+            )
+        _positive("vehicle.mass", v.mass, "kg")
+        for k, j in enumerate(v.inertia):
+            _positive(f"vehicle.inertia[{k}]", j, "kg m^2")
+        if v.thrust_min < 0.0:
+            raise ScenarioError(f"vehicle.thrust_min = {v.thrust_min:g} N must be >= 0")
+        if v.thrust_max <= v.thrust_min:
+            raise ScenarioError(
+                f"vehicle.thrust_max = {v.thrust_max:g} N must exceed "
+                f"vehicle.thrust_min = {v.thrust_min:g} N"
+            )
+        if not 0.0 < c.fov_deg < 180.0:
+            raise ScenarioError(f"camera.fov_deg = {c.fov_deg:g} must lie in (0, 180) deg")
+        if not -90.0 < c.tilt_deg < 90.0:
+            raise ScenarioError(f"camera.tilt_deg = {c.tilt_deg:g} must lie in (-90, 90) deg")
+        if len(c.resolution) != 2 or any(
+            not isinstance(r, int) or isinstance(r, bool) or r <= 0 for r in c.resolution
+        ):
+            raise ScenarioError(
+                f"camera.resolution = {list(c.resolution)} must be two positive integers [w, h]"
+            )
+        _int_in("planner.degree", pl.degree, 5, 15)
+        _int_in("planner.segments", pl.segments, 1, 8)
+        _int_in("planner.cost_derivative", pl.cost_derivative, 2, 4)
+        _int_in("planner.fov_points", pl.fov_points, 0, 64)
+        _int_in("planner.max_extensions", pl.max_extensions, 0, 100)
+        if pl.degree < 2 * pl.cost_derivative - 1:
+            raise ScenarioError(
+                f"planner.degree = {pl.degree} is too low for cost_derivative = "
+                f"{pl.cost_derivative}: use a degree of at least {2 * pl.cost_derivative - 1}"
+            )
+        if not isinstance(pl.solver, str) or not pl.solver:
+            raise ScenarioError("planner.solver must be a backend name such as 'osqp'")
+        if not isinstance(pl.fov, bool):
+            raise ScenarioError("planner.fov must be true or false")
+        if pl.duration is not None:
+            _check_finite("planner.duration", pl.duration)
+            _positive("planner.duration", pl.duration, "s")
+            if pl.duration < p.t_k:
+                raise ScenarioError(
+                    f"planner.duration = {pl.duration:g} s is shorter than the attitude window "
+                    f"perch.t_k = {p.t_k:g} s"
+                )
+        if pl.yaw_weight < 0.0:
+            raise ScenarioError(f"planner.yaw_weight = {pl.yaw_weight:g} must be >= 0")
+        if pl.extension_s <= 0.0:
+            raise ScenarioError(f"planner.extension_s = {pl.extension_s:g} s must be > 0")
+        # The start must lie on the outward side of the pad plane, clear of the pad.
+        clearance = float(np.dot(np.subtract(s.position, t.position), self.pad.normal))
+        if clearance <= 0.05:
+            raise ScenarioError(
+                f"the start {list(s.position)} lies {clearance:.3f} m from the pad plane on its "
+                "outward side (it must be more than 0.05 m in front of the pad): move the start "
+                "or the pad"
+            )
+
+
+# -- validation helpers -----------------------------------------------------------------------
+def _check_finite(name: str, value: object) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ScenarioError(f"{name} must be a number, got {value!r}")
+    if not math.isfinite(float(value)):
+        raise ScenarioError(f"{name} must be a finite number, got {value!r}")
+
+
+def _check_vector(name: str, vec: object, n: int) -> None:
+    if not isinstance(vec, (tuple, list)) or len(vec) != n:
+        raise ScenarioError(f"{name} must be a list of {n} numbers, got {vec!r}")
+    for k, x in enumerate(vec):
+        _check_finite(f"{name}[{k}]", x)
+
+
+def _positive(name: str, value: float, unit: str) -> None:
+    if value <= 0.0:
+        raise ScenarioError(f"{name} = {value:g} {unit} must be > 0")
+
+
+def _int_in(name: str, value: object, lo: int, hi: int) -> None:
+    if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
+        raise ScenarioError(f"{name} must be an integer in {lo}..{hi}, got {value!r}")
+
+
+# -- loading ----------------------------------------------------------------------------------
+_SECTIONS: dict[str, type] = {
+    "target": Target,
+    "start": Start,
+    "perch": Perch,
+    "vehicle": Vehicle,
+    "camera": Camera,
+    "planner": PlannerSettings,
+}
+_FREE_WHEN_OMITTED = {"perch": ("v_in", "v_slope")}
+
+
+def _section_from_table(section: str, table: object, source: str) -> Any:
+    cls = _SECTIONS[section]
+    if not isinstance(table, Mapping):
+        raise ScenarioError(f"[{section}] in {source} must be a table")
+    known = {f.name: f for f in dataclasses.fields(cls)}
+    kwargs: dict[str, Any] = {}
+    for key, value in table.items():
+        if key not in known:
+            raise ScenarioError(
+                f"unknown key '{section}.{key}' in {source}; known keys of [{section}]: "
+                + ", ".join(known)
+            )
+        kwargs[key] = _coerce(f"{section}.{key}", value, known[key].default)
+    for key in _FREE_WHEN_OMITTED.get(section, ()):
+        if key not in table or table[key] == "free":
+            kwargs[key] = None
+    return cls(**kwargs)
+
+
+def _coerce(name: str, value: object, default: object) -> object:
+    """TOML arrays become tuples; ints are accepted where floats are expected."""
+    if isinstance(value, list):
+        return tuple(value)
+    if value == "free" and name in ("perch.v_in", "perch.v_slope"):
+        return None
+    if isinstance(default, float) and isinstance(value, int) and not isinstance(value, bool):
+        return float(value)
+    return value
+
+
+def scenario_from_mapping(data: Mapping[str, object], source: str = "<mapping>") -> Scenario:
+    """Build a :class:`Scenario` from a parsed TOML document (a mapping of tables)."""
+    sections: dict[str, Any] = {}
+    for key, table in data.items():
+        if key not in _SECTIONS:
+            raise ScenarioError(
+                f"unknown table [{key}] in {source}; known tables: " + ", ".join(_SECTIONS)
+            )
+        sections[key] = _section_from_table(key, table, source)
+    if "perch" not in sections:
+        sections["perch"] = _section_from_table("perch", {}, source)
+    try:
+        return Scenario(**sections)
+    except TypeError as e:  # a value of the wrong type reached a dataclass
+        raise ScenarioError(f"{source}: {e}") from e
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read a scenario TOML file (format of conventions.md).
+
+    Raises
+    ------
+    ScenarioError
+        Missing file, invalid TOML, unknown keys or out-of-range values.
+    """
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError as e:
+        raise ScenarioError(f"scenario file not found: {p}") from e
+    except (OSError, UnicodeDecodeError) as e:
+        raise ScenarioError(f"cannot read scenario file {p}: {e}") from e
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise ScenarioError(f"{p} is not valid TOML: {e}") from e
+    return scenario_from_mapping(data, source=str(p))
+
+
+def scenario_from_flags(
+    distance: float = 3.5,
+    incline_deg: float = 90.0,
+    lateral: float = 0.0,
+    height: float = 0.0,
+    azimuth_deg: float = 0.0,
+    start: Sequence[float] = (0.0, 0.0, 1.5),
+    **sections: Any,
+) -> Scenario:
+    """A scenario placed relative to the start, as the CLI flags describe it.
+
+    The pad centre is ``s = x0 + distance d + lateral (e3 x d) + height e3``: ``distance`` (m) is
+    the horizontal distance along the approach direction ``d``, ``lateral`` (m) the sideways offset
+    (positive to the left), ``height`` (m) the pad's height above the start. ``sections`` passes
+    ``perch``, ``vehicle``, ``camera`` or ``planner`` dataclasses through unchanged.
+    """
+    for name, val in (
+        ("distance", distance),
+        ("incline", incline_deg),
+        ("lateral", lateral),
+        ("height", height),
+        ("azimuth", azimuth_deg),
+    ):
+        _check_finite(name, val)
+    _check_vector("start", tuple(start), 3)
+    phi = math.radians(azimuth_deg)
+    d = np.array([math.cos(phi), math.sin(phi), 0.0])
+    side = np.array([-math.sin(phi), math.cos(phi), 0.0])
+    s = np.asarray(start, float) + distance * d + lateral * side + np.array([0.0, 0.0, height])
+    target = Target(
+        position=(float(s[0]), float(s[1]), float(s[2])),
+        inclination_deg=float(incline_deg),
+        azimuth_deg=float(azimuth_deg),
+    )
+    start_state = Start(position=(float(start[0]), float(start[1]), float(start[2])))
+    return Scenario(target=target, start=start_state, **sections)

@@ -1,0 +1,68 @@
+"""Polynomial-spline algebra in the planner's internal basis (paper eq. "poly spline").
+
+Internally every segment ``i`` of duration ``T_i`` is a polynomial in *normalised* local time
+``tau = (t - t_{i-1}) / T_i`` in [0, 1]:
+
+.. math::  p_i(t) = \\sum_{k=0}^{N} \\tilde c_{k} \\, \\tau^k,
+           \\qquad \\frac{d^r p_i}{dt^r} = T_i^{-r} \\sum_{k\\ge r} \\frac{k!}{(k-r)!}
+           \\tilde c_k \\tau^{k-r}.
+
+The exchange format (conventions.md) is the paper's monomial basis in seconds of local time,
+``c_k = \\tilde c_k / T_i^k`` (:func:`to_seconds`). Normalising time keeps the constraint rows
+O(1)-O(k!) instead of spanning ``T^k`` over many decades, which is the first half of the
+conditioning fix; the second half is the equality elimination of
+:mod:`avp_opt.formulations.reduce`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+__all__ = ["derivative_row", "cost_matrix", "to_seconds", "from_seconds"]
+
+
+def derivative_row(degree: int, order: int, tau: float, duration: float) -> np.ndarray:
+    """Row ``w`` such that ``w @ c_tilde`` is the ``order``-th time derivative at ``tau``.
+
+    Parameters
+    ----------
+    degree : polynomial degree ``N``.
+    order : derivative order ``r`` (0 = position), in 1/s^r units after scaling.
+    tau : normalised local time in [0, 1].
+    duration : segment duration ``T`` in s.
+    """
+    k = np.arange(degree + 1)
+    falling = np.array([math.perm(int(kk), order) for kk in k], dtype=float)  # k!/(k-r)!
+    powers = np.where(k >= order, float(tau) ** np.maximum(k - order, 0), 0.0)
+    return falling * powers / duration**order
+
+
+def cost_matrix(degree: int, order: int, duration: float) -> np.ndarray:
+    """Exact Hessian of ``int_0^T (d^j p / dt^j)^2 dt`` in the normalised coefficients
+    (eq. "cost integral"), so that the integral equals ``c_tilde @ H @ c_tilde``:
+
+    .. math:: H_{kl} = T^{1-2j} \\frac{k!}{(k-j)!} \\frac{l!}{(l-j)!} \\frac{1}{k+l-2j+1},
+              \\quad k, l \\ge j.
+    """
+    n = degree + 1
+    h = np.zeros((n, n))
+    for k in range(order, n):
+        fk = math.perm(k, order)
+        for m in range(order, n):
+            h[k, m] = fk * math.perm(m, order) / (k + m - 2 * order + 1)
+    return h * duration ** (1 - 2 * order)
+
+
+def to_seconds(coeffs: np.ndarray, duration: float) -> np.ndarray:
+    """Normalised-time coefficients (last axis = power k) to monomials in seconds,
+    ``c_k = c_tilde_k / T^k``."""
+    k = np.arange(coeffs.shape[-1])
+    return coeffs / duration**k
+
+
+def from_seconds(coeffs: np.ndarray, duration: float) -> np.ndarray:
+    """Inverse of :func:`to_seconds`: ``c_tilde_k = c_k T^k``."""
+    k = np.arange(coeffs.shape[-1])
+    return coeffs * duration**k

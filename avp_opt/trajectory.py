@@ -1,0 +1,169 @@
+"""Piecewise-polynomial flat-output trajectories and the JSON exchange format.
+
+The exchange format is ``avp_opt.trajectory/1`` of conventions.md: monomial coefficients in each
+segment's local time in seconds (paper eq. "poly spline"), axes x, y, z, yaw (m, m, m, rad),
+``coeffs[axis][k]`` multiplying ``t**k``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.polynomial import polynomial as npoly
+
+from .errors import ScenarioError
+
+__all__ = ["SCHEMA", "Trajectory", "load_trajectory"]
+
+SCHEMA = "avp_opt.trajectory/1"
+AXES = ("x", "y", "z", "yaw")
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """Flat outputs ``(x, y, z, psi)`` as a polynomial spline.
+
+    Attributes
+    ----------
+    durations : (S,) segment durations, s.
+    coeffs : (S, 4, N+1) monomial coefficients in local time in seconds, ascending powers.
+    t0 : start time, s.
+    meta : the JSON's other top-level fields (vehicle, target, solver, metrics, ...).
+    """
+
+    durations: np.ndarray
+    coeffs: np.ndarray
+    t0: float = 0.0
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        d = np.asarray(self.durations, dtype=float)
+        c = np.asarray(self.coeffs, dtype=float)
+        if d.ndim != 1 or d.size == 0 or not np.all(np.isfinite(d)) or np.any(d <= 0):
+            raise ScenarioError("trajectory durations must be a non-empty list of positive numbers")
+        if c.ndim != 3 or c.shape[0] != d.size or c.shape[1] != 4 or c.shape[2] < 1:
+            raise ScenarioError(
+                f"trajectory coeffs must have shape (segments={d.size}, 4, N+1), got {c.shape}"
+            )
+        if not np.all(np.isfinite(c)):
+            raise ScenarioError("trajectory coefficients must be finite")
+        object.__setattr__(self, "durations", d)
+        object.__setattr__(self, "coeffs", c)
+
+    # -- time -----------------------------------------------------------------------------
+    @property
+    def duration(self) -> float:
+        """Total duration, s."""
+        return float(self.durations.sum())
+
+    @property
+    def breaks(self) -> np.ndarray:
+        """Segment boundaries ``t_0 .. t_f`` (absolute), s."""
+        return self.t0 + np.concatenate(([0.0], np.cumsum(self.durations)))
+
+    @property
+    def t_final(self) -> float:
+        """Touchdown time ``t_f``, s."""
+        return float(self.breaks[-1])
+
+    def _locate(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        b = self.breaks
+        idx = np.clip(np.searchsorted(b, t, side="right") - 1, 0, len(self.durations) - 1)
+        return idx, t - b[idx]
+
+    # -- evaluation -----------------------------------------------------------------------
+    def evaluate(self, t: float | np.ndarray, order: int = 0) -> np.ndarray:
+        """The ``order``-th time derivative of the flat outputs at absolute times ``t``.
+
+        Returns an array of shape ``t.shape + (4,)`` (x, y, z, yaw); times outside
+        ``[t0, t_f]`` are extrapolated from the first or last segment.
+        """
+        tt = np.asarray(t, dtype=float)
+        flat = tt.reshape(-1)
+        idx, local = self._locate(flat)
+        out = np.empty((flat.size, 4))
+        for seg in np.unique(idx):
+            mask = idx == seg
+            for axis in range(4):
+                c = (
+                    npoly.polyder(self.coeffs[seg, axis], order)
+                    if order
+                    else self.coeffs[seg, axis]
+                )
+                out[mask, axis] = npoly.polyval(local[mask], c)
+        return out.reshape(tt.shape + (4,))
+
+    def sample(self, n: int = 401) -> np.ndarray:
+        """``n`` equally spaced absolute times over ``[t0, t_f]``, s."""
+        return np.linspace(self.t0, self.t_final, n)
+
+    def segment_coeffs(self, seg: int, axis: int, order: int = 0) -> np.ndarray:
+        """Monomial coefficients (local time, s) of one axis' ``order``-th derivative."""
+        c = self.coeffs[seg, axis]
+        return npoly.polyder(c, order) if order else c.copy()
+
+    # -- file format ----------------------------------------------------------------------
+    def to_dict(self) -> dict[str, Any]:
+        """The ``avp_opt.trajectory/1`` document (``meta`` keys merged in)."""
+        doc: dict[str, Any] = {"schema": SCHEMA, "t0": float(self.t0)}
+        doc["segments"] = [
+            {"duration": float(d), "coeffs": [[float(v) for v in ax] for ax in c]}
+            for d, c in zip(self.durations, self.coeffs, strict=True)
+        ]
+        for key, value in self.meta.items():
+            if key not in doc:
+                doc[key] = value
+        return doc
+
+    def save(self, path: str | Path) -> None:
+        """Write the JSON file (schema ``avp_opt.trajectory/1``)."""
+        p = Path(path)
+        p.parent.mkdir(parents=True, exist_ok=True)
+        p.write_text(json.dumps(self.to_dict(), indent=2, allow_nan=False) + "\n", "utf-8")
+
+    @classmethod
+    def from_dict(cls, doc: Mapping[str, Any], source: str = "<dict>") -> Trajectory:
+        """Parse an ``avp_opt.trajectory/1`` document; extra keys land in ``meta``."""
+        if doc.get("schema") != SCHEMA:
+            raise ScenarioError(f"{source}: schema must be '{SCHEMA}', got {doc.get('schema')!r}")
+        required = ("t0", "segments", "vehicle", "target", "solver", "metrics")
+        missing = [k for k in required if k not in doc]
+        if missing:
+            raise ScenarioError(f"{source}: missing required keys {missing}")
+        try:
+            segs = doc["segments"]
+            durations = [float(s["duration"]) for s in segs]
+            width = max(len(ax) for s in segs for ax in s["coeffs"])
+            coeffs = np.zeros((len(segs), 4, width))
+            for i, s in enumerate(segs):
+                if len(s["coeffs"]) != 4:
+                    raise ScenarioError(f"{source}: segment {i} must have 4 axes (x, y, z, yaw)")
+                for a, ax in enumerate(s["coeffs"]):
+                    coeffs[i, a, : len(ax)] = [float(v) for v in ax]
+            t0 = float(doc["t0"])
+        except (KeyError, TypeError, ValueError) as e:
+            raise ScenarioError(f"{source}: malformed segments: {e}") from e
+        if not math.isfinite(t0):
+            raise ScenarioError(f"{source}: t0 must be finite")
+        meta = {k: v for k, v in doc.items() if k not in ("schema", "t0", "segments")}
+        return cls(durations=np.array(durations), coeffs=coeffs, t0=t0, meta=meta)
+
+
+def load_trajectory(path: str | Path) -> Trajectory:
+    """Read an ``avp_opt.trajectory/1`` JSON file."""
+    p = Path(path)
+    try:
+        doc = json.loads(p.read_text("utf-8"))
+    except FileNotFoundError as e:
+        raise ScenarioError(f"trajectory file not found: {p}") from e
+    except (OSError, json.JSONDecodeError) as e:
+        raise ScenarioError(f"{p} is not a readable JSON trajectory: {e}") from e
+    if not isinstance(doc, dict):
+        raise ScenarioError(f"{p}: a trajectory document must be a JSON object")
+    return Trajectory.from_dict(doc, source=str(p))

@@ -1,0 +1,131 @@
+"""QP backends behind one interface, looked up by name.
+
+>>> from avp_opt.solvers import solve_qp, available_backends
+>>> sorted(available_backends())  # doctest: +SKIP
+['cvxpy', 'osqp', 'proxsuite']
+
+A backend is imported only when first used; an unknown name or a missing package raises
+:class:`~avp_opt.errors.SolverNotFound` saying what to install. OSQP and ProxSuite receive the
+equality-eliminated, whitened problem (:mod:`avp_opt.formulations.reduce`); CVXPY, the reference,
+receives the full problem.
+"""
+
+from __future__ import annotations
+
+import importlib
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+
+from ..errors import SolverNotFound
+from ..formulations.qp import QPData
+from ..formulations.reduce import eliminate_equalities
+from .base import Solution, SolverOptions, SolveStatus
+
+__all__ = [
+    "Backend",
+    "BACKENDS",
+    "Solution",
+    "SolveStatus",
+    "SolverOptions",
+    "available_backends",
+    "get_backend",
+    "solve_qp",
+]
+
+
+@dataclass(frozen=True)
+class Backend:
+    """Registry entry: where the backend lives and how it wants the problem."""
+
+    name: str
+    module: str
+    package: str
+    eliminate_equalities: bool
+    description: str
+    accurate: SolverOptions
+    """Options the planner uses by default: tighter than the backend's own defaults (OSQP's
+    1e-3 leaves ~1e-3 relative error in the coefficients), so that backends agree to 1e-4."""
+
+
+BACKENDS: dict[str, Backend] = {
+    b.name: b
+    for b in (
+        Backend(
+            "osqp",
+            "osqp_backend",
+            "osqp",
+            True,
+            "OSQP, operator splitting (ADMM)",
+            SolverOptions(eps_abs=1e-8, eps_rel=1e-8, polish=True, max_iter=20000),
+        ),
+        Backend(
+            "proxsuite",
+            "proxsuite_backend",
+            "proxsuite",
+            True,
+            "ProxQP, dense proximal augmented Lagrangian",
+            SolverOptions(eps_abs=1e-9, max_iter=10000, check_duality_gap=True),
+        ),
+        Backend(
+            "cvxpy",
+            "cvxpy_backend",
+            "cvxpy",
+            False,
+            "CVXPY model solved by Clarabel (reference)",
+            SolverOptions(eps_abs=1e-9, eps_rel=1e-9),
+        ),
+    )
+}
+
+
+def get_backend(name: str) -> tuple[Backend, Callable[[QPData, SolverOptions], Solution]]:
+    """The registry entry and solve function of backend ``name``."""
+    entry = BACKENDS.get(name)
+    if entry is None:
+        raise SolverNotFound(
+            f"unknown solver '{name}'; choose one of: " + ", ".join(sorted(BACKENDS))
+        )
+    try:
+        module = importlib.import_module(f"{__name__}.{entry.module}")
+    except ImportError as e:
+        raise SolverNotFound(
+            f"solver '{name}' needs the Python package '{entry.package}': "
+            f"pip install {entry.package} ({e})"
+        ) from e
+    return entry, module.solve
+
+
+def available_backends() -> list[str]:
+    """Names of the backends whose packages import."""
+    names = []
+    for name in BACKENDS:
+        try:
+            get_backend(name)
+        except SolverNotFound:
+            continue
+        names.append(name)
+    return names
+
+
+def solve_qp(qp: QPData, solver: str = "osqp", options: SolverOptions | None = None) -> Solution:
+    """Solve ``qp`` with backend ``solver``; the answer is always in the full variables of ``qp``
+    (primal and one dual per row), whatever the backend saw. ``options=None`` uses the backend's
+    :attr:`Backend.accurate` options; pass ``SolverOptions()`` for the backend's own defaults."""
+    entry, fn = get_backend(solver)
+    opts = entry.accurate if options is None else options
+    if not entry.eliminate_equalities:
+        return fn(qp, opts)
+    t0 = time.perf_counter()
+    red = eliminate_equalities(qp)
+    t_reduce = time.perf_counter() - t0
+    sol = fn(red.reduced, opts)
+    z, y = red.recover(sol.x, sol.y)
+    return replace(
+        sol,
+        x=z,
+        y=y,
+        objective=qp.objective(z),
+        setup_time_s=sol.setup_time_s + t_reduce,
+        extra={**sol.extra, "reduce_time_s": t_reduce},
+    )

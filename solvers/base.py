@@ -1,0 +1,72 @@
+"""What every QP backend returns: one status enum and one :class:`Solution`."""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..formulations.kkt import KKTResiduals, kkt_residuals
+from ..formulations.qp import QPData
+
+__all__ = ["SolveStatus", "Solution", "SolverOptions"]
+
+
+class SolveStatus(enum.Enum):
+    """Backend-independent outcome. Native codes map here; unknown ones map to ``ERROR``."""
+
+    SOLVED = "solved"
+    SOLVED_INACCURATE = "solved_inaccurate"
+    PRIMAL_INFEASIBLE = "primal_infeasible"
+    DUAL_INFEASIBLE = "dual_infeasible"
+    MAX_ITER = "max_iter_reached"
+    TIME_LIMIT = "time_limit_reached"
+    ERROR = "error"
+
+    @property
+    def ok(self) -> bool:
+        """True only for a converged, accurate answer."""
+        return self is SolveStatus.SOLVED
+
+
+@dataclass(frozen=True)
+class SolverOptions:
+    """Options common to the backends; ``None`` keeps the backend's own default.
+
+    ``eps_abs``/``eps_rel`` are the absolute and relative stopping tolerances (dimensionless, in
+    the units of the QP), ``max_iter`` the iteration limit, ``polish`` OSQP's solution polishing,
+    ``check_duality_gap`` ProxQP's duality-gap stopping test (off by default in ProxQP; without it
+    ProxQP can stop 0.2 % above the optimum with a wrong active set on this problem).
+    """
+
+    eps_abs: float | None = None
+    eps_rel: float | None = None
+    max_iter: int | None = None
+    polish: bool | None = None
+    check_duality_gap: bool | None = None
+    verbose: bool = False
+
+
+@dataclass(frozen=True)
+class Solution:
+    """A backend's answer to a :class:`~avp_opt.formulations.qp.QPData`.
+
+    ``x`` is the primal, ``y`` the duals in the OSQP sign convention (one per row of ``A``;
+    ``y > 0`` on an active upper bound), times in seconds.
+    """
+
+    status: SolveStatus
+    x: np.ndarray
+    y: np.ndarray
+    solver: str
+    native_status: str
+    iterations: int
+    setup_time_s: float
+    solve_time_s: float
+    objective: float
+    extra: dict[str, float] = field(default_factory=dict)
+
+    def kkt_residuals(self, qp: QPData) -> KKTResiduals:
+        """KKT residuals of this answer for ``qp`` (computed from the data, not the solver)."""
+        return kkt_residuals(qp, self.x, self.y)

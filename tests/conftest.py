@@ -1,0 +1,50 @@
+"""Shared fixtures: the paper's scenarios, the backends and their tolerances (one place)."""
+
+from __future__ import annotations
+
+import functools
+
+import pytest
+
+from avp_opt.planner import PlanResult, plan
+from avp_opt.scenario import Scenario, scenario_from_flags
+
+BACKENDS = ("osqp", "proxsuite", "cvxpy")
+
+# Per-backend tolerances of the checks in tests (with the planner's accurate options).
+TOL = {
+    "osqp": {"equality": 1e-7, "window": 1e-6},
+    "proxsuite": {"equality": 1e-7, "window": 1e-6},
+    "cvxpy": {"equality": 1e-7, "window": 1e-6},
+}
+
+# The issue's "must show" list: 90-degree pad at 1.5, 3.5, 7.5 m; 60 and 30 degrees; 2 m lateral.
+CASES = {
+    "wall_1.5m": dict(distance=1.5, incline_deg=90.0),
+    "wall_3.5m": dict(distance=3.5, incline_deg=90.0),
+    "wall_7.5m": dict(distance=7.5, incline_deg=90.0),
+    "incline_60": dict(distance=3.5, incline_deg=60.0),
+    "incline_30": dict(distance=3.5, incline_deg=30.0),
+    "wall_lateral_2m": dict(distance=3.5, incline_deg=90.0, lateral=2.0),
+}
+
+
+@functools.cache
+def case_scenario(name: str) -> Scenario:
+    return scenario_from_flags(**CASES[name])
+
+
+@functools.cache
+def planned(name: str, backend: str) -> PlanResult:
+    """Plans are cached across tests: each (case, backend) is solved once per session."""
+    return plan(case_scenario(name), backend)
+
+
+@pytest.fixture(params=BACKENDS)
+def backend(request: pytest.FixtureRequest) -> str:
+    return str(request.param)
+
+
+@pytest.fixture(params=sorted(CASES))
+def case(request: pytest.FixtureRequest) -> str:
+    return str(request.param)

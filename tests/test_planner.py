@@ -1,0 +1,179 @@
+"""The one-shot planner on the paper's cases: every claimed constraint, checked independently."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from avp_opt import InfeasibleError
+from avp_opt.formulations.qp import attitude_window, build_perching_qp, window_times
+from avp_opt.planner import initial_duration, plan
+from avp_opt.scenario import G, PlannerSettings, Vehicle
+from avp_opt.solvers import SolverOptions, solve_qp
+
+from conftest import BACKENDS, TOL, case_scenario, planned
+
+
+def _close(a: np.ndarray, b: np.ndarray, tol: float) -> bool:
+    return bool(np.all(np.abs(np.asarray(a) - np.asarray(b)) <= tol * (1.0 + np.abs(b))))
+
+
+def test_start_state_continuity_and_touchdown(case: str, backend: str) -> None:
+    r = planned(case, backend)
+    s = case_scenario(case)
+    traj = r.trajectory
+    tol = TOL[backend]["equality"]
+    start = np.array(
+        [s.start.position, s.start.velocity, s.start.acceleration, s.start.jerk, s.start.snap]
+    )
+    for order in range(5):
+        assert _close(traj.evaluate(traj.t0, order)[:3], start[order], tol), order
+    assert traj.evaluate(traj.t0, 0)[3] == pytest.approx(math.radians(s.start.yaw_deg), abs=tol)
+    # Continuity up to snap: evaluate each side's own polynomial at the break.
+    for i in range(len(traj.durations) - 1):
+        for order in range(5):
+            left = [
+                np.polynomial.polynomial.polyval(
+                    traj.durations[i], traj.segment_coeffs(i, a, order)
+                )
+                for a in range(4)
+            ]
+            right = [traj.segment_coeffs(i + 1, a, order)[0] for a in range(4)]
+            assert _close(np.array(left), np.array(right), 10 * tol), (i, order)
+    tf = traj.t_final
+    assert _close(traj.evaluate(tf, 0)[:3], np.array(s.target.position), tol)
+    pad = s.pad
+    v = traj.evaluate(tf, 1)[:3]
+    assert -v @ pad.normal == pytest.approx(s.perch.v_in, abs=1e-6)
+    assert v @ pad.upslope == pytest.approx(s.perch.v_slope, abs=1e-6)
+    b3 = traj.evaluate(tf, 2)[:3] + np.array([0.0, 0.0, G])
+    angle = math.degrees(math.acos(np.clip(b3 @ pad.normal / np.linalg.norm(b3), -1, 1)))
+    assert angle < 0.5
+    assert r.metrics.touchdown_b3_error_deg < 0.5
+    b2_des = np.array([-math.sin(traj.evaluate(tf, 0)[3]), math.cos(traj.evaluate(tf, 0)[3]), 0.0])
+    assert np.allclose(b2_des, pad.lateral, atol=1e-6)
+
+
+def test_attitude_window_holds_at_its_samples(case: str, backend: str) -> None:
+    r = planned(case, backend)
+    s = case_scenario(case)
+    lo, hi = attitude_window(s)
+    t = window_times(s, r.trajectory.duration)
+    assert t.size == 15
+    acc = r.trajectory.evaluate(t, 2)[:, :3]
+    tol = TOL[backend]["window"]
+    assert np.all(acc >= lo - tol) and np.all(acc <= hi + tol)
+    # The reported attitude angle in the window is the dense maximum.
+    assert 0.0 <= r.metrics.window_b3_max_deg < 10.0
+
+
+def test_thrust_limits_hold_on_a_dense_grid(case: str, backend: str) -> None:
+    r = planned(case, backend)
+    s = case_scenario(case)
+    t = r.trajectory.sample(20001)
+    acc = r.trajectory.evaluate(t, 2)[:, :3]
+    thrust = s.vehicle.mass * np.linalg.norm(acc + np.array([0.0, 0.0, G]), axis=1)
+    assert thrust.max() < s.vehicle.thrust_max
+    assert thrust.min() > s.vehicle.thrust_min
+    assert all(c.satisfied for c in r.thrust_checks)
+
+
+def test_backends_agree(case: str) -> None:
+    ref = planned(case, "cvxpy")
+    for backend in ("osqp", "proxsuite"):
+        r = planned(case, backend)
+        assert np.array_equal(r.qp.durations, ref.qp.durations)
+        rel = np.linalg.norm(r.solution.x - ref.solution.x) / np.linalg.norm(ref.solution.x)
+        assert rel < 1e-4, (backend, rel)
+        assert r.solution.objective == pytest.approx(ref.solution.objective, rel=1e-5)
+
+
+@pytest.mark.parametrize("backend", ["osqp", "proxsuite"])
+def test_first_order_backends_reach_their_default_tolerances(case: str, backend: str) -> None:
+    s = case_scenario(case)
+    pqp = build_perching_qp(s, np.full(2, initial_duration(s) / 2))
+    sol = solve_qp(pqp.data, backend, SolverOptions())
+    assert sol.status.ok, sol.native_status
+    assert sol.iterations < 1000
+
+
+def test_kkt_residuals_small_for_every_backend(case: str, backend: str) -> None:
+    r = planned(case, backend)
+    k = r.solution.kkt_residuals(r.qp.data)
+    scale = float(np.abs(r.qp.data.P @ r.solution.x).max())
+    assert k.primal < 1e-6
+    assert k.stationarity < 1e-6 * scale
+    assert k.complementarity < 1e-6 * scale
+
+
+def test_time_extension_repairs_a_short_guess() -> None:
+    # 7.5 m wall with a 1.5 s guess: the peak thrust (about 7.6 N) exceeds thrust_max = 7 N.
+    s = case_scenario("wall_7.5m").replace(planner=PlannerSettings(duration=1.5))
+    short = plan(s.replace(vehicle=Vehicle(thrust_max=50.0)))
+    assert short.metrics.thrust_max_N > 7.0 and short.extensions == 0
+    r = plan(s)
+    assert r.extensions >= 1
+    assert r.trajectory.duration == pytest.approx(1.5 + 2 * 0.1 * r.extensions)
+    t = r.trajectory.sample(20001)
+    thrust = s.vehicle.mass * np.linalg.norm(r.trajectory.evaluate(t, 2)[:, :3] + [0, 0, G], axis=1)
+    assert thrust.max() < s.vehicle.thrust_max
+
+
+def test_longer_is_not_always_gentler() -> None:
+    # With v_slope = -2 m/s imposed, the 3.5 m wall needs MORE peak thrust when given more time
+    # (the path climbs higher to come down at 2 m/s); time extension then cannot help, and the
+    # planner must say so instead of returning a violating trajectory.
+    s = case_scenario("wall_3.5m")
+    base = plan(s)
+    tight = base.metrics.thrust_max_N * 0.95
+    with pytest.raises(InfeasibleError, match="still violated after 10 time extensions"):
+        plan(s.replace(vehicle=Vehicle(thrust_max=tight)))
+
+
+def test_bound_still_violated_raises_with_figures() -> None:
+    s = case_scenario("wall_3.5m")
+    s2 = s.replace(
+        vehicle=Vehicle(thrust_max=3.0),
+        planner=PlannerSettings(max_extensions=0),
+    )
+    with pytest.raises(InfeasibleError, match="thrust_max 3 N") as e:
+        plan(s2)
+    assert e.value.details["thrust_max_N"] > 3.0
+
+
+def test_motors_too_weak_to_hover() -> None:
+    s = case_scenario("wall_3.5m").replace(vehicle=Vehicle(thrust_max=2.0))
+    with pytest.raises(InfeasibleError, match="too weak to hover"):
+        plan(s)
+
+
+def test_free_impact_velocities_and_jerk_cost() -> None:
+    from avp_opt.scenario import Perch
+
+    s = case_scenario("wall_3.5m")
+    free = s.replace(perch=Perch(v_in=None, v_slope=None))
+    r_free, r_fixed = plan(free), planned("wall_3.5m", "osqp")
+    # Removing equality constraints can only lower the optimal cost on the same time allocation.
+    assert np.array_equal(r_free.qp.durations, r_fixed.qp.durations)
+    assert r_free.solution.objective <= r_fixed.solution.objective * (1 + 1e-9)
+    jerk = s.replace(planner=PlannerSettings(cost_derivative=3))
+    assert plan(jerk).metrics.touchdown_b3_error_deg < 0.5
+
+
+@pytest.mark.parametrize("segments,degree", [(1, 9), (3, 9), (2, 7), (4, 11)])
+def test_other_spline_shapes(segments: int, degree: int) -> None:
+    s = case_scenario("wall_3.5m").replace(
+        planner=PlannerSettings(segments=segments, degree=degree)
+    )
+    r = plan(s)
+    assert len(r.trajectory.durations) == segments
+    assert r.trajectory.coeffs.shape[2] == degree + 1
+    assert r.metrics.touchdown_position_error_m < 1e-6
+
+
+def test_backend_list_is_complete() -> None:
+    from avp_opt.solvers import available_backends
+
+    assert set(BACKENDS) <= set(available_backends())
