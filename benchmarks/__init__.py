@@ -1,0 +1,1 @@
+"""Benchmarks and studies (run as ``python -m benchmarks.NAME``; each has ``--quick``)."""
