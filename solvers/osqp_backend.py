@@ -12,15 +12,16 @@ from .base import Solution, SolverOptions, SolveStatus
 
 __all__ = ["solve"]
 
+# OSQP's own status strings (identical in the C library and every 1.x Python wrapper).
 _STATUS = {
-    "OSQP_SOLVED": SolveStatus.SOLVED,
-    "OSQP_SOLVED_INACCURATE": SolveStatus.SOLVED_INACCURATE,
-    "OSQP_PRIMAL_INFEASIBLE": SolveStatus.PRIMAL_INFEASIBLE,
-    "OSQP_PRIMAL_INFEASIBLE_INACCURATE": SolveStatus.PRIMAL_INFEASIBLE,
-    "OSQP_DUAL_INFEASIBLE": SolveStatus.DUAL_INFEASIBLE,
-    "OSQP_DUAL_INFEASIBLE_INACCURATE": SolveStatus.DUAL_INFEASIBLE,
-    "OSQP_MAX_ITER_REACHED": SolveStatus.MAX_ITER,
-    "OSQP_TIME_LIMIT_REACHED": SolveStatus.TIME_LIMIT,
+    "solved": SolveStatus.SOLVED,
+    "solved inaccurate": SolveStatus.SOLVED_INACCURATE,
+    "primal infeasible": SolveStatus.PRIMAL_INFEASIBLE,
+    "primal infeasible inaccurate": SolveStatus.PRIMAL_INFEASIBLE,
+    "dual infeasible": SolveStatus.DUAL_INFEASIBLE,
+    "dual infeasible inaccurate": SolveStatus.DUAL_INFEASIBLE,
+    "maximum iterations reached": SolveStatus.MAX_ITER,
+    "run time limit reached": SolveStatus.TIME_LIMIT,
 }
 
 
@@ -42,11 +43,8 @@ def solve(qp: QPData, options: SolverOptions) -> Solution:
     t1 = time.perf_counter()
     res = solver.solve(raise_error=False)
     t2 = time.perf_counter()
-    try:
-        native = osqp.SolverStatus(int(res.info.status_val)).name
-    except (ValueError, AttributeError):
-        native = str(res.info.status)
-    status = _STATUS.get(native, SolveStatus.ERROR)
+    native = str(res.info.status)
+    status = _STATUS.get(native.strip().lower(), SolveStatus.ERROR)
     x = np.asarray(res.x, dtype=float)
     y = np.asarray(res.y, dtype=float)
     if status is SolveStatus.SOLVED and not (np.all(np.isfinite(x)) and np.all(np.isfinite(y))):
