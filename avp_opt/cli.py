@@ -13,7 +13,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from . import __version__
-from .errors import EXIT_CODES, AvpError
+from .errors import EXIT_CODES, AvpError, ScenarioError
 from .scenario import Perch, PlannerSettings, Scenario, load_scenario, scenario_from_flags
 
 __all__ = ["main", "build_parser"]
@@ -98,7 +98,7 @@ def _scenario_from_args(args: argparse.Namespace) -> Scenario:
     flags = {k: getattr(args, k) for k in _FLAG_TARGET if getattr(args, k) is not None}
     if args.scenario is not None:
         if flags:
-            raise _UsageError(
+            raise ScenarioError(
                 "give either --scenario or the placement flags "
                 f"({', '.join('--' + k for k in flags)}), not both"
             )
@@ -133,10 +133,6 @@ def _scenario_from_args(args: argparse.Namespace) -> Scenario:
     return scenario.replace(perch=perch, planner=planner)
 
 
-class _UsageError(AvpError):
-    pass
-
-
 def _cmd_plan(args: argparse.Namespace) -> int:
     from .planner import plan, summary
 
@@ -167,7 +163,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(args.func(args))
     except AvpError as e:
-        code = 2 if isinstance(e, _UsageError) else _exit_code(e)
+        code = _exit_code(e)
         print(f"avp-opt: error: {e}", file=sys.stderr)
         return code
     except OSError as e:

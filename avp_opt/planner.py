@@ -34,8 +34,9 @@ log = logging.getLogger(__name__)
 A_REF = 4.3
 """Reference acceleration of the duration guess, m/s^2 (gives 1.8 s for the 3.5 m case)."""
 
-EQUALITY_TOL = 1e-6
-"""Largest equality-row residual accepted from a backend, in the row's units (m, m/s, ...)."""
+ROW_TOL = 1e-6
+"""Largest violation of any QP row accepted from a backend, relative to ``1 + |bound|`` in the
+row's units (m, m/s, m/s^2, ...). Every answer is re-checked against every row."""
 
 
 @dataclass(frozen=True)
@@ -98,12 +99,14 @@ def _checked_solution(pqp: PerchingQP, solver: str, options: SolverOptions | Non
             f"{sol.iterations} iterations (try --solver proxsuite or cvxpy)"
         )
     data = pqp.data
-    eq = data.equality_mask
-    resid = np.abs(data.A @ sol.x - data.l)[eq]
-    if resid.size and float(resid.max()) > EQUALITY_TOL:
-        worst = data.labels[int(np.flatnonzero(eq)[np.argmax(resid)])]
+    Az = data.A @ sol.x
+    excess = np.maximum(data.l - Az, 0.0) + np.maximum(Az - data.u, 0.0)
+    scale = 1.0 + np.minimum(np.abs(data.l), np.abs(data.u))
+    rel = excess / scale
+    if rel.size and float(rel.max()) > ROW_TOL:
+        k = int(np.argmax(rel))
         raise SolverError(
-            f"{solver} returned a solution violating '{worst}' by {resid.max():.3g}; "
+            f"{solver} returned a solution violating '{data.labels[k]}' by {excess[k]:.3g}; "
             "refusing to return it"
         )
     return sol

@@ -10,7 +10,7 @@ import numpy as np
 from ..formulations.kkt import KKTResiduals, kkt_residuals
 from ..formulations.qp import QPData
 
-__all__ = ["SolveStatus", "Solution", "SolverOptions"]
+__all__ = ["SolveStatus", "Solution", "SolverOptions", "make_solution"]
 
 
 class SolveStatus(enum.Enum):
@@ -70,3 +70,37 @@ class Solution:
     def kkt_residuals(self, qp: QPData) -> KKTResiduals:
         """KKT residuals of this answer for ``qp`` (computed from the data, not the solver)."""
         return kkt_residuals(qp, self.x, self.y)
+
+
+def make_solution(
+    qp: QPData,
+    status: SolveStatus,
+    x: np.ndarray,
+    y: np.ndarray,
+    *,
+    solver: str,
+    native_status: str,
+    iterations: int,
+    setup_time_s: float,
+    solve_time_s: float,
+    extra: dict[str, float] | None = None,
+) -> Solution:
+    """Build a backend's :class:`Solution`: a "solved" answer with a non-finite primal or dual is
+    downgraded to ``ERROR``, and the objective is evaluated on ``qp`` (NaN without a primal)."""
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
+    finite_x = bool(np.all(np.isfinite(x)))
+    if status is SolveStatus.SOLVED and not (finite_x and np.all(np.isfinite(y))):
+        status = SolveStatus.ERROR
+    return Solution(
+        status=status,
+        x=x,
+        y=y,
+        solver=solver,
+        native_status=native_status,
+        iterations=int(iterations),
+        setup_time_s=setup_time_s,
+        solve_time_s=solve_time_s,
+        objective=qp.objective(x) if finite_x else float("nan"),
+        extra=dict(extra or {}),
+    )

@@ -15,7 +15,7 @@ import cvxpy as cp
 import numpy as np
 
 from ..formulations.qp import QPData
-from .base import Solution, SolverOptions, SolveStatus
+from .base import Solution, SolverOptions, SolveStatus, make_solution
 
 __all__ = ["solve"]
 
@@ -77,16 +77,16 @@ def solve(qp: QPData, options: SolverOptions) -> Solution:
     if lo.size:
         y[lo] -= _dual(cons[k], lo.size)
     stats = problem.solver_stats
-    return Solution(
-        status=status,
-        x=x,
-        y=y,
+    return make_solution(
+        qp,
+        status,
+        x,
+        y,
         solver="cvxpy",
         native_status=native,
         iterations=int(stats.num_iters or 0) if stats is not None else 0,
         setup_time_s=t1 - t0,
         solve_time_s=t2 - t1,
-        objective=qp.objective(x) if np.all(np.isfinite(x)) else float("nan"),
         extra={"clarabel_solve_time_s": float(stats.solve_time or 0.0) if stats else 0.0},
     )
 

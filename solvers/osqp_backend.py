@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import time
 
-import numpy as np
 import osqp
 
 from ..formulations.qp import QPData
-from .base import Solution, SolverOptions, SolveStatus
+from .base import Solution, SolverOptions, SolveStatus, make_solution
 
 __all__ = ["solve"]
 
@@ -45,20 +44,15 @@ def solve(qp: QPData, options: SolverOptions) -> Solution:
     t2 = time.perf_counter()
     native = str(res.info.status)
     status = _STATUS.get(native.strip().lower(), SolveStatus.ERROR)
-    x = np.asarray(res.x, dtype=float)
-    y = np.asarray(res.y, dtype=float)
-    if status is SolveStatus.SOLVED and not (np.all(np.isfinite(x)) and np.all(np.isfinite(y))):
-        status = SolveStatus.ERROR
-    objective = qp.objective(x) if np.all(np.isfinite(x)) else float("nan")
-    return Solution(
-        status=status,
-        x=x,
-        y=y,
+    return make_solution(
+        qp,
+        status,
+        res.x,
+        res.y,
         solver="osqp",
         native_status=native,
-        iterations=int(res.info.iter),
+        iterations=res.info.iter,
         setup_time_s=t1 - t0,
         solve_time_s=t2 - t1,
-        objective=objective,
         extra={"polished": float(getattr(res.info, "status_polish", 0))},
     )

@@ -8,7 +8,7 @@ import numpy as np
 from proxsuite import proxqp
 
 from ..formulations.qp import QPData
-from .base import Solution, SolverOptions, SolveStatus
+from .base import Solution, SolverOptions, SolveStatus, make_solution
 
 __all__ = ["solve"]
 
@@ -56,23 +56,19 @@ def solve(qp: QPData, options: SolverOptions) -> Solution:
     res = solver.results
     native = str(res.info.status).split(".")[-1]
     status = _STATUS.get(native, SolveStatus.ERROR)
-    x = np.asarray(res.x, dtype=float)
     y = np.zeros(qp.m)
     if n_eq:
         y[eq] = res.y
     if n_in:
         y[~eq] = res.z
-    if status is SolveStatus.SOLVED and not (np.all(np.isfinite(x)) and np.all(np.isfinite(y))):
-        status = SolveStatus.ERROR
-    objective = qp.objective(x) if np.all(np.isfinite(x)) else float("nan")
-    return Solution(
-        status=status,
-        x=x,
-        y=y,
+    return make_solution(
+        qp,
+        status,
+        res.x,
+        y,
         solver="proxsuite",
         native_status=native,
-        iterations=int(res.info.iter),
+        iterations=res.info.iter,
         setup_time_s=t1 - t0,
         solve_time_s=t2 - t1,
-        objective=objective,
     )

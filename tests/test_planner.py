@@ -177,3 +177,30 @@ def test_backend_list_is_complete() -> None:
     from avp_opt.solvers import available_backends
 
     assert set(BACKENDS) <= set(available_backends())
+
+
+def test_planner_refuses_a_backend_answer_that_violates_a_row(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    import dataclasses
+
+    import avp_opt.planner as planner
+    from avp_opt import SolverError
+
+    real = planner.solve_qp
+
+    from scipy.linalg import null_space
+
+    def sloppy(qp, solver, options):
+        """A "solved" answer moved off an attitude-window bound, every equality still exact."""
+        sol = real(qp, solver, options)
+        row = qp.labels.index("attitude_window:0.x")
+        a = qp.A.getrow(row).toarray().ravel()
+        N = null_space(qp.A.toarray()[qp.equality_mask])
+        d = N @ (N.T @ a)
+        x = sol.x + (qp.u[row] + 1e-3 - a @ sol.x) / (a @ d) * d
+        return dataclasses.replace(sol, x=x)
+
+    monkeypatch.setattr(planner, "solve_qp", sloppy)
+    with pytest.raises(SolverError, match="attitude_window"):
+        plan(case_scenario("wall_3.5m"))
