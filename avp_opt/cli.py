@@ -83,7 +83,22 @@ def build_parser() -> argparse.ArgumentParser:
         "--fov",
         action=argparse.BooleanOptionalAction,
         default=None,
-        help="impose the field-of-view constraint (accepted; arrives with the models issue)",
+        help="impose the linearised field-of-view constraint (default on)",
+    )
+    p.add_argument("--fov-points", type=int, help="number n_p of FoV points (default 8)")
+    p.add_argument(
+        "--fov-passes", type=int, help="sequential FoV re-linearisations K (default 1, the paper)"
+    )
+    p.add_argument(
+        "--fov-policy",
+        choices=("progressive", "strict"),
+        help="strict: h_lin >= 0 at every point (the paper); progressive (default): points out "
+        "of view must improve by half of what the trust region allows",
+    )
+    p.add_argument(
+        "--fov-fallback",
+        choices=("drop-conflicting", "drop-all"),
+        help="when FoV rows are infeasible: drop the conflicting points (default) or all (paper)",
     )
     p.add_argument("--out", type=Path, required=True, help="output trajectory JSON file")
     p.add_argument("--plot", type=Path, help="also draw the path and thrust to this PNG")
@@ -125,6 +140,10 @@ def _scenario_from_args(args: argparse.Namespace) -> Scenario:
             ("cost_derivative", "cost_derivative"),
             ("solver", "solver"),
             ("fov", "fov"),
+            ("fov_points", "fov_points"),
+            ("fov_passes", "fov_passes"),
+            ("fov_policy", "fov_policy"),
+            ("fov_fallback", "fov_fallback"),
         )
         if getattr(args, attr) is not None
     }

@@ -3,9 +3,11 @@
 The loop of paper section "Perching Actuator Constraints":
 
 1. allocate time (:func:`initial_duration`, equal segments);
-2. build the QP (:func:`avp_opt.formulations.qp.build_perching_qp`) and solve it;
+2. build the QP (:func:`avp_opt.formulations.qp.build_perching_qp`) and solve it, with the FoV
+   step of :mod:`avp_opt.fov_planning` when ``planner.fov`` is on;
 3. check ``tau_min < tau(t) < tau_max`` exactly on every segment (Algorithm "GBC",
-   :mod:`avp_opt.thrust_bounds`);
+   :mod:`avp_opt.thrust_bounds`), and the vehicle's optional limits on thrust rate, body rate,
+   angular acceleration and moments (:mod:`avp_opt.dynamic_bounds`, appendix bounds);
 4. if a bound fails, add ``planner.extension_s`` to every segment and go to 2, at most
    ``planner.max_extensions`` times; then raise :class:`InfeasibleError` naming the bound.
 """
@@ -19,8 +21,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .dynamic_bounds import DynamicCheck, DynamicLimits, check_dynamics
 from .errors import InfeasibleError, SolverError
-from .formulations.qp import PerchingQP, build_perching_qp
+from .formulations.elastic import conflicting_groups
+from .formulations.kkt import KKTResiduals
+from .formulations.qp import PerchingQP
+from .fov_planning import FovReport, plan_with_fov
 from .metrics import TrajectoryMetrics, compute_metrics
 from .scenario import G, Scenario
 from .solvers import Solution, SolverOptions, SolveStatus, solve_qp
@@ -47,10 +53,18 @@ class PlanResult:
     solution: Solution
     qp: PerchingQP
     thrust_checks: tuple[ThrustCheck, ...]
+    dynamic_checks: tuple[DynamicCheck, ...]
     extensions: int
     build_time_s: float
+    """Planning time of the successful attempt outside the final QP solve (QP builds, FoV passes,
+    fallback analysis, bound checks excluded), s."""
     metrics: TrajectoryMetrics
-    fov_imposed: bool
+    fov: FovReport
+
+    @property
+    def kkt(self) -> KKTResiduals:
+        """KKT residuals of the final QP answer, from the QP data alone."""
+        return self.solution.kkt_residuals(self.qp.data)
 
 
 def initial_duration(scenario: Scenario) -> float:
@@ -85,19 +99,28 @@ def _precheck(scenario: Scenario) -> None:
         )
 
 
-def _checked_solution(pqp: PerchingQP, solver: str, options: SolverOptions | None) -> Solution:
-    sol = solve_qp(pqp.data, solver, options)
-    if sol.status is SolveStatus.PRIMAL_INFEASIBLE:
-        raise InfeasibleError(
-            f"the perching QP is infeasible ({solver}: {sol.native_status}): the touchdown, "
-            "impact-velocity and attitude-window constraints cannot hold together",
-            {"solver": solver, "status": sol.status.value},
-        )
+_RETRY = (SolveStatus.MAX_ITER, SolveStatus.SOLVED_INACCURATE, SolveStatus.TIME_LIMIT)
+
+
+def _solve_checked(
+    pqp: PerchingQP, chain: tuple[str, ...], options: SolverOptions | None
+) -> Solution:
+    """Solve with the first backend of ``chain``, falling back along it (field ``fallback`` of
+    :class:`~avp_opt.scenario.PlannerSettings`), and re-check a solved answer against every row.
+    A final status other than solved is returned, not raised: the caller decides (the FoV step
+    asks the elastic LP, the planner raises)."""
+    sol = solve_qp(pqp.data, chain[0], options)
+    for backend in chain[1:]:
+        if sol.status not in (*_RETRY, SolveStatus.PRIMAL_INFEASIBLE, SolveStatus.ERROR):
+            break
+        log.info("%s: %s; trying %s", sol.solver, sol.status.value, backend)
+        second = solve_qp(pqp.data, backend)
+        if second.status.ok or sol.status is not SolveStatus.PRIMAL_INFEASIBLE:
+            sol = second
+        else:
+            break  # both say infeasible
     if not sol.status.ok:
-        raise SolverError(
-            f"{solver} did not solve the perching QP: {sol.native_status} after "
-            f"{sol.iterations} iterations (try --solver proxsuite or cvxpy)"
-        )
+        return sol
     data = pqp.data
     Az = data.A @ sol.x
     excess = np.maximum(data.l - Az, 0.0) + np.maximum(Az - data.u, 0.0)
@@ -106,14 +129,25 @@ def _checked_solution(pqp: PerchingQP, solver: str, options: SolverOptions | Non
     if rel.size and float(rel.max()) > ROW_TOL:
         k = int(np.argmax(rel))
         raise SolverError(
-            f"{solver} returned a solution violating '{data.labels[k]}' by {excess[k]:.3g}; "
+            f"{sol.solver} returned a solution violating '{data.labels[k]}' by {excess[k]:.3g}; "
             "refusing to return it"
         )
     return sol
 
 
+def _infeasible(pqp: PerchingQP, solver: str, sol: Solution) -> InfeasibleError:
+    elastic = conflicting_groups(pqp.data)
+    return InfeasibleError(
+        f"the perching QP is infeasible ({solver}: {sol.native_status}): {elastic.describe()}",
+        {"solver": solver, "status": sol.status.value, "groups": dict(elastic.slack_by_group)},
+    )
+
+
 def plan(
-    scenario: Scenario, solver: str | None = None, options: SolverOptions | None = None
+    scenario: Scenario,
+    solver: str | None = None,
+    options: SolverOptions | None = None,
+    previous: Trajectory | None = None,
 ) -> PlanResult:
     """Plan a perching trajectory for ``scenario`` (see the module docstring).
 
@@ -122,6 +156,8 @@ def plan(
     scenario : the request.
     solver : backend name; default ``scenario.planner.solver``.
     options : solver options; default the backend's accurate options.
+    previous : trajectory to linearise the FoV constraint around (replanning); default the
+        FoV-free solution of the same request.
 
     Raises
     ------
@@ -134,33 +170,55 @@ def plan(
     _precheck(scenario)
     name = solver or scenario.planner.solver
     pl = scenario.planner
+    chain = (name, *(b for b in pl.fallback if b != name))
     total = initial_duration(scenario)
     durations = np.full(pl.segments, total / pl.segments)
-    if pl.fov:
-        log.info("FoV constraint requested; it is not part of this planner yet: planning without")
+    v = scenario.vehicle
+    limits = DynamicLimits(v.thrust_rate_max, v.body_rate_max, v.angular_accel_max, v.moment_max)
+    dyn: tuple[DynamicCheck, ...] = ()
     for attempt in range(pl.max_extensions + 1):
         t0 = time.perf_counter()
-        pqp = build_perching_qp(scenario, durations)
-        build = time.perf_counter() - t0
-        sol = _checked_solution(pqp, name, options)
+        pqp, sol, report = plan_with_fov(
+            scenario, durations, lambda q: _solve_checked(q, chain, options), previous
+        )
+        elapsed = time.perf_counter() - t0
+        if sol.status is SolveStatus.PRIMAL_INFEASIBLE:
+            raise _infeasible(pqp, name, sol)
+        if not sol.status.ok:
+            raise SolverError(
+                f"{' and '.join(chain)} did not solve the perching QP: {sol.native_status} "
+                f"after {sol.iterations} iterations (try --solver proxsuite or cvxpy)"
+            )
         traj = pqp.trajectory(sol.x)
         checks = tuple(check_thrust(traj, scenario.vehicle))
-        if all(c.satisfied for c in checks):
+        dyn = ()
+        if all(c.satisfied for c in checks) and limits.items():
+            dyn = tuple(check_dynamics(traj, scenario.vehicle, limits))
+        if all(c.satisfied for c in checks) and all(c.satisfied for c in dyn):
             metrics = compute_metrics(traj, scenario)
-            traj = pqp.trajectory(sol.x, meta=_meta(scenario, sol, build, metrics, attempt))
-            return PlanResult(traj, sol, pqp, checks, attempt, build, metrics, fov_imposed=False)
+            build = max(elapsed - sol.solve_time_s - sol.setup_time_s, 0.0)
+            meta = _meta(scenario, sol, build, metrics, attempt, report)
+            traj = pqp.trajectory(sol.x, meta=meta)
+            return PlanResult(traj, sol, pqp, checks, dyn, attempt, build, metrics, report)
         log.info(
-            "attempt %d: thrust bound violated on %s; adding %.3f s per segment",
+            "attempt %d: bounds violated (%s); adding %.3f s per segment",
             attempt,
-            [c.segment for c in checks if not c.satisfied],
+            ", ".join(
+                [f"thrust on segment {c.segment}" for c in checks if not c.satisfied]
+                + [f"{c.quantity} on segment {c.segment}" for c in dyn if not c.satisfied]
+            ),
             pl.extension_s,
         )
         durations = durations + pl.extension_s
-    raise _bound_failure(scenario, checks, pl.max_extensions, float(pqp.durations.sum()))
+    raise _bound_failure(scenario, checks, dyn, pl.max_extensions, float(pqp.durations.sum()))
 
 
 def _bound_failure(
-    scenario: Scenario, checks: tuple[ThrustCheck, ...], extensions: int, duration: float
+    scenario: Scenario,
+    checks: tuple[ThrustCheck, ...],
+    dyn: tuple[DynamicCheck, ...],
+    extensions: int,
+    duration: float,
 ) -> InfeasibleError:
     v = scenario.vehicle
     hi = max(c.thrust_max for c in checks)
@@ -170,8 +228,14 @@ def _bound_failure(
         parts.append(f"thrust reaches {hi:.3f} N > thrust_max {v.thrust_max:g} N")
     if any(not c.lower.satisfied for c in checks):
         parts.append(f"thrust falls to {lo:.3f} N < thrust_min {v.thrust_min:g} N")
+    for c in dyn:
+        if not c.satisfied:
+            parts.append(
+                f"{c.quantity} on segment {c.segment}: reaches {c.sampled_max:.3g} "
+                f"(bound {c.bound_max:.3g}) against the limit {c.limit:g} ({c.detail})"
+            )
     return InfeasibleError(
-        f"thrust bounds still violated after {extensions} time extensions "
+        f"bounds still violated after {extensions} time extensions "
         f"(duration {duration:.2f} s): "
         + "; ".join(parts)
         + " (raise planner.max_extensions or planner.extension_s, or relax the vehicle limits)",
@@ -180,7 +244,12 @@ def _bound_failure(
 
 
 def _meta(
-    scenario: Scenario, sol: Solution, build: float, metrics: TrajectoryMetrics, ext: int
+    scenario: Scenario,
+    sol: Solution,
+    build: float,
+    metrics: TrajectoryMetrics,
+    ext: int,
+    fov: FovReport,
 ) -> dict:
     pad = scenario.pad
     v = scenario.vehicle
@@ -201,9 +270,10 @@ def _meta(
             "iterations": sol.iterations,
         },
         "metrics": metrics.as_dict(),
+        "fov": fov.as_dict(),
         "planner": {
             "time_extensions": ext,
-            "fov_constraint": False,
+            "fov_constraint": fov.imposed,
             "cost": sol.objective,
             "cost_derivative": scenario.planner.cost_derivative,
             "degree": scenario.planner.degree,
@@ -217,6 +287,7 @@ def summary(result: PlanResult) -> str:
     s = result.qp.scenario
     v = s.vehicle
     sol = result.solution
+    k = result.kkt
     lines = [
         f"avp-opt plan: {s.target.inclination_deg:g} deg pad at {list(s.target.position)} m",
         f"  duration        {m.duration_s:.3f} s in {len(result.qp.durations)} segments "
@@ -228,9 +299,27 @@ def summary(result: PlanResult) -> str:
         f"  attitude window max angle b3 to normal {m.window_b3_max_deg:.2f} deg over the last "
         f"{s.perch.t_k:g} s",
         f"  visibility      {100 * m.visibility_time:.1f} % of time, "
-        f"{100 * m.visibility_space:.1f} % of path (FoV constraint not imposed)",
+        f"{100 * m.visibility_space:.1f} % of path inside the exact cone",
+        f"  FoV constraint  {_fov_line(result.fov)}",
         f"  solver          {sol.solver}: {sol.status.value} in {sol.iterations} iterations, "
-        f"build {1e3 * (result.build_time_s + sol.setup_time_s):.2f} ms, "
-        f"solve {1e3 * sol.solve_time_s:.2f} ms",
+        f"final QP setup {1e3 * sol.setup_time_s:.2f} ms, solve {1e3 * sol.solve_time_s:.2f} ms; "
+        f"building and FoV passes {1e3 * result.build_time_s:.1f} ms",
+        f"  KKT residuals   stationarity {k.stationarity:.1e}, primal {k.primal:.1e}, "
+        f"dual {k.dual:.1e}, complementarity {k.complementarity:.1e}",
     ]
+    if result.fov.conflict:
+        lines.append(f"  FoV conflict    {result.fov.conflict}")
     return "\n".join(lines)
+
+
+def _fov_line(fov: FovReport) -> str:
+    if not fov.requested:
+        return "off (--no-fov)"
+    n = len(fov.times)
+    in_view = int(np.sum(fov.exact_margin >= 0.0))
+    if not fov.imposed:
+        return f"DROPPED (incompatible with the perching constraints); {in_view}/{n} points in view"
+    return (
+        f"imposed at {len(fov.kept)}/{n} points, {fov.passes} pass(es); {in_view}/{n} points "
+        f"in view, {100 * fov.dense_share_in_view:.0f} % of their span"
+    )

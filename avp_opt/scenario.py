@@ -114,6 +114,15 @@ class Vehicle:
     """Smallest total thrust ``tau_min``, N."""
     thrust_max: float = 7.0
     """Largest total thrust ``tau_max``, N."""
+    thrust_rate_max: float | None = None
+    """Largest ``|d tau/dt|``, N/s; checked exactly when set (appendix "Thrust Rate")."""
+    body_rate_max: float | None = None
+    """Largest ``|Omega|``, rad/s; checked exactly when set (eq. "omega bound", corrected)."""
+    angular_accel_max: float | None = None
+    """Largest ``|dOmega/dt|``, rad/s^2; checked exactly when set (appendix "Angular
+    acceleration", corrected)."""
+    moment_max: float | None = None
+    """Largest ``|M|``, N m; checked exactly when set (appendix "Moments", corrected)."""
 
 
 @dataclass(frozen=True)
@@ -144,8 +153,18 @@ class PlannerSettings:
     """Impose the field-of-view constraint (linearised cone, eq. "FoV linear")."""
     fov_points: int = 8
     """Number ``n_p`` of points that carry the FoV constraint."""
+    fov_passes: int = 1
+    """Sequential re-linearisations ``K`` of the FoV constraint (the paper: 1)."""
+    fov_policy: str = "progressive"
+    """"progressive" or "strict" (the paper's); see :mod:`avp_opt.formulations.fov`."""
+    fov_fallback: str = "drop-conflicting"
+    """When the FoV rows are infeasible: "drop-conflicting" drops the points an elastic
+    relaxation names and re-solves; "drop-all" (the paper's policy) drops every FoV row."""
     solver: str = "osqp"
     """QP backend: "osqp", "proxsuite" or "cvxpy" (reference)."""
+    fallback: tuple[str, ...] = ("proxsuite",)
+    """Backends tried in order when ``solver`` stops at its iteration limit, answers inaccurately,
+    or claims infeasibility (a claim stands only when the fallback agrees)."""
     duration: float | None = None
     """Initial total duration, s; ``None`` uses :func:`avp_opt.planner.initial_duration`."""
     yaw_weight: float = 1.0
@@ -286,6 +305,11 @@ class Scenario:
             _positive(f"vehicle.inertia[{k}]", j, "kg m^2")
         if v.thrust_min < 0.0:
             raise ScenarioError(f"vehicle.thrust_min = {v.thrust_min:g} N must be >= 0")
+        for name in ("thrust_rate_max", "body_rate_max", "angular_accel_max", "moment_max"):
+            limit = getattr(v, name)
+            if limit is not None:
+                _check_finite(f"vehicle.{name}", limit)
+                _positive(f"vehicle.{name}", limit, "(SI units)")
         if v.thrust_max <= v.thrust_min:
             raise ScenarioError(
                 f"vehicle.thrust_max = {v.thrust_max:g} N must exceed "
@@ -306,6 +330,16 @@ class Scenario:
         _int_in("planner.cost_derivative", pl.cost_derivative, 2, 4)
         _int_in("planner.fov_points", pl.fov_points, 0, 64)
         _int_in("planner.max_extensions", pl.max_extensions, 0, 100)
+        _int_in("planner.fov_passes", pl.fov_passes, 1, 100)
+        if pl.fov_policy not in ("progressive", "strict"):
+            raise ScenarioError(
+                f"planner.fov_policy must be 'progressive' or 'strict', got {pl.fov_policy!r}"
+            )
+        if pl.fov_fallback not in ("drop-conflicting", "drop-all"):
+            raise ScenarioError(
+                "planner.fov_fallback must be 'drop-conflicting' or 'drop-all', "
+                f"got {pl.fov_fallback!r}"
+            )
         if pl.degree < 2 * pl.cost_derivative - 1:
             raise ScenarioError(
                 f"planner.degree = {pl.degree} is too low for cost_derivative = "
@@ -313,6 +347,12 @@ class Scenario:
             )
         if not isinstance(pl.solver, str) or not pl.solver:
             raise ScenarioError("planner.solver must be a backend name such as 'osqp'")
+        if not isinstance(pl.fallback, tuple) or not all(
+            isinstance(b, str) and b for b in pl.fallback
+        ):
+            raise ScenarioError(
+                "planner.fallback must be a list of backend names, e.g. ['proxsuite']"
+            )
         if not isinstance(pl.fov, bool):
             raise ScenarioError("planner.fov must be true or false")
         if pl.duration is not None:

@@ -1,4 +1,5 @@
-"""KKT residuals of a QP answer, computed from the QP data alone (paper eq. "KKT cond").
+"""KKT residuals and infeasibility certificates of a QP, from the QP data alone (paper eq.
+"KKT cond", section "Feasibility Conditions").
 
 For ``min 1/2 z'Pz + q'z  s.t.  l <= A z <= u`` with multipliers ``y`` in the OSQP convention
 (``y_i > 0`` pushes on the upper bound, ``y_i < 0`` on the lower bound; equality rows take any
@@ -11,17 +12,40 @@ sign), the KKT conditions are
 
 The paper writes the complementarity with the equality multiplier ``lambda_1``; it belongs to the
 inequality multipliers (``lambda_2``), as implemented here.
+
+When no ``z`` satisfies the constraints, the paper's KKT system has no solution and the section's
+"flag" is raised. The proof of that is a **Farkas certificate**: a ``y`` with
+
+.. math:: A^T y = 0, \\qquad u^T y_+ - l^T y_- < 0, \\qquad y_\\pm = \\max(\\pm y, 0),
+
+and ``y_i^+ = 0`` where ``u_i = +inf``, ``y_i^- = 0`` where ``l_i = -inf``. For any ``z`` with
+``l <= A z <= u``, ``0 = y'A z <= u'y_+ - l'y_-``, a contradiction. :func:`check_farkas`
+verifies a certificate (e.g. OSQP's, :attr:`avp_opt.solvers.Solution.certificate`);
+:func:`infeasibility_certificate` computes one by a linear program, independently of any QP
+solver. Multipliers that diverge are what an infeasible QP's KKT system shows instead of a
+solution: the certificate is their direction.
 """
 
 from __future__ import annotations
 
+import importlib.util
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
+import scipy.sparse as sp
 
+from ..errors import SolverError
 from .qp import QPData
 
-__all__ = ["KKTResiduals", "kkt_residuals"]
+__all__ = [
+    "KKTResiduals",
+    "kkt_residuals",
+    "FarkasCheck",
+    "check_farkas",
+    "polish_certificate",
+    "infeasibility_certificate",
+]
 
 
 @dataclass(frozen=True)
@@ -52,3 +76,244 @@ def kkt_residuals(qp: QPData, z: np.ndarray, y: np.ndarray) -> KKTResiduals:
 
 def _inf(v: np.ndarray) -> float:
     return float(np.max(np.abs(v))) if v.size else 0.0
+
+
+@dataclass(frozen=True)
+class FarkasCheck:
+    """Verdict of :func:`check_farkas` on a candidate certificate ``y`` (scaled to
+    ``max |y_i| = 1`` first; every figure is invariant to a positive scaling of ``y``).
+
+    ``residual`` is ``||A'y||_inf / || |A|'|y| ||_inf``: how far ``A'y`` is from zero relative to
+    the size of the terms that cancel in it (0 exact, about 1 for an unrelated vector; invariant
+    to scaling the rows of ``A``). ``margin`` is ``u'y_+ - l'y_-`` divided by
+    ``sum_i |y_i| (1 + |b_i|)``, ``b_i`` the bound that ``y_i`` pushes on: in ``[-1, 1]``,
+    negative for a certificate. ``radius`` is the rigorous reading of an inexact certificate: no
+    ``z`` with ``||z||_inf < radius`` satisfies ``l <= A z <= u`` (``inf`` when ``A'y = 0``
+    exactly, 0 when ``margin >= 0``), because ``|y'A z| <= ||A'y||_1 ||z||_inf``. ``groups`` are
+    the constraint groups of the rows with ``|y_i| >= 1e-3`` (after scaling): those the
+    certificate combines. ``valid`` when ``residual <= tol``, ``margin < -tol`` and no entry
+    pushes on an infinite bound (beyond ``tol``).
+    """
+
+    valid: bool
+    residual: float
+    margin: float
+    radius: float
+    groups: tuple[str, ...]
+    message: str
+
+
+def check_farkas(qp: QPData, y: np.ndarray, tol: float = 1e-6) -> FarkasCheck:
+    """Verify that ``y`` (one entry per row of ``qp.A``) proves ``l <= A z <= u`` infeasible.
+
+    The check uses the QP data only (module docstring, :class:`FarkasCheck`). Entries that push
+    on an infinite bound make ``y`` invalid unless below ``tol`` (relative to ``max |y|``); they
+    are dropped before the residual and margin are computed (so those still inform).
+    """
+    y = np.asarray(y, dtype=float).ravel()
+    if y.size != qp.m:
+        raise ValueError(f"certificate has {y.size} entries, the QP has {qp.m} rows")
+    nan = float("nan")
+    if not np.all(np.isfinite(y)):
+        return FarkasCheck(False, nan, nan, 0.0, (), "not a certificate: non-finite entries")
+    scale = _inf(y)
+    if scale == 0.0:
+        return FarkasCheck(False, nan, nan, 0.0, (), "not a certificate: the zero vector")
+    y = y / scale
+    wrong = np.where(np.isposinf(qp.u), np.maximum(y, 0.0), 0.0) + np.where(
+        np.isneginf(qp.l), np.maximum(-y, 0.0), 0.0
+    )
+    groups = _groups_of(qp, np.abs(y) >= 1e-3)
+    signed = y
+    y = np.where(wrong > 0.0, 0.0, y)  # pushes on an infinite bound: dropped (if small) or fatal
+    y_pos, y_neg = np.maximum(y, 0.0), np.maximum(-y, 0.0)
+    At = qp.A.T.tocsr()
+    r = At @ y
+    terms = _inf(abs(At) @ np.abs(y))
+    residual = _inf(r) / terms if terms > 0.0 else 0.0
+    u = np.where(y_pos > 0.0, qp.u, 0.0)
+    lo = np.where(y_neg > 0.0, qp.l, 0.0)
+    raw = float(u @ y_pos - lo @ y_neg)
+    size = float(y_pos @ (1.0 + np.abs(u)) + y_neg @ (1.0 + np.abs(lo)))
+    margin = raw / size if size > 0.0 else 0.0
+    r1 = float(np.abs(r).sum())
+    radius = 0.0 if raw >= 0.0 else (float("inf") if r1 == 0.0 else -raw / r1)
+    bad_sign = bool(wrong.size) and float(wrong.max()) > tol
+    valid = residual <= tol and margin < -tol and not bad_sign
+    if bad_sign:
+        k = int(np.argmax(wrong))
+        side = "upper" if signed[k] > 0 else "lower"
+        message = (
+            f"not a certificate: an entry of size {wrong[k]:.3g} pushes on the infinite {side} "
+            f"bound of '{qp.labels[k]}'"
+        )
+        radius = 0.0
+    elif valid:
+        message = (
+            f"Farkas certificate combining {', '.join(groups)}: no z with |z|_inf < "
+            f"{radius:.3g} satisfies the constraints (residual {residual:.2g}, "
+            f"margin {margin:.3g})"
+        )
+    elif residual > tol:
+        message = f"not a certificate: |A'y| is {residual:.3g} of its terms (tolerance {tol:g})"
+    else:
+        message = f"not a certificate: u'y+ - l'y- is not negative (margin {margin:.3g})"
+    return FarkasCheck(valid, residual, margin, radius, groups, message)
+
+
+def polish_certificate(qp: QPData, y: np.ndarray, rank_tol: float = 1e-10) -> np.ndarray:
+    """``y`` projected onto ``ker A'``, scaled to ``max |y_i| = 1``.
+
+    A first-order solver stops as soon as ``|A'y|`` is below its tolerance relative to ``|y|``
+    (OSQP: ``eps_prim_inf = 1e-4``), so its certificate carries that much noise. The projection
+    removes it and moves ``y`` by about as much, which leaves a clear margin's sign alone. It is
+    computed on the equilibrated matrix ``D_r A D_c`` (unit rows, then unit columns; ``ker`` maps
+    by ``D_r``) from an SVD, singular values below ``rank_tol`` times the largest counting as
+    zero: the plain least squares on the perching rows (entries from 1e-17 to 5e3, rank 68 of
+    80) is too ill-conditioned to help. The result proves nothing by itself: verify it with
+    :func:`check_farkas` (a feasible problem has no vector that passes, however obtained).
+    """
+    y = np.asarray(y, dtype=float).ravel()
+    A = qp.A.toarray()
+    if not A.size or not np.all(np.isfinite(y)):
+        return y
+    rn = np.linalg.norm(A, axis=1)
+    rn[rn == 0.0] = 1.0
+    As = A / rn[:, None]
+    cn = np.linalg.norm(As, axis=0)
+    cn[cn == 0.0] = 1.0
+    As = As / cn[None, :]
+    U, sv, _ = np.linalg.svd(As, full_matrices=False)
+    Ur = U[:, : int(np.sum(sv > rank_tol * sv[0]))] if sv.size and sv[0] > 0 else U[:, :0]
+    w = y * rn  # A'y = 0  <=>  As' w = 0 with y = w / rn
+    w = w - Ur @ (Ur.T @ w)
+    out = w / rn
+    scale = _inf(out)
+    return out / scale if scale > 0.0 else out
+
+
+def _groups_of(qp: QPData, mask: np.ndarray) -> tuple[str, ...]:
+    seen: dict[str, None] = {}
+    for i in np.flatnonzero(mask):
+        seen.setdefault(qp.labels[int(i)].split(":", 1)[0], None)
+    return tuple(seen)
+
+
+def lp_solver() -> str:
+    """The CVXPY solver used for the linear programs here and in :mod:`.elastic`: HiGHS
+    (simplex, vertex solutions: exact zeros in slacks and certificates) when installed, else
+    Clarabel (interior point; always installed with CVXPY)."""
+    import cvxpy as cp
+
+    return "HIGHS" if "HIGHS" in cp.installed_solvers() else "CLARABEL"
+
+
+_HIGHS_BANNER_SILENCED = False
+
+
+def solve_lp(problem: Any, solver: str | None = None, **options: Any) -> str:
+    """Solve a CVXPY problem with :func:`lp_solver` (quietly; ``options`` go to the solver) and
+    return its status string.
+
+    HiGHS prints a two-line banner on stdout the first time a solver object is created in a
+    process, whatever its options; that first creation is done here with stdout redirected, so
+    the command line's output stays clean.
+    """
+    name = solver or lp_solver()
+    if name == "HIGHS":
+        _silence_highs_banner()
+    problem.solve(solver=name, verbose=False, **options)
+    return str(problem.status)
+
+
+def _silence_highs_banner() -> None:
+    global _HIGHS_BANNER_SILENCED
+    if _HIGHS_BANNER_SILENCED or importlib.util.find_spec("highspy") is None:
+        return
+    import os
+    import sys
+
+    import highspy
+
+    _HIGHS_BANNER_SILENCED = True
+    try:
+        sys.stdout.flush()
+        saved = os.dup(1)
+    except (OSError, ValueError):  # no real stdout (e.g. an embedding host): nothing to protect
+        return
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 1)
+            highspy.Highs()
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+
+
+def infeasibility_certificate(qp: QPData, tol: float = 1e-7) -> np.ndarray | None:
+    """A Farkas certificate of ``l <= A z <= u`` computed by a linear program, or ``None`` when
+    the constraints are feasible (to ``tol``).
+
+    Independent of the QP backends: with the rows scaled to unit norm (``a_i / |a_i|``; the
+    columns are equilibrated too, which only rescales the equations ``A'y = 0``), solve
+
+    .. math:: \\min_{y_+, y_- \\ge 0} \\; u^T y_+ - l^T y_- \\quad \\text{s.t.} \\quad
+              A^T (y_+ - y_-) = 0, \\; y_+ + y_- \\le 1,
+
+    with ``y_+ = 0`` on rows without a finite upper bound and ``y_- = 0`` on rows without a
+    finite lower bound. It is the dual of the elastic program ``min sum_i |a_i| |s_i|`` over
+    ``l <= A z + s <= u``: its value is minus the least total violation, negative exactly when
+    the constraints are infeasible. The answer is scaled back to the rows of ``qp.A`` and to
+    ``max |y_i| = 1``; it is returned only if :func:`check_farkas` accepts it. Solved by
+    :func:`lp_solver`, then Clarabel (two settings) if that gives no answer.
+
+    Raises
+    ------
+    SolverError
+        The LP did not solve with any of them (it is always feasible: ``y = 0``).
+    """
+    import cvxpy as cp
+
+    m = qp.m
+    if m == 0:
+        return None
+    A = sp.csr_matrix(qp.A)
+    norms = np.sqrt(np.asarray(A.multiply(A).sum(axis=1)).ravel())
+    norms[norms == 0.0] = 1.0
+    As = sp.csr_matrix(sp.diags(1.0 / norms) @ A)
+    cols = np.sqrt(np.asarray(As.multiply(As).sum(axis=0)).ravel())
+    cols[cols == 0.0] = 1.0
+    As = sp.csr_matrix(As @ sp.diags(1.0 / cols))  # scales the equations A'y = 0 only
+    hi, lo = qp.u / norms, qp.l / norms
+    fu, fl = np.isfinite(hi), np.isfinite(lo)
+    if not (fu.any() or fl.any()):
+        return None
+    yp = cp.Variable(m, nonneg=True)
+    ym = cp.Variable(m, nonneg=True)
+    cons = [As.T @ (yp - ym) == 0, yp + ym <= 1]
+    if (~fu).any():
+        cons.append(yp[np.flatnonzero(~fu)] == 0)
+    if (~fl).any():
+        cons.append(ym[np.flatnonzero(~fl)] == 0)
+    objective = np.where(fu, hi, 0.0) @ yp - np.where(fl, lo, 0.0) @ ym
+    problem = cp.Problem(cp.Minimize(objective), cons)
+    first = lp_solver()
+    attempts: list[tuple[str, dict[str, Any]]] = [(first, {})]
+    if first != "CLARABEL":
+        attempts.append(("CLARABEL", {}))
+    attempts.append(("CLARABEL", {"static_regularization_constant": 1e-7}))
+    for solver, options in attempts:
+        try:
+            status = solve_lp(problem, solver, **options)
+        except (cp.error.SolverError, ValueError, TypeError):
+            continue
+        if status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) and yp.value is not None:
+            break
+    else:
+        raise SolverError("the phase-one LP of the infeasibility certificate did not solve")
+    scale = 1.0 + float(np.max(np.abs(np.concatenate([hi[fu], lo[fl]]))))
+    if float(problem.value) >= -tol * scale:
+        return None
+    y = (np.asarray(yp.value) - np.asarray(ym.value)) / norms
+    y = y / _inf(y)
+    return y if check_farkas(qp, y).valid else None

@@ -7,7 +7,8 @@ power ``k``. The problem is stored in the OSQP form
 .. math:: \\min_z \\tfrac12 z^T P z + q^T z \\quad \\text{s.t.} \\quad l \\le A z \\le u,
 
 with equality rows ``l = u``. Every row carries a label ``"group:detail"``; the groups are
-``start``, ``continuity``, ``touchdown``, ``impact_velocity`` and ``attitude_window``.
+``start``, ``continuity``, ``touchdown``, ``impact_velocity``, ``attitude_window`` and, when the
+FoV constraint is on, ``fov[k]`` and ``trust_region[k]`` for each expansion point ``k``.
 
 The paper's ``c^T Q c`` (eq. "op_problem") is ``1/2 z^T P z`` with ``P = 2 Q``.
 """
@@ -25,6 +26,7 @@ from ..errors import ScenarioError
 from ..scenario import Scenario
 from ..spline import cost_matrix, derivative_row, to_seconds
 from ..trajectory import Trajectory
+from .fov import FovLinearization, trust_half_widths
 
 __all__ = [
     "QPData",
@@ -173,14 +175,17 @@ def _locate(durations: np.ndarray, t: float) -> tuple[int, float]:
     return seg, float(np.clip((t - breaks[seg]) / durations[seg], 0.0, 1.0))
 
 
-def build_perching_qp(scenario: Scenario, durations: Sequence[float]) -> PerchingQP:
+def build_perching_qp(
+    scenario: Scenario, durations: Sequence[float], fov: FovLinearization | None = None
+) -> PerchingQP:
     """Assemble the perching QP for a time allocation (one duration per segment, s).
 
     Equalities: start state position..snap for x, y, z and yaw; continuity position..snap at
     every inner break; touchdown position ``x(t_f) = s``, acceleration ``alpha n - g e3``
     (eq. "acceleration constraint"), yaw facing the pad; impact velocity ``-v.n = v_in`` and
     ``v.u = v_slope`` when given. Inequalities: the pre-impact attitude window
-    (:func:`attitude_window`, eq. "acceleration discrete ineq constraint").
+    (:func:`attitude_window`, eq. "acceleration discrete ineq constraint"); with ``fov``, the
+    linearised FoV rows and their trust-region boxes (:mod:`avp_opt.formulations.fov`).
     Cost: ``int ||d^j (x,y,z)/dt^j||^2 + w_psi (d^j psi/dt^j)^2 dt`` (eq. "cost integral").
     """
     pl = scenario.planner
@@ -257,6 +262,22 @@ def build_perching_qp(scenario: Scenario, durations: Sequence[float]) -> Perchin
             rows.add(
                 row_of(seg, axis, 2, tau), lo[axis], hi[axis], f"attitude_window:{j}.{names[axis]}"
             )
+
+    if fov is not None:
+        half = trust_half_widths()
+        state_names = ("x", "y", "z", "yaw", "ax", "ay", "az")
+        for k, t in enumerate(fov.times):
+            seg, tau = _locate(d, float(t))
+            S = [row_of(seg, axis, 0, tau) for axis in range(4)]
+            S += [row_of(seg, axis, 2, tau) for axis in range(3)]
+            g, xi0 = fov.grad[k], fov.xi0[k]
+            cone = sum(g[i] * S[i] for i in range(7))
+            rhs = float(g @ xi0 - fov.h0[k] + fov.targets[k])
+            pid = int(fov.ids[k])
+            rows.add(cone, rhs, np.inf, f"fov[{pid}]:cone")
+            for i in range(7):
+                lo_i, hi_i = xi0[i] - half[i], xi0[i] + half[i]
+                rows.add(S[i], lo_i, hi_i, f"trust_region[{pid}]:{state_names[i]}")
 
     data = QPData(
         P=P,

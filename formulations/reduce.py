@@ -12,11 +12,20 @@ iterations whatever the time scaling (the monomial basis in seconds makes OSQP h
 limit on the 90-degree case). Two more scalings make the numbers O(1): the variable
 ``w = sigma v`` with ``sigma = max(1, |T'(P z0 + q)|_inf)`` (the objective is divided by
 ``sigma^2``), and every inequality row divided by its norm (``D``). Without them OSQP at tight
-tolerances reports a false primal infeasibility on some time allocations.
+tolerances reports a false primal infeasibility on some time allocations. An inequality row
+that the equalities fix (e.g. a bound on the touchdown position) is a zero row of the reduced
+problem (see :data:`FIXED_ROW_TOL`).
 
 The inequality multipliers of the full problem are ``lam = sigma^2 D mu`` from the reduced ones
 ``mu``; the equality multipliers are recovered from stationarity,
 ``P z + q + G'lam + E'nu = 0``, by least squares (:meth:`Reduction.recover`).
+
+A Farkas certificate ``mu`` of the reduced rows (``(G T D)' mu = 0`` and a negative margin, see
+:mod:`.kkt`) maps the same way up to a positive factor, ``lam = D mu``, and the equality part
+solves ``E' nu = -G' lam`` (least squares; exact when ``T' G' lam = 0``, since the kernel of
+``T' = L^{-1} N'`` is the range of ``E'``). The full certificate ``(nu, lam)`` then has
+``A' y = 0`` and exactly the reduced margin, because ``b' nu = z0' E' nu = -(G z0)' lam``
+(:meth:`Reduction.recover_certificate`).
 """
 
 from __future__ import annotations
@@ -32,6 +41,11 @@ from .qp import QPData
 
 __all__ = ["Reduction", "eliminate_equalities"]
 
+FIXED_ROW_TOL = 1e-8
+"""An inequality row ``g`` is fixed by the equalities when ``|g N| <= FIXED_ROW_TOL |g|`` (``N``
+the orthonormal null-space basis). On the paper's cases rows in the range of ``E'`` give at most
+2e-11 (round-off), every genuine row at least 1e-3."""
+
 
 @dataclass(frozen=True)
 class Reduction:
@@ -43,9 +57,13 @@ class Reduction:
     T: np.ndarray
     """Map of the reduced variable: ``z = z0 + T v`` (whitening and ``sigma`` included)."""
     dual_scale: np.ndarray
-    """``sigma^2 / |row|`` per inequality row: ``lam = dual_scale * mu``."""
+    """``sigma^2 / |row|`` per inequality row: ``lam = dual_scale * mu`` (0 on fixed rows)."""
     eq_rows: np.ndarray
     in_rows: np.ndarray
+    row_scale: np.ndarray
+    """``|row|`` per inequality row, the divisor of its reduced row and bounds (``D^{-1}``)."""
+    fixed_rows: np.ndarray
+    """Inequality rows of ``full`` that the equalities fix (zero rows of ``reduced``)."""
 
     def recover(self, w: np.ndarray, y_reduced: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
         """Full primal ``z`` and full duals (OSQP sign convention, one per row of ``full.A``)."""
@@ -53,6 +71,9 @@ class Reduction:
         y = np.zeros(self.full.m)
         if y_reduced is not None and self.in_rows.size:
             y[self.in_rows] = self.dual_scale * y_reduced
+        if not (np.all(np.isfinite(z)) and np.all(np.isfinite(y))):
+            y[self.eq_rows] = np.nan  # no answer (e.g. an infeasible problem): nothing to recover
+            return z, y
         if self.eq_rows.size:
             A = self.full.A
             grad = self.full.P @ z + self.full.q
@@ -61,6 +82,26 @@ class Reduction:
             E = A[self.eq_rows].toarray()
             y[self.eq_rows] = np.linalg.lstsq(E.T, -grad, rcond=None)[0]
         return z, y
+
+    def recover_certificate(self, cert_reduced: np.ndarray) -> np.ndarray:
+        """A Farkas certificate of the full problem (one entry per row of ``full.A``, scaled to
+        ``max |y_i| = 1``) from one of the reduced problem (see the module docstring). The
+        result is not verified here: use :func:`avp_opt.formulations.kkt.check_farkas`."""
+        cert = np.asarray(cert_reduced, dtype=float).ravel()
+        if cert.size != self.in_rows.size:
+            raise ValueError(
+                f"reduced certificate has {cert.size} entries, the reduced QP has "
+                f"{self.in_rows.size} rows"
+            )
+        y = np.zeros(self.full.m)
+        y[self.in_rows] = cert / self.row_scale  # lam = D mu
+        if self.eq_rows.size and self.in_rows.size and np.all(np.isfinite(y)):
+            A = self.full.A
+            E = A[self.eq_rows].toarray()
+            rhs = -(A[self.in_rows].T @ y[self.in_rows])
+            y[self.eq_rows] = np.linalg.lstsq(E.T, rhs, rcond=None)[0]
+        scale = float(np.max(np.abs(y))) if y.size else 0.0
+        return y / scale if np.isfinite(scale) and scale > 0.0 else y
 
 
 def eliminate_equalities(qp: QPData) -> Reduction:
@@ -83,10 +124,14 @@ def eliminate_equalities(qp: QPData) -> Reduction:
         scale = 1.0 + float(np.max(np.abs(b)))
         if resid > 1e-8 * scale:
             worst = qp.labels[int(eq[np.argmax(np.abs(E @ z0 - b))])]
+            # The least-squares residual r = E z0 - b is a Farkas certificate of the equalities:
+            # E'r = 0 (normal equations) and b'r = -|r|^2 < 0.
+            cert = np.zeros(qp.m)
+            cert[eq] = (E @ z0 - b) / resid
             raise InfeasibleError(
                 f"the equality constraints cannot all hold (residual {resid:.3g} at '{worst}'): "
                 "raise planner.degree or planner.segments",
-                {"residual": resid, "row": worst},
+                {"residual": resid, "row": worst, "certificate": cert},
             )
         N = sla.null_space(E, rcond=1e-12)
     else:
@@ -108,14 +153,31 @@ def eliminate_equalities(qp: QPData) -> Reduction:
     G = A[ineq]
     GT = G @ T
     norms = np.linalg.norm(GT, axis=1)
-    norms[norms == 0.0] = 1.0
+    # Rows that the equalities fix (g_i in the range of E', so g_i N = 0): only round-off is
+    # left of g_i T, and dividing by its norm would give a random unit row with bounds of order
+    # 1e10 (OSQP then reports "solved" with the row violated, ProxQP runs for minutes). They
+    # become exact zero rows, scaled by |g_i|; a fixed value inside its bounds up to round-off
+    # is made exactly feasible, one outside stays an infeasible zero row (its certificate is
+    # that row alone, plus the equalities that fix it).
+    g_norm = np.linalg.norm(G, axis=1)
+    fixed = np.linalg.norm(G @ N, axis=1) <= FIXED_ROW_TOL * g_norm
+    norms[fixed] = np.where(g_norm[fixed] > 0.0, g_norm[fixed], 1.0)
+    GT[fixed] = 0.0
     Gz0 = G @ z0
+    lo = (qp.l[ineq] - Gz0) / norms
+    hi = (qp.u[ineq] - Gz0) / norms
+    slack = FIXED_ROW_TOL * (1.0 + float(np.linalg.norm(z0)))
+    ok = fixed & (lo <= slack) & (hi >= -slack)
+    lo[ok] = np.minimum(lo[ok], 0.0)
+    hi[ok] = np.maximum(hi[ok], 0.0)
+    dual_scale = sigma**2 / norms
+    dual_scale[fixed] = 0.0  # the equalities carry a fixed row's force (recover: least squares)
     reduced = QPData(
         P=sp.identity(T.shape[1], format="csc"),
         q=q_w / sigma,
         A=sp.csc_matrix(GT / norms[:, None]),
-        l=(qp.l[ineq] - Gz0) / norms,
-        u=(qp.u[ineq] - Gz0) / norms,
+        l=lo,
+        u=hi,
         labels=tuple(qp.labels[i] for i in ineq),
     )
     return Reduction(
@@ -123,7 +185,9 @@ def eliminate_equalities(qp: QPData) -> Reduction:
         reduced=reduced,
         z0=z0,
         T=T,
-        dual_scale=sigma**2 / norms,
+        dual_scale=dual_scale,
         eq_rows=eq,
         in_rows=ineq,
+        row_scale=norms,
+        fixed_rows=ineq[fixed],
     )

@@ -8,6 +8,11 @@ A backend is imported only when first used; an unknown name or a missing package
 :class:`~avp_opt.errors.SolverNotFound` saying what to install. OSQP and ProxSuite receive the
 equality-eliminated, whitened problem (:mod:`avp_opt.formulations.reduce`); CVXPY, the reference,
 receives the full problem.
+
+On a primal infeasible problem :attr:`Solution.certificate` carries the backend's Farkas
+certificate, mapped to the rows of the full problem
+(:meth:`~avp_opt.formulations.reduce.Reduction.recover_certificate`) and verified against the
+full data (:func:`~avp_opt.formulations.kkt.check_farkas`); a candidate that fails is dropped.
 """
 
 from __future__ import annotations
@@ -17,7 +22,10 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 
+import numpy as np
+
 from ..errors import SolverNotFound
+from ..formulations.kkt import check_farkas, polish_certificate
 from ..formulations.qp import QPData
 from ..formulations.reduce import eliminate_equalities
 from .base import Solution, SolverOptions, SolveStatus
@@ -65,7 +73,7 @@ BACKENDS: dict[str, Backend] = {
             "proxsuite",
             True,
             "ProxQP, dense proximal augmented Lagrangian",
-            SolverOptions(eps_abs=1e-9, max_iter=10000, check_duality_gap=True),
+            SolverOptions(eps_abs=1e-9, max_iter=500, check_duality_gap=True),
         ),
         Backend(
             "cvxpy",
@@ -111,17 +119,19 @@ def available_backends() -> list[str]:
 def solve_qp(qp: QPData, solver: str = "osqp", options: SolverOptions | None = None) -> Solution:
     """Solve ``qp`` with backend ``solver``; the answer is always in the full variables of ``qp``
     (primal and one dual per row), whatever the backend saw. ``options=None`` uses the backend's
-    :attr:`Backend.accurate` options; pass ``SolverOptions()`` for the backend's own defaults."""
+    :attr:`Backend.accurate` options; pass ``SolverOptions()`` for the backend's own defaults.
+    A certificate of infeasibility is in the full rows too, and verified (module docstring)."""
     entry, fn = get_backend(solver)
     opts = entry.accurate if options is None else options
     if not entry.eliminate_equalities:
-        return fn(qp, opts)
+        return _verified(qp, fn(qp, opts), None)
     t0 = time.perf_counter()
     red = eliminate_equalities(qp)
     t_reduce = time.perf_counter() - t0
     sol = fn(red.reduced, opts)
     z, y = red.recover(sol.x, sol.y)
-    return replace(
+    cert = None if sol.certificate is None else red.recover_certificate(sol.certificate)
+    full = replace(
         sol,
         x=z,
         y=y,
@@ -129,3 +139,24 @@ def solve_qp(qp: QPData, solver: str = "osqp", options: SolverOptions | None = N
         setup_time_s=sol.setup_time_s + t_reduce,
         extra={**sol.extra, "reduce_time_s": t_reduce},
     )
+    return _verified(qp, full, cert)
+
+
+def _verified(qp: QPData, sol: Solution, cert: np.ndarray | None) -> Solution:
+    """``sol`` with the full-row certificate ``cert`` (default: its own), or its projection on
+    ``ker A'`` (:func:`polish_certificate`) when that checks better, kept only if it passes
+    :func:`check_farkas` on ``qp``; the check's figures go to ``extra`` either way."""
+    cert = sol.certificate if cert is None else cert
+    if cert is None:
+        return sol
+    check = check_farkas(qp, cert)
+    polished = polish_certificate(qp, cert)
+    again = check_farkas(qp, polished)
+    if again.valid and not (check.valid and check.residual <= again.residual):
+        cert, check = polished, again
+    extra = {
+        **sol.extra,
+        "certificate_residual": check.residual,
+        "certificate_margin": check.margin,
+    }
+    return replace(sol, certificate=cert if check.valid else None, extra=extra)

@@ -53,7 +53,15 @@ class Solution:
     """A backend's answer to a :class:`~avp_opt.formulations.qp.QPData`.
 
     ``x`` is the primal, ``y`` the duals in the OSQP sign convention (one per row of ``A``;
-    ``y > 0`` on an active upper bound), times in seconds.
+    ``y > 0`` on an active upper bound), times in seconds. A backend without an answer (e.g. OSQP
+    or CVXPY on an infeasible problem) leaves ``x`` and ``y`` NaN.
+
+    ``certificate``: on ``PRIMAL_INFEASIBLE``, a Farkas certificate of infeasibility when the
+    backend gives one (one entry per row of ``A``, ``max |y_i| = 1``; see
+    :func:`avp_opt.formulations.kkt.check_farkas`), else ``None``. Through
+    :func:`avp_opt.solvers.solve_qp` it is in the rows of the full problem and has been verified
+    (a candidate that fails :func:`~avp_opt.formulations.kkt.check_farkas` is dropped and its
+    figures are left in ``extra``: ``certificate_residual``, ``certificate_margin``).
     """
 
     status: SolveStatus
@@ -66,6 +74,7 @@ class Solution:
     solve_time_s: float
     objective: float
     extra: dict[str, float] = field(default_factory=dict)
+    certificate: np.ndarray | None = None
 
     def kkt_residuals(self, qp: QPData) -> KKTResiduals:
         """KKT residuals of this answer for ``qp`` (computed from the data, not the solver)."""
@@ -84,11 +93,20 @@ def make_solution(
     setup_time_s: float,
     solve_time_s: float,
     extra: dict[str, float] | None = None,
+    certificate: np.ndarray | None = None,
 ) -> Solution:
     """Build a backend's :class:`Solution`: a "solved" answer with a non-finite primal or dual is
-    downgraded to ``ERROR``, and the objective is evaluated on ``qp`` (NaN without a primal)."""
+    downgraded to ``ERROR``, and the objective is evaluated on ``qp`` (NaN without a primal).
+    A ``certificate`` is kept only on ``PRIMAL_INFEASIBLE``, and only when it is finite,
+    nonzero and has one entry per row; it is scaled to ``max |y_i| = 1``."""
     x = np.asarray(x, dtype=float)
     y = np.asarray(y, dtype=float)
+    cert = None
+    if status is SolveStatus.PRIMAL_INFEASIBLE and certificate is not None:
+        c = np.asarray(certificate, dtype=float).ravel()
+        scale = float(np.max(np.abs(c))) if c.size else 0.0
+        if c.size == qp.m and np.isfinite(scale) and scale > 0.0:
+            cert = c / scale
     finite_x = bool(np.all(np.isfinite(x)))
     if status is SolveStatus.SOLVED and not (finite_x and np.all(np.isfinite(y))):
         status = SolveStatus.ERROR
@@ -103,4 +121,5 @@ def make_solution(
         solve_time_s=solve_time_s,
         objective=qp.objective(x) if finite_x else float("nan"),
         extra=dict(extra or {}),
+        certificate=cert,
     )

@@ -5,6 +5,10 @@ with Clarabel's interior-point method, so that its agreement with OSQP and ProxS
 the reduction of :mod:`avp_opt.formulations.reduce`. No conditioning is applied: on short
 allocations (total under about 1.1 s) the unreduced problem is ill-conditioned enough that
 Clarabel reports "solved inaccurate", which is itself a finding the reference is there to show.
+
+CVXPY returns no duals on an infeasible problem (Clarabel's certificate stays in its own conic
+rows), so on ``PRIMAL_INFEASIBLE`` the certificate is computed from the data by the phase-one
+linear program :func:`avp_opt.formulations.kkt.infeasibility_certificate`.
 """
 
 from __future__ import annotations
@@ -14,6 +18,8 @@ import time
 import cvxpy as cp
 import numpy as np
 
+from ..errors import AvpError
+from ..formulations.kkt import infeasibility_certificate
 from ..formulations.qp import QPData
 from .base import Solution, SolverOptions, SolveStatus, make_solution
 
@@ -77,6 +83,12 @@ def solve(qp: QPData, options: SolverOptions) -> Solution:
     if lo.size:
         y[lo] -= _dual(cons[k], lo.size)
     stats = problem.solver_stats
+    cert = None
+    if status is SolveStatus.PRIMAL_INFEASIBLE:
+        try:
+            cert = infeasibility_certificate(qp)
+        except AvpError:  # the phase-one LP failed: report the status without a certificate
+            cert = None
     return make_solution(
         qp,
         status,
@@ -88,6 +100,7 @@ def solve(qp: QPData, options: SolverOptions) -> Solution:
         setup_time_s=t1 - t0,
         solve_time_s=t2 - t1,
         extra={"clarabel_solve_time_s": float(stats.solve_time or 0.0) if stats else 0.0},
+        certificate=cert,
     )
 
 

@@ -1,4 +1,12 @@
-"""ProxSuite backend (ProxQP, dense augmented-Lagrangian QP solver)."""
+"""ProxSuite backend (ProxQP, dense augmented-Lagrangian QP solver).
+
+ProxQP gives no infeasibility certificate (0.6.5 to 0.8.0): its results hold ``x``, ``y``,
+``z``, ``info`` and the shifts ``se``/``si`` of its closest-feasible-problem mode, and the
+``dy``/``dz`` it tests for primal infeasibility stay in its workspace, so
+:attr:`~avp_opt.solvers.base.Solution.certificate` is always ``None`` here. On small infeasible
+problems it often does not even report infeasibility: it stops at the iteration limit
+(``MAX_ITER``) with diverging multipliers.
+"""
 
 from __future__ import annotations
 

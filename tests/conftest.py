@@ -7,7 +7,7 @@ import functools
 import pytest
 
 from avp_opt.planner import PlanResult, plan
-from avp_opt.scenario import Scenario, scenario_from_flags
+from avp_opt.scenario import PlannerSettings, Scenario, scenario_from_flags
 
 BACKENDS = ("osqp", "proxsuite", "cvxpy")
 
@@ -30,14 +30,16 @@ CASES = {
 
 
 @functools.cache
-def case_scenario(name: str) -> Scenario:
-    return scenario_from_flags(**CASES[name])
+def case_scenario(name: str, fov: bool = False) -> Scenario:
+    """The case with the FoV constraint off (default) or on (the planner's defaults)."""
+    return scenario_from_flags(**CASES[name], planner=PlannerSettings(fov=fov, fallback=()))
 
 
 @functools.cache
-def planned(name: str, backend: str) -> PlanResult:
-    """Plans are cached across tests: each (case, backend) is solved once per session."""
-    return plan(case_scenario(name), backend)
+def planned(name: str, backend: str, fov: bool = False) -> PlanResult:
+    """Plans are cached across tests: each (case, backend, fov) is solved once per session.
+    No fallback backend, so that each test exercises the backend it names."""
+    return plan(case_scenario(name, fov), backend)
 
 
 @pytest.fixture(params=BACKENDS)

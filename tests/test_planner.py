@@ -15,14 +15,24 @@ from avp_opt.solvers import SolverOptions, solve_qp
 
 from conftest import BACKENDS, TOL, case_scenario, planned
 
+# CVXPY is the reference of the FoV-free QP; the FoV QPs are checked with OSQP and ProxSuite.
+VARIANTS = [
+    ("osqp", False),
+    ("proxsuite", False),
+    ("cvxpy", False),
+    ("osqp", True),
+    ("proxsuite", True),
+]
+
 
 def _close(a: np.ndarray, b: np.ndarray, tol: float) -> bool:
     return bool(np.all(np.abs(np.asarray(a) - np.asarray(b)) <= tol * (1.0 + np.abs(b))))
 
 
-def test_start_state_continuity_and_touchdown(case: str, backend: str) -> None:
-    r = planned(case, backend)
-    s = case_scenario(case)
+@pytest.mark.parametrize("backend,fov", VARIANTS)
+def test_start_state_continuity_and_touchdown(case: str, backend: str, fov: bool) -> None:
+    r = planned(case, backend, fov)
+    s = case_scenario(case, fov)
     traj = r.trajectory
     tol = TOL[backend]["equality"]
     start = np.array(
@@ -56,22 +66,34 @@ def test_start_state_continuity_and_touchdown(case: str, backend: str) -> None:
     assert np.allclose(b2_des, pad.lateral, atol=1e-6)
 
 
-def test_attitude_window_holds_at_its_samples(case: str, backend: str) -> None:
-    r = planned(case, backend)
-    s = case_scenario(case)
+@pytest.mark.parametrize("backend,fov", VARIANTS)
+def test_attitude_window_holds_at_its_samples(case: str, backend: str, fov: bool) -> None:
+    r = planned(case, backend, fov)
+    s = case_scenario(case, fov)
     lo, hi = attitude_window(s)
     t = window_times(s, r.trajectory.duration)
     assert t.size == 15
     acc = r.trajectory.evaluate(t, 2)[:, :3]
     tol = TOL[backend]["window"]
     assert np.all(acc >= lo - tol) and np.all(acc <= hi + tol)
-    # The reported attitude angle in the window is the dense maximum.
-    assert 0.0 <= r.metrics.window_b3_max_deg < 10.0
+    # b3 at the samples is within the largest angle the box admits (its corners; the box of
+    # eq. "acceleration discrete ineq constraint" also scales gravity, up to 13.8 deg on a wall)
+    import itertools
+
+    n = s.pad.normal
+    corners = [np.array(c) + [0, 0, G] for c in itertools.product(*zip(lo, hi, strict=True))]
+    box_max = max(math.degrees(math.acos(c @ n / np.linalg.norm(c))) for c in corners)
+    f = acc + [0, 0, G]
+    sample_angles = np.degrees(np.arccos(np.clip(f @ n / np.linalg.norm(f, axis=1), -1, 1)))
+    assert sample_angles.max() <= box_max + 1e-6
+    # the reported figure is the dense maximum over the window: at least the samples' maximum
+    assert r.metrics.window_b3_max_deg >= sample_angles.max() - 1e-9
 
 
-def test_thrust_limits_hold_on_a_dense_grid(case: str, backend: str) -> None:
-    r = planned(case, backend)
-    s = case_scenario(case)
+@pytest.mark.parametrize("backend,fov", VARIANTS)
+def test_thrust_limits_hold_on_a_dense_grid(case: str, backend: str, fov: bool) -> None:
+    r = planned(case, backend, fov)
+    s = case_scenario(case, fov)
     t = r.trajectory.sample(20001)
     acc = r.trajectory.evaluate(t, 2)[:, :3]
     thrust = s.vehicle.mass * np.linalg.norm(acc + np.array([0.0, 0.0, G]), axis=1)
@@ -204,3 +226,27 @@ def test_planner_refuses_a_backend_answer_that_violates_a_row(
     monkeypatch.setattr(planner, "solve_qp", sloppy)
     with pytest.raises(SolverError, match="attitude_window"):
         plan(case_scenario("wall_3.5m"))
+
+
+def test_dynamic_limits_join_the_time_extension_loop() -> None:
+    from avp_opt.dynamic_bounds import dynamic_quantities
+
+    s = case_scenario("wall_3.5m")
+    free = plan(s)
+    t = free.trajectory.sample(4001)
+    rate = dynamic_quantities(free.trajectory, s.vehicle, t)["thrust_rate"]
+    peak = float(np.max(np.abs(rate)))
+    # a generous limit is proved on every segment
+    ok = plan(s.replace(vehicle=Vehicle(thrust_rate_max=10 * peak)))
+    assert ok.dynamic_checks and all(c.satisfied for c in ok.dynamic_checks)
+    assert ok.extensions == 0
+    # a limit below the true peak is never reported as met: time is added or the plan fails
+    tight = s.replace(vehicle=Vehicle(thrust_rate_max=0.8 * peak))
+    try:
+        r = plan(tight)
+    except InfeasibleError as e:
+        assert "thrust_rate" in str(e)
+    else:
+        assert r.extensions >= 1
+        rate2 = dynamic_quantities(r.trajectory, tight.vehicle, r.trajectory.sample(4001))
+        assert np.max(np.abs(rate2["thrust_rate"])) < 0.8 * peak

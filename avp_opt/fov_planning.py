@@ -1,0 +1,186 @@
+"""The perception-aware step of the planner (paper section "Field of View Constraint").
+
+For one time allocation:
+
+1. the FoV-free QP is solved first (it is the fallback, and the first linearisation point);
+2. ``K = planner.fov_passes`` times, the FoV margin is expanded around the current trajectory at
+   ``n_p`` points (:func:`~avp_opt.formulations.fov.linearize_fov`) and the QP is solved again with
+   the FoV rows and their trust regions;
+3. when a pass is infeasible, an elastic relaxation of the FoV groups alone
+   (:func:`~avp_opt.formulations.elastic.conflicting_groups`) names the points that conflict with
+   the perching constraints; with ``fov_fallback = "drop-conflicting"`` those points are dropped
+   and the pass is solved again, with ``"drop-all"`` (the paper's policy, section "Feasibility
+   Conditions") every FoV row is dropped. The report records what happened.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .formulations.elastic import conflicting_groups
+from .formulations.fov import fov_times, linearize_fov
+from .formulations.qp import PerchingQP, build_perching_qp
+from .models import evaluate_many, fov_function
+from .scenario import Scenario
+from .solvers import Solution, SolveStatus
+from .trajectory import Trajectory
+
+__all__ = ["FovReport", "plan_with_fov", "exact_cone_margin"]
+
+SolveFn = Callable[[PerchingQP], Solution]
+
+
+@dataclass(frozen=True)
+class FovReport:
+    """What the FoV step did, and how the exact cone fares on the result.
+
+    ``times`` (s from the plan start) and ``exact_margin`` (m, the exact cone margin of eq. "fov
+    nonlinear" on the final trajectory, negative = out of view) are per requested point;
+    ``kept`` lists the points whose rows are in the final QP.
+    """
+
+    requested: bool
+    passes: int = 0
+    times: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    kept: tuple[int, ...] = ()
+    dropped_all: bool = False
+    conflict: str | None = None
+    conflict_groups: tuple[str, ...] = ()
+    exact_margin: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    dense_share_in_view: float = float("nan")
+    """Share of a dense grid over ``[t_1, t_np]`` with the tag inside the exact cone."""
+    dense_min_margin: float = float("nan")
+    """Smallest exact cone margin on that grid, m."""
+
+    @property
+    def imposed(self) -> bool:
+        """FoV rows are part of the final QP."""
+        return bool(self.kept)
+
+    def as_dict(self) -> dict[str, object]:
+        return {
+            "requested": self.requested,
+            "imposed": self.imposed,
+            "passes": self.passes,
+            "points": len(self.times),
+            "kept": list(self.kept),
+            "dropped_all": self.dropped_all,
+            "conflict": self.conflict,
+            "conflict_groups": list(self.conflict_groups),
+            "points_in_view": int(np.sum(self.exact_margin >= 0.0)),
+            "exact_margin_min_m": _finite(
+                float(self.exact_margin.min()) if self.exact_margin.size else None
+            ),
+            "dense_share_in_view": _finite(self.dense_share_in_view),
+            "dense_min_margin_m": _finite(self.dense_min_margin),
+        }
+
+
+def _finite(x: float | None) -> float | None:
+    """JSON-safe number: ``None`` for a missing or non-finite value."""
+    return float(x) if x is not None and math.isfinite(float(x)) else None
+
+
+def exact_cone_margin(scenario: Scenario, traj: Trajectory, t: np.ndarray) -> np.ndarray:
+    """Exact FoV margin (m) at absolute times ``t``: ``min(front, cone)`` of eq. "fov nonlinear",
+    non-negative exactly when the pad centre is visible."""
+    pos = traj.evaluate(t, 0)
+    acc = traj.evaluate(t, 2)[:, :3]
+    cam = scenario.camera
+    front, cone = evaluate_many(
+        fov_function(),
+        pos[:, :3],
+        pos[:, 3],
+        acc,
+        np.asarray(scenario.target.position, float),
+        np.asarray(cam.offset, float),
+        math.radians(cam.tilt_deg),
+        math.tan(math.radians(cam.fov_deg) / 2.0),
+    )
+    return np.minimum(np.atleast_1d(front), np.atleast_1d(cone))
+
+
+def _fov_points_of(groups: dict[str, float]) -> set[int]:
+    points = set()
+    for name in groups:
+        if name.startswith(("fov[", "trust_region[")):
+            points.add(int(name[name.index("[") + 1 : name.index("]")]))
+    return points
+
+
+def plan_with_fov(
+    scenario: Scenario,
+    durations: np.ndarray,
+    solve: SolveFn,
+    previous: Trajectory | None = None,
+) -> tuple[PerchingQP, Solution, FovReport]:
+    """Run the FoV step for one time allocation (module docstring).
+
+    ``solve`` solves a :class:`PerchingQP` and returns its :class:`Solution` whatever the status;
+    a FoV pass that is not solved goes to the elastic LP, which decides whether the rows conflict.
+    ``previous`` is the trajectory to linearise around (the FoV-free solution when ``None``).
+    Returns the final QP, its solution and the report.
+    """
+    pl = scenario.planner
+    base = build_perching_qp(scenario, durations)
+    base_sol = solve(base)
+    if base_sol.status is not SolveStatus.SOLVED:
+        return base, base_sol, FovReport(requested=pl.fov)
+    if not pl.fov or pl.fov_points == 0:
+        return base, base_sol, FovReport(requested=pl.fov)
+
+    total = float(np.sum(durations))
+    times = fov_times(total, pl.fov_points)
+    around = previous if previous is not None else base.trajectory(base_sol.x)
+    t_start = previous.t0 if previous is not None else None
+    keep = list(range(pl.fov_points))
+    pqp, sol = base, base_sol
+    kept: tuple[int, ...] = ()
+    conflict, conflict_groups, passes = None, (), 0
+    for _ in range(pl.fov_passes):
+        lin = linearize_fov(scenario, around, times, t_start=t_start, policy=pl.fov_policy)
+        while keep:
+            trial = build_perching_qp(scenario, durations, lin.subset(keep))
+            trial_sol = solve(trial)
+            if trial_sol.status is SolveStatus.SOLVED:
+                break
+            hard = [g for g in trial.data.groups() if not g.startswith(("fov[", "trust_region["))]
+            elastic = conflicting_groups(trial.data, hard=hard)
+            names = _fov_points_of(elastic.conflict)
+            conflict = elastic.describe()
+            if elastic.feasible:  # the backend failed on a QP the LP shows to be feasible
+                conflict = (
+                    f"{trial_sol.solver} stopped with '{trial_sol.status.value}' on FoV rows that "
+                    "the elastic LP finds feasible: a solver failure, not a conflict"
+                )
+            conflict_groups = tuple(sorted(elastic.conflict))
+            if pl.fov_fallback == "drop-all" or not names:
+                keep = []
+            else:
+                keep = [k for k in keep if k not in names]
+        if not keep:
+            break  # keep the last feasible pass (the FoV-free plan when there was none)
+        pqp, sol, kept = trial, trial_sol, tuple(keep)
+        passes += 1
+        around, t_start = pqp.trajectory(sol.x), None
+    traj = pqp.trajectory(sol.x)
+    margin = exact_cone_margin(scenario, traj, traj.t0 + times)
+    dense_t = np.linspace(traj.t0 + times[0], traj.t0 + times[-1], 400)
+    dense = exact_cone_margin(scenario, traj, dense_t)
+    report = FovReport(
+        requested=True,
+        passes=passes,
+        times=times,
+        kept=kept,
+        dropped_all=not kept,
+        conflict=conflict,
+        conflict_groups=conflict_groups,
+        exact_margin=margin,
+        dense_share_in_view=float(np.mean(dense >= 0.0)),
+        dense_min_margin=float(dense.min()),
+    )
+    return pqp, sol, report

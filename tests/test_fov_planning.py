@@ -1,0 +1,105 @@
+"""The perception-aware planner (paper section "Field of View Constraint"): visibility gained,
+incompatible requests explained and solved by the fallback, and the report checked independently."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from avp_opt.cli import main
+from avp_opt.models import evaluate_many, fov_function
+from avp_opt.planner import plan
+from avp_opt.scenario import PlannerSettings, Scenario, Start, scenario_from_flags
+
+from conftest import planned
+
+
+@pytest.mark.parametrize("backend", ["osqp", "proxsuite"])
+@pytest.mark.parametrize("case", ["wall_3.5m", "wall_7.5m"])
+def test_fov_plan_sees_the_tag_longer(case: str, backend: str) -> None:
+    with_fov, without = planned(case, backend, True), planned(case, backend, False)
+    assert with_fov.fov.imposed and with_fov.fov.passes == 1
+    assert with_fov.metrics.visibility_time > without.metrics.visibility_time
+    assert with_fov.solution.solver == backend
+
+
+def _incompatible(fallback: str) -> Scenario:
+    """Facing away from the pad at the start, with the paper's strict FoV rows."""
+    return Scenario(
+        start=Start(yaw_deg=180.0),
+        planner=PlannerSettings(fov_policy="strict", fov_fallback=fallback, fallback=()),
+    )
+
+
+@pytest.mark.parametrize("backend", ["osqp", "proxsuite"])
+def test_incompatible_fov_is_reported_and_dropped(backend: str) -> None:
+    s = _incompatible("drop-all")
+    r = plan(s, backend)
+    assert not r.fov.imposed and r.fov.dropped_all
+    assert any(g.startswith("fov[") for g in r.fov.conflict_groups)
+    assert "conflict" in (r.fov.conflict or "")
+    # the fallback is the perching-only plan: it passes the perching checks
+    assert r.metrics.touchdown_b3_error_deg < 0.5
+    assert all(c.satisfied for c in r.thrust_checks)
+    ref = plan(s.replace(planner=PlannerSettings(fov=False, fallback=())), backend)
+    assert np.allclose(r.solution.x, ref.solution.x, rtol=1e-6, atol=1e-8)
+
+
+def test_drop_conflicting_keeps_the_compatible_points() -> None:
+    r = plan(_incompatible("drop-conflicting"), "proxsuite")
+    dropped = set(range(8)) - set(r.fov.kept)
+    assert dropped  # the points facing away were dropped ...
+    named = {int(g[g.index("[") + 1 : g.index("]")]) for g in r.fov.conflict_groups}
+    assert named <= dropped  # ... and only points the elastic relaxation named among them
+
+
+def test_report_margins_match_an_independent_evaluation() -> None:
+    r = planned("wall_7.5m", "osqp", True)
+    s = r.qp.scenario
+    traj = r.trajectory
+    t = traj.t0 + r.fov.times
+    pos, acc = traj.evaluate(t, 0), traj.evaluate(t, 2)
+    front, cone = evaluate_many(
+        fov_function(),
+        pos[:, :3],
+        pos[:, 3],
+        acc[:, :3],
+        np.asarray(s.target.position),
+        np.zeros(3),
+        0.0,
+        math.tan(math.radians(35.0)),
+    )
+    assert np.allclose(r.fov.exact_margin, np.minimum(front, cone))
+    assert 0.0 <= r.fov.dense_share_in_view <= 1.0
+    assert r.fov.dense_min_margin <= r.fov.exact_margin.min() + 1e-12
+
+
+def test_more_passes_raise_visibility_on_the_far_wall() -> None:
+    s = scenario_from_flags(distance=7.5, planner=PlannerSettings(fov_passes=5, fallback=()))
+    r5 = plan(s, "osqp")
+    r1 = planned("wall_7.5m", "osqp", True)
+    assert r5.fov.passes == 5
+    assert r5.metrics.visibility_time > r1.metrics.visibility_time
+
+
+def test_cli_prints_fov_state_and_kkt(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "t.json"
+    assert main(["plan", "--distance", "7.5", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "FoV constraint  imposed" in text and "KKT residuals" in text and "% of path" in text
+    doc = json.loads(out.read_text())
+    assert doc["fov"]["imposed"] is True and doc["planner"]["fov_constraint"] is True
+    assert 0.0 < doc["metrics"]["visibility_time"] <= 1.0
+    assert main(["plan", "--no-fov", "--out", str(out)]) == 0
+    assert "FoV constraint  off" in capsys.readouterr().out
+    f = tmp_path / "away.toml"
+    f.write_text(
+        '[start]\nyaw_deg = 180.0\n[planner]\nfov_policy = "strict"\nfov_fallback = "drop-all"\n'
+    )
+    assert main(["plan", "--scenario", str(f), "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "DROPPED" in text and "FoV conflict" in text and "fov[" in text
