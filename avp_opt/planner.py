@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .dynamic_bounds import DynamicCheck, DynamicLimits, check_dynamics
-from .errors import InfeasibleError, SolverError
+from .errors import AvpError, InfeasibleError, SolverError
 from .formulations.elastic import conflicting_groups
 from .formulations.kkt import KKTResiduals
 from .formulations.qp import PerchingQP
@@ -135,11 +135,25 @@ def _solve_checked(
     return sol
 
 
-def _infeasible(pqp: PerchingQP, solver: str, sol: Solution) -> InfeasibleError:
+def _failure(pqp: PerchingQP, chain: tuple[str, ...], sol: Solution) -> AvpError:
+    """The error for an unsolved perching QP: the elastic LP decides whether it is infeasible
+    (``InfeasibleError`` naming the conflicting groups) or the backends failed (``SolverError``)."""
     elastic = conflicting_groups(pqp.data)
+    if elastic.feasible:
+        return SolverError(
+            f"{' and '.join(chain)} did not solve the perching QP: {sol.native_status} after "
+            f"{sol.iterations} iterations, although it is feasible (try --solver cvxpy)"
+        )
+    proof = "; Farkas certificate verified" if sol.certificate is not None else ""
     return InfeasibleError(
-        f"the perching QP is infeasible ({solver}: {sol.native_status}): {elastic.describe()}",
-        {"solver": solver, "status": sol.status.value, "groups": dict(elastic.slack_by_group)},
+        f"the perching QP is infeasible ({sol.solver}: {sol.native_status}{proof}): "
+        f"{elastic.describe()}",
+        {
+            "solver": sol.solver,
+            "status": sol.status.value,
+            "groups": dict(elastic.conflict),
+            "certificate": None if sol.certificate is None else sol.certificate.tolist(),
+        },
     )
 
 
@@ -182,13 +196,8 @@ def plan(
             scenario, durations, lambda q: _solve_checked(q, chain, options), previous
         )
         elapsed = time.perf_counter() - t0
-        if sol.status is SolveStatus.PRIMAL_INFEASIBLE:
-            raise _infeasible(pqp, name, sol)
         if not sol.status.ok:
-            raise SolverError(
-                f"{' and '.join(chain)} did not solve the perching QP: {sol.native_status} "
-                f"after {sol.iterations} iterations (try --solver proxsuite or cvxpy)"
-            )
+            raise _failure(pqp, chain, sol)
         traj = pqp.trajectory(sol.x)
         checks = tuple(check_thrust(traj, scenario.vehicle))
         dyn = ()

@@ -73,7 +73,7 @@ BACKENDS: dict[str, Backend] = {
             "proxsuite",
             True,
             "ProxQP, dense proximal augmented Lagrangian",
-            SolverOptions(eps_abs=1e-9, max_iter=500, check_duality_gap=True),
+            SolverOptions(eps_abs=1e-9, max_iter=100, max_inner_iter=300, check_duality_gap=True),
         ),
         Backend(
             "cvxpy",

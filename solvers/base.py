@@ -45,6 +45,9 @@ class SolverOptions:
     max_iter: int | None = None
     polish: bool | None = None
     check_duality_gap: bool | None = None
+    max_inner_iter: int | None = None
+    """ProxQP only: inner iterations per outer one (ProxQP's default 1500 lets an infeasible
+    problem run for minutes even with a small ``max_iter``)."""
     verbose: bool = False
 
 

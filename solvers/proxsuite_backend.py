@@ -45,6 +45,8 @@ def solve(qp: QPData, options: SolverOptions) -> Solution:
         s.eps_rel = options.eps_rel
     if options.max_iter is not None:
         s.max_iter = options.max_iter
+    if options.max_inner_iter is not None:
+        s.max_iter_in = options.max_inner_iter
     if options.check_duality_gap:
         s.check_duality_gap = True
         s.eps_duality_gap_abs = options.eps_abs if options.eps_abs is not None else s.eps_abs

@@ -141,3 +141,14 @@ def test_console_script_help() -> None:
         ("--duration", "s"),
     ):
         assert flag in plan_help and unit in plan_help
+
+
+def test_infeasible_qp_exits_3_naming_groups(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    code, _, err = _run(
+        ["plan", "--segments", "1", "--degree", "7", "--no-fov", "--out", str(tmp_path / "t.json")],
+        capsys,
+    )
+    assert code == 3 and err.count("\n") == 1
+    assert "attitude_window" in err and "start" in err

@@ -10,7 +10,7 @@ import pytest
 from avp_opt import InfeasibleError
 from avp_opt.formulations.qp import attitude_window, build_perching_qp, window_times
 from avp_opt.planner import initial_duration, plan
-from avp_opt.scenario import G, PlannerSettings, Vehicle
+from avp_opt.scenario import G, PlannerSettings, Vehicle, scenario_from_flags
 from avp_opt.solvers import SolverOptions, solve_qp
 
 from conftest import BACKENDS, TOL, case_scenario, planned
@@ -250,3 +250,22 @@ def test_dynamic_limits_join_the_time_extension_loop() -> None:
         assert r.extensions >= 1
         rate2 = dynamic_quantities(r.trajectory, tight.vehicle, r.trajectory.sample(4001))
         assert np.max(np.abs(rate2["thrust_rate"])) < 0.8 * peak
+
+
+@pytest.mark.parametrize("backend", ["osqp", "proxsuite", "cvxpy"])
+def test_infeasible_qp_names_the_conflicting_groups(backend: str) -> None:
+    # one segment of degree 7: the equalities leave x and z no freedom, and the attitude window
+    # cannot hold together with the start and touchdown rows
+    s = scenario_from_flags(
+        distance=3.5, planner=PlannerSettings(segments=1, degree=7, fov=False, fallback=())
+    )
+    with pytest.raises(InfeasibleError, match="conflict with each other") as e:
+        plan(s, backend)
+    assert set(e.value.details["groups"]) == {"start", "touchdown", "attitude_window"}
+    cert = e.value.details["certificate"]
+    if cert is not None:  # OSQP and CVXPY give one; it was verified independently
+        from avp_opt.formulations.kkt import check_farkas
+        from avp_opt.formulations.qp import build_perching_qp
+
+        qp = build_perching_qp(s, [initial_duration(s)]).data
+        assert check_farkas(qp, np.array(cert)).valid
