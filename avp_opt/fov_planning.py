@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .formulations.elastic import conflicting_groups
-from .formulations.fov import fov_times, linearize_fov
+from .formulations.fov import flat_state, fov_times, linearize_fov
 from .formulations.qp import PerchingQP, build_perching_qp
 from .models import evaluate_many, fov_function
 from .scenario import Scenario
@@ -51,6 +51,12 @@ class FovReport:
     conflict: str | None = None
     conflict_groups: tuple[str, ...] = ()
     exact_margin: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    linear_margin: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """The last pass's linearised margin ``h0 + grad (xi - xi0)`` on the final trajectory at the
+    kept points (m; NaN at dropped points)."""
+    nonlinear_margin: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """The same margin ``h`` evaluated exactly on the final trajectory (m): the linearisation
+    error is ``|linear_margin - nonlinear_margin|``."""
     dense_share_in_view: float = float("nan")
     """Share of a dense grid over ``[t_1, t_np]`` with the tag inside the exact cone."""
     dense_min_margin: float = float("nan")
@@ -72,6 +78,11 @@ class FovReport:
             "conflict": self.conflict,
             "conflict_groups": list(self.conflict_groups),
             "points_in_view": int(np.sum(self.exact_margin >= 0.0)),
+            "linearisation_error_max_m": _finite(
+                float(np.nanmax(np.abs(self.linear_margin - self.nonlinear_margin)))
+                if np.isfinite(self.linear_margin).any()
+                else None
+            ),
             "exact_margin_min_m": _finite(
                 float(self.exact_margin.min()) if self.exact_margin.size else None
             ),
@@ -140,6 +151,7 @@ def plan_with_fov(
     keep = list(range(pl.fov_points))
     pqp, sol = base, base_sol
     kept: tuple[int, ...] = ()
+    used = None
     conflict, conflict_groups, passes = None, (), 0
     for _ in range(pl.fov_passes):
         lin = linearize_fov(scenario, around, times, t_start=t_start, policy=pl.fov_policy)
@@ -164,11 +176,18 @@ def plan_with_fov(
                 keep = [k for k in keep if k not in names]
         if not keep:
             break  # keep the last feasible pass (the FoV-free plan when there was none)
-        pqp, sol, kept = trial, trial_sol, tuple(keep)
+        pqp, sol, kept, used = trial, trial_sol, tuple(keep), lin.subset(keep)
         passes += 1
         around, t_start = pqp.trajectory(sol.x), None
     traj = pqp.trajectory(sol.x)
     margin = exact_cone_margin(scenario, traj, traj.t0 + times)
+    linear = np.full(times.size, np.nan)
+    nonlinear = np.full(times.size, np.nan)
+    if used is not None:
+        xi = flat_state(traj, traj.t0 + used.times)
+        linear[used.ids] = used.h0 + np.sum(used.grad * (xi - used.xi0), axis=1)
+        exact_lin = linearize_fov(scenario, traj, used.times, policy=pl.fov_policy)
+        nonlinear[used.ids] = exact_lin.h0
     dense_t = np.linspace(traj.t0 + times[0], traj.t0 + times[-1], 400)
     dense = exact_cone_margin(scenario, traj, dense_t)
     report = FovReport(
@@ -180,6 +199,8 @@ def plan_with_fov(
         conflict=conflict,
         conflict_groups=conflict_groups,
         exact_margin=margin,
+        linear_margin=linear,
+        nonlinear_margin=nonlinear,
         dense_share_in_view=float(np.mean(dense >= 0.0)),
         dense_min_margin=float(dense.min()),
     )

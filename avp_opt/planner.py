@@ -328,7 +328,9 @@ def _fov_line(fov: FovReport) -> str:
     in_view = int(np.sum(fov.exact_margin >= 0.0))
     if not fov.imposed:
         return f"DROPPED (incompatible with the perching constraints); {in_view}/{n} points in view"
+    err = fov.as_dict()["linearisation_error_max_m"]
+    lin = f", linearisation error {1e3 * err:.1f} mm" if isinstance(err, float) else ""
     return (
         f"imposed at {len(fov.kept)}/{n} points, {fov.passes} pass(es); {in_view}/{n} points "
-        f"in view, {100 * fov.dense_share_in_view:.0f} % of their span"
+        f"in view, {100 * fov.dense_share_in_view:.0f} % of their span{lin}"
     )

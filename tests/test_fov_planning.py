@@ -103,3 +103,33 @@ def test_cli_prints_fov_state_and_kkt(tmp_path: Path, capsys: pytest.CaptureFixt
     assert main(["plan", "--scenario", str(f), "--out", str(out)]) == 0
     text = capsys.readouterr().out
     assert "DROPPED" in text and "FoV conflict" in text and "fov[" in text
+
+
+def test_linearised_and_exact_cone_are_reported_side_by_side() -> None:
+    from avp_opt.models import fov_margin_function
+
+    r = planned("wall_7.5m", "proxsuite", True)
+    s = r.qp.scenario
+    traj = r.trajectory
+    t = traj.t0 + r.fov.times
+    pos, acc = traj.evaluate(t, 0), traj.evaluate(t, 2)
+    (exact,) = evaluate_many(  # the smooth margin h, evaluated independently of the report
+        fov_margin_function(),
+        pos[:, :3],
+        pos[:, 3],
+        acc[:, :3],
+        np.asarray(s.target.position),
+        np.zeros(3),
+        0.0,
+        math.tan(math.radians(35.0)),
+    )
+    lin = r.fov.linear_margin
+    assert np.allclose(r.fov.nonlinear_margin[np.array(r.fov.kept)], exact[np.array(r.fov.kept)])
+    kept = np.array(r.fov.kept)
+    assert np.all(np.isfinite(lin[kept]))
+    dropped = np.setdiff1d(np.arange(lin.size), kept)
+    assert np.all(np.isnan(lin[dropped]))
+    # within the trust region the expansion is accurate to a few centimetres of margin
+    err = np.abs(lin[kept] - exact[kept])
+    assert err.max() < 0.05
+    assert r.fov.as_dict()["linearisation_error_max_m"] == pytest.approx(err.max())
