@@ -24,7 +24,7 @@ import numpy as np
 from .formulations.elastic import conflicting_groups
 from .formulations.fov import flat_state, fov_times, linearize_fov
 from .formulations.qp import PerchingQP, build_perching_qp
-from .models import evaluate_many, fov_function
+from .metrics import fov_margins
 from .scenario import Scenario
 from .solvers import Solution, SolveStatus
 from .trajectory import Trajectory
@@ -99,20 +99,8 @@ def _finite(x: float | None) -> float | None:
 def exact_cone_margin(scenario: Scenario, traj: Trajectory, t: np.ndarray) -> np.ndarray:
     """Exact FoV margin (m) at absolute times ``t``: ``min(front, cone)`` of eq. "fov nonlinear",
     non-negative exactly when the pad centre is visible."""
-    pos = traj.evaluate(t, 0)
-    acc = traj.evaluate(t, 2)[:, :3]
-    cam = scenario.camera
-    front, cone = evaluate_many(
-        fov_function(),
-        pos[:, :3],
-        pos[:, 3],
-        acc,
-        np.asarray(scenario.target.position, float),
-        np.asarray(cam.offset, float),
-        math.radians(cam.tilt_deg),
-        math.tan(math.radians(cam.fov_deg) / 2.0),
-    )
-    return np.minimum(np.atleast_1d(front), np.atleast_1d(cone))
+    front, cone = fov_margins(traj, scenario, t)
+    return np.minimum(front, cone)
 
 
 def _fov_points_of(groups: dict[str, float]) -> set[int]:

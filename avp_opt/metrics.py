@@ -15,7 +15,7 @@ from .models import evaluate_many, fov_function, rotation_function, thrust_funct
 from .scenario import Scenario
 from .trajectory import Trajectory
 
-__all__ = ["TrajectoryMetrics", "compute_metrics", "b3_along", "visibility"]
+__all__ = ["TrajectoryMetrics", "compute_metrics", "b3_along", "fov_margins", "visibility"]
 
 
 @dataclass(frozen=True)
@@ -54,8 +54,11 @@ def _angle_deg(v: np.ndarray, n: np.ndarray) -> np.ndarray:
     return np.degrees(np.arccos(np.clip(v @ n / np.linalg.norm(v, axis=-1), -1.0, 1.0)))
 
 
-def visibility(traj: Trajectory, scenario: Scenario, t: np.ndarray) -> np.ndarray:
-    """Boolean mask: pad centre visible from the front camera at times ``t``."""
+def fov_margins(
+    traj: Trajectory, scenario: Scenario, t: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The exact test of eq. "fov nonlinear" at absolute times ``t``: ``front = n_d . e_c`` and
+    ``cone = (r/h)|n_proj| - |n_d - n_proj|`` (m), each of shape (K,)."""
     flat = traj.evaluate(t, 0)
     acc = traj.evaluate(t, 2)[:, :3]
     cam = scenario.camera
@@ -69,6 +72,12 @@ def visibility(traj: Trajectory, scenario: Scenario, t: np.ndarray) -> np.ndarra
         math.radians(cam.tilt_deg),
         math.tan(math.radians(cam.fov_deg) / 2.0),
     )
+    return np.atleast_1d(front), np.atleast_1d(cone)
+
+
+def visibility(traj: Trajectory, scenario: Scenario, t: np.ndarray) -> np.ndarray:
+    """Boolean mask: pad centre visible from the front camera at times ``t``."""
+    front, cone = fov_margins(traj, scenario, t)
     return np.asarray((front > 0.0) & (cone >= 0.0))
 
 

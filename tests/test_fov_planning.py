@@ -57,22 +57,27 @@ def test_drop_conflicting_keeps_the_compatible_points() -> None:
     assert named <= dropped  # ... and only points the elastic relaxation named among them
 
 
-def test_report_margins_match_an_independent_evaluation() -> None:
-    r = planned("wall_7.5m", "osqp", True)
-    s = r.qp.scenario
+def _at_points(fn, r) -> list[np.ndarray]:  # noqa: ANN001
+    """Evaluate a CasADi FoV function at the report's points, independently of the report
+    (default camera: no offset, no tilt, 70 deg)."""
     traj = r.trajectory
     t = traj.t0 + r.fov.times
     pos, acc = traj.evaluate(t, 0), traj.evaluate(t, 2)
-    front, cone = evaluate_many(
-        fov_function(),
+    return evaluate_many(
+        fn,
         pos[:, :3],
         pos[:, 3],
         acc[:, :3],
-        np.asarray(s.target.position),
+        np.asarray(r.qp.scenario.target.position),
         np.zeros(3),
         0.0,
         math.tan(math.radians(35.0)),
     )
+
+
+def test_report_margins_match_an_independent_evaluation() -> None:
+    r = planned("wall_7.5m", "osqp", True)
+    front, cone = _at_points(fov_function(), r)
     assert np.allclose(r.fov.exact_margin, np.minimum(front, cone))
     assert 0.0 <= r.fov.dense_share_in_view <= 1.0
     assert r.fov.dense_min_margin <= r.fov.exact_margin.min() + 1e-12
@@ -109,20 +114,7 @@ def test_linearised_and_exact_cone_are_reported_side_by_side() -> None:
     from avp_opt.models import fov_margin_function
 
     r = planned("wall_7.5m", "proxsuite", True)
-    s = r.qp.scenario
-    traj = r.trajectory
-    t = traj.t0 + r.fov.times
-    pos, acc = traj.evaluate(t, 0), traj.evaluate(t, 2)
-    (exact,) = evaluate_many(  # the smooth margin h, evaluated independently of the report
-        fov_margin_function(),
-        pos[:, :3],
-        pos[:, 3],
-        acc[:, :3],
-        np.asarray(s.target.position),
-        np.zeros(3),
-        0.0,
-        math.tan(math.radians(35.0)),
-    )
+    (exact,) = _at_points(fov_margin_function(), r)  # the smooth margin h
     lin = r.fov.linear_margin
     assert np.allclose(r.fov.nonlinear_margin[np.array(r.fov.kept)], exact[np.array(r.fov.kept)])
     kept = np.array(r.fov.kept)
