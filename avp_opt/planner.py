@@ -29,7 +29,7 @@ from .formulations.qp import PerchingQP
 from .fov_planning import FovReport, plan_with_fov
 from .metrics import TrajectoryMetrics, compute_metrics
 from .scenario import G, Scenario
-from .solvers import Solution, SolverOptions, SolveStatus, solve_qp
+from .solvers import Solution, SolverOptions, SolveStatus, get_backend, solve_qp
 from .thrust_bounds import ThrustCheck, check_thrust
 from .trajectory import Trajectory
 
@@ -185,6 +185,8 @@ def plan(
     name = solver or scenario.planner.solver
     pl = scenario.planner
     chain = (name, *(b for b in pl.fallback if b != name))
+    for backend in chain:  # an unknown or missing backend fails now, not when first needed
+        get_backend(backend)
     total = initial_duration(scenario)
     durations = np.full(pl.segments, total / pl.segments)
     v = scenario.vehicle

@@ -12,6 +12,7 @@ import pytest
 from avp_opt.cli import main
 
 EXAMPLES = Path(__file__).parents[1] / "examples"
+DATA = Path(__file__).parent / "data"
 
 
 def _run(argv: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str, str]:
@@ -92,12 +93,21 @@ def test_bad_scenario_files_exit_2(
     "argv",
     [
         ["plan", "--solver", "gurobi9", "--out", "x.json"],
+        ["plan", "--scenario", str(DATA / "bad_fallback.toml"), "--out", "x.json"],
         ["plan", "--scenario", "/no/such/file.toml", "--out", "x.json"],
         ["plan", "--distance", "nan", "--out", "x.json"],
         ["plan", "--incline", "120", "--out", "x.json"],
         ["plan", "--distance", "abc", "--out", "x.json"],
         ["plan", "--v-in", "fast", "--out", "x.json"],
-        ["plan", "--scenario", "examples/wall_3p5m.toml", "--distance", "2", "--out", "x.json"],
+        [
+            "plan",
+            "--scenario",
+            str(EXAMPLES / "wall_3p5m.toml"),
+            "--distance",
+            "2",
+            "--out",
+            "x.json",
+        ],
         ["plan"],
     ],
 )
@@ -109,6 +119,8 @@ def test_bad_flags_exit_2(
     assert code == 2
     assert err.startswith("avp-opt: error:") and err.count("\n") == 1
     assert "Traceback" not in err
+    if "--scenario" in argv and "no/such" not in argv[argv.index("--scenario") + 1]:
+        assert "not found" not in err  # the file exists: the error is about its content
 
 
 @pytest.mark.parametrize(
