@@ -39,10 +39,9 @@ from collections.abc import Collection, Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.sparse as sp
 
 from ..errors import SolverError
-from .kkt import check_farkas, lp_solver, solve_lp
+from .kkt import check_farkas, equilibrate, lp_solver, solve_lp
 from .qp import QPData
 
 __all__ = ["ElasticResult", "conflicting_groups"]
@@ -219,13 +218,7 @@ class _ElasticLP:
         self.qp = qp
         # Equilibrated copy (exact: rows to unit norm, then columns): Clarabel fails on the raw
         # perching rows (entries from 1e-20 to 1e4) and solves the scaled ones.
-        A = sp.csr_matrix(qp.A)
-        rn = np.sqrt(np.asarray(A.multiply(A).sum(axis=1)).ravel())
-        rn[rn == 0.0] = 1.0
-        A = sp.csr_matrix(sp.diags(1.0 / rn) @ A)
-        cn = np.sqrt(np.asarray(A.multiply(A).sum(axis=0)).ravel())
-        cn[cn == 0.0] = 1.0
-        self.A = sp.csr_matrix(A @ sp.diags(1.0 / cn))
+        self.A, rn, cn = equilibrate(qp.A)
         self.rn, self.cn = rn, cn
         with np.errstate(invalid="ignore"):
             self.l, self.u = qp.l / rn, qp.u / rn

@@ -250,6 +250,19 @@ def _silence_highs_banner() -> None:
         os.close(saved)
 
 
+def equilibrate(A: sp.spmatrix) -> tuple[sp.csr_matrix, np.ndarray, np.ndarray]:
+    """Rows of ``A`` to unit 2-norm, then columns: ``D_r^{-1} A D_c^{-1}`` with the row norms
+    ``D_r`` and the column norms ``D_c`` of the row-scaled matrix (zero norms taken as 1).
+    Returns the scaled matrix, the row norms and the column norms."""
+    A = sp.csr_matrix(A)
+    rows = np.sqrt(np.asarray(A.multiply(A).sum(axis=1)).ravel())
+    rows[rows == 0.0] = 1.0
+    A = sp.csr_matrix(sp.diags(1.0 / rows) @ A)
+    cols = np.sqrt(np.asarray(A.multiply(A).sum(axis=0)).ravel())
+    cols[cols == 0.0] = 1.0
+    return sp.csr_matrix(A @ sp.diags(1.0 / cols)), rows, cols
+
+
 def infeasibility_certificate(qp: QPData, tol: float = 1e-7) -> np.ndarray | None:
     """A Farkas certificate of ``l <= A z <= u`` computed by a linear program, or ``None`` when
     the constraints are feasible (to ``tol``).
@@ -277,13 +290,7 @@ def infeasibility_certificate(qp: QPData, tol: float = 1e-7) -> np.ndarray | Non
     m = qp.m
     if m == 0:
         return None
-    A = sp.csr_matrix(qp.A)
-    norms = np.sqrt(np.asarray(A.multiply(A).sum(axis=1)).ravel())
-    norms[norms == 0.0] = 1.0
-    As = sp.csr_matrix(sp.diags(1.0 / norms) @ A)
-    cols = np.sqrt(np.asarray(As.multiply(As).sum(axis=0)).ravel())
-    cols[cols == 0.0] = 1.0
-    As = sp.csr_matrix(As @ sp.diags(1.0 / cols))  # scales the equations A'y = 0 only
+    As, norms, _ = equilibrate(qp.A)  # the column scaling scales the equations A'y = 0 only
     hi, lo = qp.u / norms, qp.l / norms
     fu, fl = np.isfinite(hi), np.isfinite(lo)
     if not (fu.any() or fl.any()):

@@ -10,6 +10,27 @@ from ..scenario import G, Vehicle
 from ..trajectory import Trajectory
 
 
+def _dot(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    return np.sum(u * v, axis=-1, keepdims=True)
+
+
+def _unit(
+    u: np.ndarray, ud: np.ndarray, udd: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The unit vector ``b = u/|u|`` of samples ``(K, 3)`` and its first two time derivatives
+    from those of ``u``, by the chain rule; also ``n = |u|`` and ``dn/dt = b . du/dt``::
+
+        b' = (u' - n' b) / n,   n'' = b' . u' + b . u'',   b'' = (u'' - n'' b - 2 n' b') / n.
+    """
+    n = np.linalg.norm(u, axis=-1, keepdims=True)
+    b = u / n
+    nd = _dot(b, ud)
+    bd = (ud - nd * b) / n
+    ndd = _dot(bd, ud) + _dot(b, udd)
+    bdd = (udd - ndd * b - 2 * nd * bd) / n
+    return b, bd, bdd, n, nd
+
+
 def _flat(
     a: np.ndarray,
     j: np.ndarray,
@@ -25,17 +46,8 @@ def _flat(
     :math:`\\hat{\\dot{\\boldsymbol\\Omega}} = \\dot{\\mathbf R}^T\\dot{\\mathbf R} +
     \\mathbf R^T\\ddot{\\mathbf R}`."""
 
-    def dot(u: np.ndarray, v: np.ndarray) -> np.ndarray:
-        return np.sum(u * v, axis=-1, keepdims=True)
-
     with np.errstate(divide="ignore", invalid="ignore"):
-        f = a + np.array([0.0, 0.0, G])
-        n = np.linalg.norm(f, axis=-1, keepdims=True)
-        b3 = f / n
-        nd = dot(b3, j)
-        b3d = (j - nd * b3) / n
-        ndd = dot(b3d, j) + dot(b3, s)
-        b3dd = (s - ndd * b3 - 2 * nd * b3d) / n
+        b3, b3d, b3dd, _, nd = _unit(a + np.array([0.0, 0.0, G]), j, s)
         cp, sp = np.cos(psi)[:, None], np.sin(psi)[:, None]
         zero = np.zeros_like(cp)
         c = np.concatenate([-sp, cp, zero], axis=-1)  # b2_des
@@ -45,12 +57,7 @@ def _flat(
         u = np.cross(c, b3)
         ud = np.cross(cd, b3) + np.cross(c, b3d)
         udd = np.cross(cdd, b3) + 2 * np.cross(cd, b3d) + np.cross(c, b3dd)
-        rho = np.linalg.norm(u, axis=-1, keepdims=True)
-        b1 = u / rho
-        rhod = dot(b1, ud)
-        b1d = (ud - rhod * b1) / rho
-        rhodd = dot(b1d, ud) + dot(b1, udd)
-        b1dd = (udd - rhodd * b1 - 2 * rhod * b1d) / rho
+        b1, b1d, b1dd, rho, _ = _unit(u, ud, udd)
         b2 = np.cross(b3, b1)
         b2d = np.cross(b3d, b1) + np.cross(b3, b1d)
         b2dd = np.cross(b3dd, b1) + 2 * np.cross(b3d, b1d) + np.cross(b3, b1dd)
