@@ -15,6 +15,7 @@ from pathlib import Path
 from . import __version__
 from .errors import EXIT_CODES, AvpError, ScenarioError
 from .scenario import Perch, PlannerSettings, Scenario, load_scenario, scenario_from_flags
+from .solvers import BACKENDS
 
 __all__ = ["main", "build_parser"]
 
@@ -78,7 +79,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--cost-derivative", type=int, help="minimised derivative: 4 snap (default), 3 jerk"
     )
-    p.add_argument("--solver", help="QP backend: osqp (default), proxsuite or cvxpy")
+    p.add_argument(
+        "--solver",
+        help="QP backend (default osqp): "
+        + "; ".join(f"{b.name}: {b.description}" for b in BACKENDS.values()),
+    )
     p.add_argument(
         "--fov",
         action=argparse.BooleanOptionalAction,

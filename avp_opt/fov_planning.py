@@ -127,9 +127,7 @@ def plan_with_fov(
     pl = scenario.planner
     base = build_perching_qp(scenario, durations)
     base_sol = solve(base)
-    if base_sol.status is not SolveStatus.SOLVED:
-        return base, base_sol, FovReport(requested=pl.fov)
-    if not pl.fov or pl.fov_points == 0:
+    if base_sol.status is not SolveStatus.SOLVED or not pl.fov or pl.fov_points == 0:
         return base, base_sol, FovReport(requested=pl.fov)
 
     total = float(np.sum(durations))

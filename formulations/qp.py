@@ -122,10 +122,6 @@ class PerchingQP:
     durations: np.ndarray
     degree: int
 
-    def var_index(self, seg: int, axis: int) -> slice:
-        """Slice of ``z`` holding one segment's and axis' coefficients."""
-        return var_slice(seg, axis, self.degree)
-
     def normalised_coeffs(self, z: np.ndarray) -> np.ndarray:
         """``z`` as an array (segments, 4, N+1) of normalised-time coefficients."""
         return np.asarray(z, float).reshape(len(self.durations), 4, self.degree + 1)
