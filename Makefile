@@ -14,6 +14,8 @@ $(STAMP): pyproject.toml
 
 demo: $(STAMP)
 	$(BIN)/avp-opt plan --distance 3.5 --incline 90 --out demo/traj.json --plot demo/traj.png
+	$(BIN)/avp-opt simulate --distance 3.5 --incline 90 --mode avp --seed 0 \
+		--json demo/episode.json --plots demo/episode
 
 test: $(STAMP)
 	$(BIN)/ruff check .
@@ -29,6 +31,8 @@ typecheck: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python -m benchmarks.conditioning
+	$(BIN)/python -m benchmarks.detection
+	$(BIN)/python -m benchmarks.avp_campaign
 
 clean:
 	rm -rf $(VENV) demo build *.egg-info

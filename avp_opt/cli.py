@@ -53,6 +53,52 @@ def build_parser() -> argparse.ArgumentParser:
         "checks with time extension) and write it as avp_opt.trajectory/1 JSON. Give a scenario "
         "file, or place the pad relative to the start (0, 0, 1.5) m with the flags.",
     )
+    _add_scenario_flags(p)
+    p.add_argument("--out", type=Path, required=True, help="output trajectory JSON file")
+    p.add_argument("--plot", type=Path, help="also draw the path and thrust to this PNG")
+    p.set_defaults(func=_cmd_plan)
+
+    p = sub.add_parser(
+        "simulate",
+        help="fly one closed-loop perching episode (AVP or one-shot)",
+        description="Fly a closed-loop episode: rigid-body dynamics, geometric controller, noisy "
+        "state estimate, front camera with an AprilTag detector, and either Active Visual "
+        "Perching (replanning at 30 Hz with anticipation) or a one-shot plan. Prints the metrics "
+        "table; the scenario's pad is the truth, the planner only sees the detections.",
+    )
+    _add_scenario_flags(p)
+    p.add_argument("--mode", choices=MODES, default="avp", help="avp (default) or oneshot")
+    p.add_argument("--seed", type=int, default=0, help="random seed of the episode (default 0)")
+    p.add_argument(
+        "--detection",
+        choices=DETECTION_MODES,
+        default="rendered",
+        help="rendered frames through the AprilTag detector (default) or the fast analytic model",
+    )
+    p.add_argument(
+        "--noise",
+        type=float,
+        help="state-estimate noise std: m on position, m/s on velocity, a tenth of it in rad and "
+        "rad/s on attitude and rate (default: 5 mm, 2 cm/s, 0.002 rad, 0.01 rad/s)",
+    )
+    p.add_argument("--drift", type=float, default=0.0, help="state-estimate drift speed, m/s")
+    p.add_argument(
+        "--latency", type=float, help="planning latency floor, s (default 1/30: one replan period)"
+    )
+    p.add_argument(
+        "--measured-latency",
+        action="store_true",
+        help="use the planner's measured wall-clock latency when above the floor "
+        "(the episode then depends on the machine's speed)",
+    )
+    p.add_argument("--json", type=Path, help="write the metrics (avp_opt.episode/1) to this file")
+    p.add_argument("--plots", type=Path, help="write the episode's plots into this folder")
+    p.set_defaults(func=_cmd_simulate)
+    return parser
+
+
+def _add_scenario_flags(p: argparse.ArgumentParser) -> None:
+    """The flags shared by ``plan`` and ``simulate``: the scenario and the planner settings."""
     p.add_argument("--scenario", type=Path, help="scenario TOML file (shared/conventions.md)")
     p.add_argument(
         "--distance", type=float, help="horizontal distance start to pad along the approach, m"
@@ -102,14 +148,16 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--fov-fallback",
-        choices=("drop-conflicting", "drop-all"),
-        help="when FoV rows are infeasible: drop the conflicting points (default) or all (paper)",
+        choices=("drop-conflicting", "drop-relaxed", "drop-all"),
+        help="when FoV rows are infeasible: drop the points of an irreducible conflict "
+        "(default), those the first elastic LP relaxes (faster), or all (paper)",
     )
-    p.add_argument("--out", type=Path, required=True, help="output trajectory JSON file")
-    p.add_argument("--plot", type=Path, help="also draw the path and thrust to this PNG")
-    p.set_defaults(func=_cmd_plan)
-    return parser
 
+
+# the same tuples as avp_opt.avp.settings (tested): not imported, so that ``--help`` does not load
+# the simulator and OpenCV
+MODES = ("avp", "oneshot")
+DETECTION_MODES = ("rendered", "analytic")
 
 _FLAG_TARGET = ("distance", "incline", "lateral", "height", "azimuth")
 
@@ -170,6 +218,42 @@ def _cmd_plan(args: argparse.Namespace) -> int:
 
         plot_trajectory(result.trajectory, scenario, args.plot)
         print(f"  wrote           {args.plot}")
+    return 0
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    import dataclasses
+    import json
+
+    from .avp import AvpSettings, run_episode
+    from .avp.settings import VIO_NOISE
+    from .sim.estimator import EstimatorNoise
+
+    scenario = _scenario_from_args(args)
+    extra: dict[str, object] = {}
+    if args.latency is not None:
+        extra["latency_floor_s"] = args.latency
+    if args.noise is not None:
+        extra["noise"] = EstimatorNoise.scaled(args.noise, drift_rate=args.drift)
+    elif args.drift:
+        extra["noise"] = dataclasses.replace(VIO_NOISE, drift_rate=args.drift)
+    settings = AvpSettings(
+        mode=args.mode,
+        detection=args.detection,
+        measured_latency=args.measured_latency,
+        **extra,  # type: ignore[arg-type]
+    )
+    result = run_episode(scenario, settings, seed=args.seed)
+    print(result.table())
+    if args.json is not None:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(result.as_dict(), indent=2) + "\n")
+        print(f"  wrote              {args.json}")
+    if args.plots is not None:
+        from .avp.plots import plot_episode
+
+        for path in plot_episode(result, scenario, args.plots):
+            print(f"  wrote              {path}")
     return 0
 
 

@@ -116,12 +116,15 @@ def plan_with_fov(
     durations: np.ndarray,
     solve: SolveFn,
     previous: Trajectory | None = None,
+    t_start: float | None = None,
 ) -> tuple[PerchingQP, Solution, FovReport]:
     """Run the FoV step for one time allocation (module docstring).
 
     ``solve`` solves a :class:`PerchingQP` and returns its :class:`Solution` whatever the status;
     a FoV pass that is not solved goes to the elastic LP, which decides whether the rows conflict.
-    ``previous`` is the trajectory to linearise around (the FoV-free solution when ``None``).
+    ``previous`` is the trajectory to linearise around (the FoV-free solution when ``None``),
+    ``t_start`` the absolute time at which the new plan starts on ``previous``'s clock, s
+    (default ``previous.t0``; replanning passes the anticipated switch time ``t_ex``).
     Returns the final QP, its solution and the report.
     """
     pl = scenario.planner
@@ -133,7 +136,10 @@ def plan_with_fov(
     total = float(np.sum(durations))
     times = fov_times(total, pl.fov_points)
     around = previous if previous is not None else base.trajectory(base_sol.x)
-    t_start = previous.t0 if previous is not None else None
+    if previous is None:
+        t_start = None
+    elif t_start is None:
+        t_start = previous.t0
     keep = list(range(pl.fov_points))
     pqp, sol = base, base_sol
     kept: tuple[int, ...] = ()
@@ -147,7 +153,9 @@ def plan_with_fov(
             if trial_sol.status is SolveStatus.SOLVED:
                 break
             hard = [g for g in trial.data.groups() if not g.startswith(("fov[", "trust_region["))]
-            elastic = conflicting_groups(trial.data, hard=hard)
+            elastic = conflicting_groups(
+                trial.data, hard=hard, minimal=pl.fov_fallback == "drop-conflicting"
+            )
             names = _fov_points_of(elastic.conflict)
             conflict = elastic.describe()
             if elastic.feasible:  # the backend failed on a QP the LP shows to be feasible

@@ -103,7 +103,7 @@ def compute_metrics(traj: Trajectory, scenario: Scenario, samples: int = 2001) -
         touchdown_b3_error_deg=float(_angle_deg(b3_along(traj, np.array([tf]))[0], pad.normal)),
         window_b3_max_deg=float(_angle_deg(b3_along(traj, tw), pad.normal).max()),
         touchdown_position_error_m=float(
-            np.linalg.norm(traj.evaluate(tf, 0)[:3] - np.asarray(scenario.target.position))
+            np.linalg.norm(traj.evaluate(tf, 0)[:3] - scenario.touchdown_position)
         ),
         v_in=float(-v_end @ pad.normal),
         v_slope=float(v_end @ pad.upslope),

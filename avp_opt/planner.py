@@ -14,6 +14,7 @@ The loop of paper section "Perching Actuator Constraints":
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import time
@@ -162,6 +163,7 @@ def plan(
     solver: str | None = None,
     options: SolverOptions | None = None,
     previous: Trajectory | None = None,
+    t0: float = 0.0,
 ) -> PlanResult:
     """Plan a perching trajectory for ``scenario`` (see the module docstring).
 
@@ -172,6 +174,9 @@ def plan(
     options : solver options; default the backend's accurate options.
     previous : trajectory to linearise the FoV constraint around (replanning); default the
         FoV-free solution of the same request.
+    t0 : absolute start time of the new plan, s: the returned trajectory starts there, and the
+        FoV constraint is linearised around ``previous`` at ``t0 + t`` (replanning passes the
+        anticipated switch time ``t_ex`` of eq. "anti").
 
     Raises
     ------
@@ -193,11 +198,15 @@ def plan(
     limits = DynamicLimits(v.thrust_rate_max, v.body_rate_max, v.angular_accel_max, v.moment_max)
     dyn: tuple[DynamicCheck, ...] = ()
     for attempt in range(pl.max_extensions + 1):
-        t0 = time.perf_counter()
+        tic = time.perf_counter()
         pqp, sol, report = plan_with_fov(
-            scenario, durations, lambda q: _solve_checked(q, chain, options), previous
+            scenario,
+            durations,
+            lambda q: _solve_checked(q, chain, options),
+            previous,
+            t_start=t0 if previous is not None else None,
         )
-        elapsed = time.perf_counter() - t0
+        elapsed = time.perf_counter() - tic
         if not sol.status.ok:
             raise _failure(pqp, chain, sol)
         traj = pqp.trajectory(sol.x)
@@ -210,6 +219,8 @@ def plan(
             build = max(elapsed - sol.solve_time_s - sol.setup_time_s, 0.0)
             meta = _meta(scenario, sol, build, metrics, attempt, report)
             traj = pqp.trajectory(sol.x, meta=meta)
+            if t0:
+                traj = dataclasses.replace(traj, t0=float(t0))
             return PlanResult(traj, sol, pqp, checks, dyn, attempt, build, metrics, report)
         log.info(
             "attempt %d: bounds violated (%s); adding %.3f s per segment",
@@ -272,6 +283,7 @@ def _meta(
             "upslope": pad.upslope.tolist(),
             "lateral": pad.lateral.tolist(),
             "inclination_deg": scenario.target.inclination_deg,
+            "standoff": scenario.perch.standoff,
         },
         "solver": {
             "name": sol.solver,

@@ -78,7 +78,11 @@ class Start:
     snap: Vec3 = (0.0, 0.0, 0.0)
     """Initial snap, m/s^4 (set by replanning; zero for a start from hover)."""
     yaw_deg: float = 0.0
-    """Initial yaw, deg; yaw rate and its derivatives start at zero."""
+    """Initial yaw, deg."""
+    yaw_rate_deg: float = 0.0
+    """Initial yaw rate, deg/s (set by replanning; zero for a start from hover)."""
+    yaw_accel_deg: float = 0.0
+    """Initial yaw acceleration, deg/s^2 (set by replanning); yaw jerk and snap start at zero."""
 
 
 @dataclass(frozen=True)
@@ -100,6 +104,10 @@ class Perch:
     """Sampling step of that window, s."""
     q: float = 0.1
     """Relative tolerance of that window (dimensionless)."""
+    standoff: float = 0.0
+    """Distance from the centre of mass to the contact patch under the vehicle along ``-b3``, m.
+    The centre of mass touches down at ``s + standoff n`` so that the patch meets the pad
+    centre; 0 is the paper's convention (centre of mass on the pad centre)."""
 
 
 @dataclass(frozen=True)
@@ -158,8 +166,11 @@ class PlannerSettings:
     fov_policy: str = "progressive"
     """"progressive" or "strict" (the paper's); see :mod:`avp_opt.formulations.fov`."""
     fov_fallback: str = "drop-conflicting"
-    """When the FoV rows are infeasible: "drop-conflicting" drops the points an elastic
-    relaxation names and re-solves; "drop-all" (the paper's policy) drops every FoV row."""
+    """When the FoV rows are infeasible: "drop-conflicting" drops the points of an irreducible
+    conflict named by the elastic relaxation and re-solves (several LPs, 50-400 ms);
+    "drop-relaxed" drops every point the first elastic LP relaxes (one LP, about 20 ms: the
+    replanning loop's choice; it may drop more points than needed); "drop-all" (the paper's
+    policy) drops every FoV row."""
     solver: str = "osqp"
     """QP backend: "osqp", "proxsuite" or "cvxpy" (reference)."""
     fallback: tuple[str, ...] = ("proxsuite",)
@@ -220,6 +231,12 @@ class Scenario:
         )
 
     @property
+    def touchdown_position(self) -> np.ndarray:
+        """Centre of mass at touchdown, m: ``s + standoff n`` (the pad centre ``s`` when
+        ``perch.standoff`` is 0, the paper's convention)."""
+        return np.asarray(self.target.position, float) + self.perch.standoff * self.pad.normal
+
+    @property
     def touchdown_acceleration(self) -> np.ndarray:
         """``alpha n - g e3``, m/s^2 (eq. "acceleration constraint": b3 equals the pad normal)."""
         return self.perch.alpha * self.pad.normal - np.array([0.0, 0.0, G])
@@ -266,10 +283,13 @@ class Scenario:
             ("target.azimuth_deg", t.azimuth_deg),
             ("target.size", t.size),
             ("start.yaw_deg", s.yaw_deg),
+            ("start.yaw_rate_deg", s.yaw_rate_deg),
+            ("start.yaw_accel_deg", s.yaw_accel_deg),
             ("perch.alpha", p.alpha),
             ("perch.t_k", p.t_k),
             ("perch.dt", p.dt),
             ("perch.q", p.q),
+            ("perch.standoff", p.standoff),
             ("vehicle.mass", v.mass),
             ("vehicle.thrust_min", v.thrust_min),
             ("vehicle.thrust_max", v.thrust_max),
@@ -293,6 +313,8 @@ class Scenario:
         _positive("perch.dt", p.dt, "s")
         if p.dt > p.t_k:
             raise ScenarioError(f"perch.dt = {p.dt:g} s must not exceed perch.t_k = {p.t_k:g} s")
+        if p.standoff < 0.0:
+            raise ScenarioError(f"perch.standoff = {p.standoff:g} m must be >= 0")
         if p.q < 0.0:
             raise ScenarioError(f"perch.q = {p.q:g} must be >= 0 (a relative tolerance)")
         if p.v_in is not None and p.v_in < 0.0:
@@ -335,9 +357,9 @@ class Scenario:
             raise ScenarioError(
                 f"planner.fov_policy must be 'progressive' or 'strict', got {pl.fov_policy!r}"
             )
-        if pl.fov_fallback not in ("drop-conflicting", "drop-all"):
+        if pl.fov_fallback not in ("drop-conflicting", "drop-relaxed", "drop-all"):
             raise ScenarioError(
-                "planner.fov_fallback must be 'drop-conflicting' or 'drop-all', "
+                "planner.fov_fallback must be 'drop-conflicting', 'drop-relaxed' or 'drop-all', "
                 f"got {pl.fov_fallback!r}"
             )
         if pl.degree < 2 * pl.cost_derivative - 1:

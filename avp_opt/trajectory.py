@@ -41,6 +41,9 @@ class Trajectory:
     coeffs: np.ndarray
     t0: float = 0.0
     meta: dict[str, Any] = field(default_factory=dict)
+    _derivatives: dict[int, np.ndarray] = field(
+        default_factory=dict, init=False, repr=False, compare=False
+    )
 
     def __post_init__(self) -> None:
         d = np.asarray(self.durations, dtype=float)
@@ -87,17 +90,25 @@ class Trajectory:
         tt = np.asarray(t, dtype=float)
         flat = tt.reshape(-1)
         idx, local = self._locate(flat)
-        out = np.empty((flat.size, 4))
-        for seg in np.unique(idx):
-            mask = idx == seg
-            for axis in range(4):
-                c = (
-                    npoly.polyder(self.coeffs[seg, axis], order)
-                    if order
-                    else self.coeffs[seg, axis]
-                )
-                out[mask, axis] = npoly.polyval(local[mask], c)
+        c = self._derivative_coeffs(order)[idx]  # (n, 4, K)
+        out = c[..., -1].copy()
+        for k in range(c.shape[-1] - 2, -1, -1):  # Horner, as numpy's polyval
+            out *= local[:, None]
+            out += c[..., k]
         return out.reshape(tt.shape + (4,))
+
+    def _derivative_coeffs(self, order: int) -> np.ndarray:
+        """``(S, 4, K)`` coefficients of the ``order``-th derivative (cached per order)."""
+        if order < 0:
+            raise ValueError(f"derivative order must be >= 0, got {order}")
+        c = self._derivatives.get(order)
+        if c is None:
+            c = self.coeffs
+            for _ in range(order):
+                k = c.shape[-1]
+                c = c[..., 1:] * np.arange(1, k) if k > 1 else np.zeros(c.shape[:-1] + (1,))
+            self._derivatives[order] = c
+        return c
 
     def sample(self, n: int = 401) -> np.ndarray:
         """``n`` equally spaced absolute times over ``[t0, t_f]``, s."""

@@ -215,10 +215,10 @@ def build_perching_qp(
     start_state = np.array(
         [st.position, st.velocity, st.acceleration, st.jerk, st.snap], dtype=float
     )  # (orders, 3)
-    psi0 = math.radians(st.yaw_deg)
+    yaw0 = np.radians([st.yaw_deg, st.yaw_rate_deg, st.yaw_accel_deg, 0.0, 0.0])
     for order in range(START_ORDERS):
         for axis in range(4):
-            value = start_state[order, axis] if axis < 3 else (psi0 if order == 0 else 0.0)
+            value = start_state[order, axis] if axis < 3 else float(yaw0[order])
             rows.add(row_of(0, axis, order, 0.0), value, value, f"start:d{order}.{names[axis]}")
 
     for i in range(S - 1):
@@ -228,7 +228,7 @@ def build_perching_qp(
                 rows.add(r, 0.0, 0.0, f"continuity:{i + 1}.d{order}.{names[axis]}")
 
     last = S - 1
-    s = np.asarray(scenario.target.position, float)
+    s = scenario.touchdown_position
     a_f = scenario.touchdown_acceleration
     for axis in range(3):
         rows.add(row_of(last, axis, 0, 1.0), s[axis], s[axis], f"touchdown:position.{names[axis]}")

@@ -11,6 +11,9 @@ import numpy as np
 import pytest
 
 from avp_opt.cli import main
+from avp_opt.formulations.elastic import conflicting_groups
+from avp_opt.formulations.fov import fov_times, linearize_fov
+from avp_opt.formulations.qp import build_perching_qp
 from avp_opt.models import evaluate_many, fov_function
 from avp_opt.planner import plan
 from avp_opt.scenario import PlannerSettings, Scenario, Start, scenario_from_flags
@@ -55,6 +58,22 @@ def test_drop_conflicting_keeps_the_compatible_points() -> None:
     assert dropped  # the points facing away were dropped ...
     named = {int(g[g.index("[") + 1 : g.index("]")]) for g in r.fov.conflict_groups}
     assert named <= dropped  # ... and only points the elastic relaxation named among them
+
+
+def test_drop_relaxed_drops_what_the_first_elastic_lp_relaxes() -> None:
+    s = _incompatible("drop-relaxed")
+    r = plan(s, "proxsuite")
+    dropped = set(range(8)) - set(r.fov.kept)
+    # independently: the FoV QP with every point, relaxed once (no deletion filter)
+    base = plan(s.replace(planner=PlannerSettings(fov=False, fallback=())), "proxsuite")
+    lin = linearize_fov(s, base.trajectory, fov_times(base.trajectory.duration, 8), policy="strict")
+    full = build_perching_qp(s, base.qp.durations, lin)
+    hard = [g for g in full.data.groups() if not g.startswith(("fov[", "trust_region["))]
+    first = conflicting_groups(full.data, hard=hard, minimal=False)
+    named = {int(g[4:-1]) for g in first.slack_by_group if g.startswith("fov[")}
+    assert named and named <= dropped
+    assert r.fov.imposed == bool(r.fov.kept)
+    assert r.metrics.touchdown_b3_error_deg < 0.5  # the perching rows hold whatever was dropped
 
 
 def _at_points(fn, r) -> list[np.ndarray]:  # noqa: ANN001

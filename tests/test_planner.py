@@ -8,9 +8,11 @@ import numpy as np
 import pytest
 
 from avp_opt import InfeasibleError
+from avp_opt.errors import ScenarioError
 from avp_opt.formulations.qp import attitude_window, build_perching_qp, window_times
+from avp_opt.metrics import b3_along
 from avp_opt.planner import initial_duration, plan
-from avp_opt.scenario import G, PlannerSettings, Vehicle, scenario_from_flags
+from avp_opt.scenario import G, Perch, PlannerSettings, Scenario, Vehicle, scenario_from_flags
 from avp_opt.solvers import SolverOptions, solve_qp
 
 from conftest import BACKENDS, TOL, case_scenario, planned
@@ -269,3 +271,20 @@ def test_infeasible_qp_names_the_conflicting_groups(backend: str) -> None:
 
         qp = build_perching_qp(s, [initial_duration(s)]).data
         assert check_farkas(qp, np.array(cert)).valid
+
+
+def test_standoff_puts_the_centre_of_mass_in_front_of_the_pad() -> None:
+    """``perch.standoff``: the centre of mass touches down ``standoff`` along the normal, so the
+    patch ``standoff`` below it along ``-b3 = -n`` meets the pad centre."""
+    base = Scenario(planner=PlannerSettings(fov=False, fallback=()))
+    s = base.replace(perch=Perch(standoff=0.05))
+    r = plan(s, "proxsuite")
+    tf = r.trajectory.t_final
+    end = r.trajectory.evaluate(tf)[:3]
+    np.testing.assert_allclose(end, np.array(s.target.position) + 0.05 * s.pad.normal, atol=1e-8)
+    b3 = b3_along(r.trajectory, np.array([tf]))[0]
+    np.testing.assert_allclose(end - 0.05 * b3, s.target.position, atol=1e-6)
+    assert r.metrics.touchdown_position_error_m < 1e-8
+    assert r.trajectory.meta["target"]["standoff"] == 0.05
+    with pytest.raises(ScenarioError, match="standoff"):
+        Scenario(perch=Perch(standoff=-0.01))

@@ -1,0 +1,25 @@
+"""Active Visual Perching: anticipation (eq. "anti"), 30 Hz replanning towards the latest tag
+detection, the one-shot baseline, and the closed-loop episode that measures both."""
+
+from .anticipation import AnticipatedState, anticipate
+from .episode import initial_state, run_episode
+from .pad_estimate import target_from_observation
+from .result import EpisodeLog, EpisodeResult, PlanRecord
+from .settings import DETECTION_MODES, MODES, AvpSettings, SuccessCriteria
+from .status import ExitStatus
+
+__all__ = [
+    "DETECTION_MODES",
+    "MODES",
+    "AnticipatedState",
+    "AvpSettings",
+    "EpisodeLog",
+    "EpisodeResult",
+    "ExitStatus",
+    "PlanRecord",
+    "SuccessCriteria",
+    "anticipate",
+    "initial_state",
+    "run_episode",
+    "target_from_observation",
+]

@@ -1,0 +1,339 @@
+"""One closed-loop Active Visual Perching episode (paper section "Active Visual Perching").
+
+The loop, at the physics step ``dt`` (1 ms by default):
+
+1. the estimator turns the true state into the estimate (:mod:`avp_opt.sim.estimator`);
+2. at ``detection_hz`` the camera sees the tag from the *true* pose and turns it into a pad
+   estimate through the *estimated* pose (:mod:`avp_opt.sim.detection`);
+3. in ``"avp"`` mode, at ``replan_hz``, while the planner is idle and the planned touchdown is
+   more than ``stop_before_s`` away: anticipate the flat state at ``t_ex = t_rp + latency``
+   (eq. "anti"), plan from there towards the latest pad estimate with the FoV constraint
+   linearised around the current plan (eq. "FoV linear" at the anticipated states), and switch
+   to the new plan at ``t_ex`` (later when ``measured_latency`` and the planner was slower);
+   a failed replan keeps the current plan;
+4. the geometric controller (eq. "control") tracks the current plan with the flatness
+   feedforward, from the estimate; the dynamics (eq. "model") advance the truth by RK4.
+
+Contact is the first time the hook-and-loop patch, ``contact_offset`` below the centre of mass
+along ``-b3``, reaches the true pad plane. The loop plans with ``perch.standoff =
+contact_offset``, so the centre of mass is aimed ``contact_offset`` in front of the pad estimate
+and the patch at its centre. The first plan is made at ``t = 0`` from the first detection while
+the vehicle hovers (its latency is measured but costs no flight time). After the planned
+touchdown the reference continues with the final velocity and acceleration (a vehicle slightly
+short of the pad still reaches it; one that perched in the air is pulled away by the touchdown
+acceleration and times out). The episode ends at contact with the true pad plane, at a time-out,
+or on divergence (:class:`~avp_opt.avp.status.ExitStatus`); no outcome raises.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import AvpError, ScenarioError
+from ..planner import PlanResult, plan
+from ..scenario import G, Scenario
+from ..sim.controller import FlatReference, Gains, GeometricController, flatness_feedforward
+from ..sim.detection import PadDetector, PadObservation, make_detector
+from ..sim.dynamics import QuadrotorDynamics, QuadState
+from ..sim.estimator import StateEstimator
+from ..trajectory import Trajectory
+from .anticipation import AnticipatedState, anticipate
+from .pad_estimate import target_from_observation
+from .result import EpisodeLog, EpisodeResult, PlanRecord, summarise
+from .settings import AvpSettings
+from .status import ExitStatus
+
+__all__ = ["run_episode", "initial_state"]
+
+log = logging.getLogger(__name__)
+
+_E3 = np.array([0.0, 0.0, 1.0])
+
+
+def initial_state(scenario: Scenario) -> QuadState:
+    """The true state at ``t = 0``: the scenario's start position and velocity, attitude from its
+    acceleration and yaw by the Z-Y-X construction (hover: level), zero body rate."""
+    st = scenario.start
+    f = np.asarray(st.acceleration, float) + G * _E3
+    psi = math.radians(st.yaw_deg)
+    b3 = f / np.linalg.norm(f)
+    b1 = np.cross([-math.sin(psi), math.cos(psi), 0.0], b3)
+    b1 /= np.linalg.norm(b1)
+    R = np.column_stack((b1, np.cross(b3, b1), b3))
+    return QuadState(np.asarray(st.position, float), np.asarray(st.velocity, float), R)
+
+
+def _reference(traj: Trajectory, t: float) -> FlatReference:
+    """The flat reference at ``t``; past ``t_f`` a constant-acceleration continuation."""
+    tf = traj.t_final
+    if t <= tf:
+        d = [np.asarray(traj.evaluate(t, order=k), float) for k in range(5)]
+        return FlatReference(
+            d[0][:3], d[1][:3], d[2][:3], d[3][:3], d[4][:3], d[0][3], d[1][3], d[2][3], t
+        )
+    d = [np.asarray(traj.evaluate(tf, order=k), float) for k in range(3)]
+    h = t - tf
+    x = d[0][:3] + d[1][:3] * h + 0.5 * d[2][:3] * h * h
+    v = d[1][:3] + d[2][:3] * h
+    z = np.zeros(3)
+    return FlatReference(x, v, d[2][:3], z, z, float(d[0][3]), 0.0, 0.0, t)
+
+
+@dataclass
+class _Pending:
+    result: PlanResult
+    record: PlanRecord
+    t_switch: float
+    anticipated: AnticipatedState
+
+
+@dataclass
+class _Loop:
+    """Mutable state of one episode (kept out of the public API)."""
+
+    scenario: Scenario
+    settings: AvpSettings
+    current: Trajectory | None = None
+    latest: PadObservation | None = None
+    pending: _Pending | None = None
+    last_latency: float = 0.0
+    plans: list[PlanRecord] = field(default_factory=list)
+    failures: list[str] = field(default_factory=list)
+
+    def request(self, start_scenario: Scenario) -> Scenario:
+        """``start_scenario`` with the loop's solver and FoV fallback, and the standoff that aims
+        the contact patch at the pad centre."""
+        pl = start_scenario.planner
+        s = self.settings
+        perch = dataclasses.replace(start_scenario.perch, standoff=s.contact_offset)
+        planner = dataclasses.replace(
+            pl,
+            solver=s.solver or pl.solver,
+            fallback=tuple(b for b in pl.fallback if b != (s.solver or pl.solver)),
+            fov_fallback=s.fov_fallback,
+        )
+        return start_scenario.replace(planner=planner, perch=perch)
+
+    def call_planner(
+        self, scenario: Scenario, t_rp: float, t_ex: float, previous: Trajectory | None
+    ) -> tuple[PlanResult | None, PlanRecord]:
+        t0 = time.perf_counter()
+        err = ""
+        result: PlanResult | None = None
+        try:
+            result = plan(scenario, previous=previous, t0=t_ex)
+        except AvpError as e:
+            err = f"{type(e).__name__}: {e}"
+        latency = time.perf_counter() - t0
+        self.last_latency = latency
+        fov = result.fov if result is not None else None
+        record = PlanRecord(
+            t_rp=t_rp,
+            t_ex=t_ex,
+            latency_s=latency,
+            ok=result is not None,
+            error=err,
+            fov_requested=bool(fov and fov.requested),
+            fov_points=len(fov.times) if fov is not None else 0,
+            fov_kept=len(fov.kept) if fov is not None else 0,
+            extensions=result.extensions if result is not None else 0,
+            duration_s=float(result.trajectory.duration) if result is not None else float("nan"),
+        )
+        self.plans.append(record)
+        if err:
+            self.failures.append(f"t = {t_rp:.3f} s: {err}")
+            log.info("replan at t = %.3f s failed: %s", t_rp, err)
+        return result, record
+
+
+def _steps(period: float, dt: float) -> int:
+    """A period as a whole number of steps (at least one)."""
+    return max(1, round(period / dt))
+
+
+def run_episode(
+    scenario: Scenario,
+    settings: AvpSettings | None = None,
+    seed: int = 0,
+    gains: Gains | None = None,
+    progress: Callable[[float], None] | None = None,
+    detector: PadDetector | None = None,
+) -> EpisodeResult:
+    """Fly one episode of ``scenario`` (module docstring) and measure it.
+
+    Parameters
+    ----------
+    scenario : the true pad, the start state, the vehicle, the camera and the planner settings.
+        The planner never sees the true pad: only the detections.
+    settings : the loop, sensors and success criteria; default :class:`AvpSettings`.
+    seed : seeds every random number of the episode (estimate noise, drift, image noise,
+        analytic detection errors); the same seed gives the same episode when
+        ``settings.measured_latency`` is False.
+    gains : controller gains; default :meth:`Gains.scaled` for the scenario's vehicle.
+    progress : called with the simulated time (s) every 50 steps (a progress bar's hook).
+    detector : a detector of one's own (any :class:`~avp_opt.sim.detection.PadDetector`);
+        default the one ``settings.detection`` names, seeded from ``seed``.
+
+    Raises
+    ------
+    ScenarioError
+        Settings inconsistent with the scenario (``stop_before_s`` shorter than the attitude
+        window ``perch.t_k``).
+    """
+    s = settings if settings is not None else AvpSettings()
+    if s.mode == "avp" and s.stop_before_s < scenario.perch.t_k:
+        raise ScenarioError(
+            f"stop_before_s = {s.stop_before_s:g} s is shorter than the attitude window "
+            f"perch.t_k = {scenario.perch.t_k:g} s: replanning would cut into it"
+        )
+    rng = np.random.default_rng(seed)
+    estimator = StateEstimator(s.noise, np.random.default_rng(rng.integers(2**63)))
+    detector_kwargs: dict[str, object] = {}
+    if s.detection == "rendered":
+        detector_kwargs = {
+            "noise_std": s.image_noise_std,
+            "blur": s.motion_blur,
+            "keep_frames": s.keep_frames > 0,
+        }
+    det_rng = np.random.default_rng(rng.integers(2**63))
+    if detector is None:
+        detector = make_detector(scenario, s.detection, det_rng, **detector_kwargs)
+    veh = scenario.vehicle
+    dyn = QuadrotorDynamics(veh, dt=s.dt)
+    ctl = GeometricController(veh, gains if gains is not None else Gains.scaled(veh))
+    pad = scenario.pad
+    s_true = np.asarray(scenario.target.position, float)
+    n_true = pad.normal
+    loop = _Loop(scenario, s)
+    lg = EpisodeLog()
+
+    truth = initial_state(scenario)
+    est = estimator.estimate(truth)
+    first = detector.observe(0.0, truth.x, truth.R, truth.Omega, est.x, est.R)
+    lg.detections.append((0.0, first is not None))
+    if first is None:
+        return summarise(scenario, s, seed, ExitStatus.NO_DETECTION, lg, loop.plans, detector)
+    loop.latest = first
+    lg.observations.append(first)
+    target = target_from_observation(first.position, first.normal, scenario.target)
+    start = dataclasses.replace(scenario.start, position=tuple(est.x), velocity=tuple(est.v))
+    req = loop.request(scenario.replace(target=target, start=start))
+    result, _ = loop.call_planner(req, 0.0, 0.0, None)
+    if result is None:
+        lg.message = loop.failures[-1]
+        return summarise(scenario, s, seed, ExitStatus.PLANNING_FAILED, lg, loop.plans, detector)
+    loop.current = result.trajectory
+    lg.trajectories.append(loop.current)
+
+    dt = s.dt
+    # rates and latencies in whole steps: replanning every 33 steps (30.3 Hz) with the default
+    # latency floor of 33 steps switches to the new plan exactly at the next replanning tick
+    replan_every = _steps(1.0 / s.replan_hz, dt)
+    det_every = _steps(1.0 / s.detection_hz, dt)
+    max_pos = float(np.linalg.norm(truth.x - s_true)) + 50.0
+    status = ExitStatus.TIMEOUT
+    k = 0
+    while True:
+        t = k * dt
+        cur = loop.current
+        assert cur is not None
+        if t > cur.t_final + s.timeout_after_s:
+            status = ExitStatus.TIMEOUT
+            break
+        est = estimator.estimate(truth)
+        # -- switch to a finished plan ---------------------------------------------------
+        p = loop.pending
+        if p is not None:
+            if p.record.x_true_at_ex is None and t >= p.anticipated.t_ex - 1e-9:
+                p.record.x_true_at_ex = truth.x.copy()
+                p.record.x_anticipated = p.anticipated.position.copy()
+            if t >= p.t_switch - 1e-9:
+                loop.current = p.result.trajectory
+                lg.trajectories.append(loop.current)
+                lg.switch_times.append(t)
+                p.record.switched = True
+                loop.pending = None
+        # -- camera ----------------------------------------------------------------------
+        if k % det_every == 0 and k > 0:
+            obs = detector.observe(t, truth.x, truth.R, truth.Omega, est.x, est.R)
+            lg.detections.append((t, obs is not None))
+            if obs is not None:
+                loop.latest = obs
+                lg.observations.append(obs)
+        # -- replanning ------------------------------------------------------------------
+        if k % replan_every == 0 and k > 0:
+            cur = loop.current
+            if (
+                s.mode == "avp"
+                and loop.pending is None
+                and t < cur.t_final - s.stop_before_s
+                and loop.latest is not None
+            ):
+                lat = s.latency_floor_s
+                if s.measured_latency:
+                    lat = max(lat, loop.last_latency)
+                t_ex = (k + _steps(lat, dt)) * dt
+                ant = anticipate(cur, t, t_ex, est.x, est.v)
+                target = target_from_observation(
+                    loop.latest.position, loop.latest.normal, scenario.target
+                )
+                remaining = cur.t_final - t_ex
+                pl = dataclasses.replace(scenario.planner, duration=remaining)
+                req = loop.request(scenario.replace(target=target, start=ant.start(), planner=pl))
+                result, record = loop.call_planner(req, t, t_ex, cur)
+                if result is not None:
+                    t_switch = t_ex
+                    if s.measured_latency:
+                        late = math.ceil(max(s.latency_floor_s, record.latency_s) / dt - 1e-9)
+                        t_switch = max(t_ex, (k + late) * dt)
+                    loop.pending = _Pending(result, record, t_switch, ant)
+                    if t_switch <= t + 1e-12:  # zero latency: switch now
+                        continue
+        # -- control and physics ---------------------------------------------------------
+        ref = _reference(loop.current, t)
+        try:
+            if t <= loop.current.t_final:
+                _, Om_c, dOm_c = flatness_feedforward(ref, veh)
+            else:
+                Om_c, dOm_c = np.zeros(3), np.zeros(3)
+            out = ctl.command(est, ref, Om_c, dOm_c)
+            tau, M = dyn.saturate(out.tau, out.M)
+            nxt = dyn.step(truth, tau, M, dt=dt, saturate=False)
+        except (ArithmeticError, ValueError, np.linalg.LinAlgError) as e:
+            lg.message = f"numerical failure at t = {t:.3f} s: {e}"
+            status = ExitStatus.DIVERGED
+            break
+        lg.record(truth, est, ref, tau, M)
+        if nxt.diverged(max_position=max_pos, max_speed=50.0, max_rate=200.0):
+            lg.message = f"state diverged at t = {t + dt:.3f} s"
+            status = ExitStatus.DIVERGED
+            break
+        # the hook-and-loop patch sits contact_offset below the centre of mass, along -b3
+        p0 = truth.x - s.contact_offset * truth.R[:, 2]
+        p1 = nxt.x - s.contact_offset * nxt.R[:, 2]
+        g0 = float(n_true @ (p0 - s_true))
+        g1 = float(n_true @ (p1 - s_true))
+        if g0 > 0.0 >= g1:
+            a = g0 / (g0 - g1)
+            lg.contact = (
+                t + a * dt,
+                p0 + a * (p1 - p0),
+                truth.v + a * (nxt.v - truth.v),
+                (nxt.R if a > 0.5 else truth.R).copy(),
+            )
+            truth = nxt
+            status = ExitStatus.CONTACT
+            break
+        truth = nxt
+        k += 1
+        if progress is not None and k % 50 == 0:
+            progress(t)
+    lg.final = truth
+    return summarise(scenario, s, seed, status, lg, loop.plans, detector)

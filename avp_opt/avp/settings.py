@@ -1,0 +1,122 @@
+"""Settings of a closed-loop episode: the AVP loop, the sensors and the success criteria."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import ScenarioError
+from ..sim.detection import MODES as DETECTION_MODES
+from ..sim.estimator import EstimatorNoise
+
+__all__ = ["AvpSettings", "SuccessCriteria", "MODES", "DETECTION_MODES", "VIO_NOISE"]
+
+VIO_NOISE = EstimatorNoise(
+    position_std=0.005, velocity_std=0.02, attitude_std=0.002, rate_std=0.01, rate_hz=300.0
+)
+"""The default estimate noise (ours; the paper gives none for its simulations): white noise of
+5 mm, 2 cm/s, 0.11 deg and 0.6 deg/s at 300 Hz, of the order of a good VIO over a few metres."""
+
+MODES = ("avp", "oneshot")
+"""Episode modes: Active Visual Perching or the one-shot baseline."""
+
+
+@dataclass(frozen=True)
+class SuccessCriteria:
+    """When a contact counts as a perch.
+
+    Contact is the first time the hook-and-loop patch under the vehicle (``contact_offset``
+    below the centre of mass along ``-b3``) reaches the pad plane; the errors are those of that
+    contact point. The defaults
+    are ours (the paper does not state its criteria): the hook-and-loop pad is taken as a disc
+    of ``radius`` 0.15 m, half the side of the default 0.3 m tag it carries; the hook-and-loop
+    patch under the vehicle holds when ``b3`` is within 20 deg of the normal; the speed into
+    the pad must be positive (it must press the patch, paper: "forward momentum") and at most
+    1.5 m/s, five times the planned 0.3 m/s; the total speed at most 3.5 m/s (the planned
+    impact is 2.02 m/s on a wall).
+    """
+
+    radius: float = 0.15
+    """Largest in-plane distance of the contact point from the pad centre, m."""
+    b3_angle_deg: float = 20.0
+    """Largest angle between ``b3`` and the pad normal at contact, deg."""
+    v_in_min: float = 0.0
+    """Smallest speed into the pad at contact (exclusive), m/s."""
+    v_in_max: float = 1.5
+    """Largest speed into the pad at contact, m/s."""
+    speed_max: float = 3.5
+    """Largest total speed at contact, m/s."""
+
+
+@dataclass(frozen=True)
+class AvpSettings:
+    """One closed-loop episode (paper section "Active Visual Perching", Setup)."""
+
+    mode: str = "avp"
+    """``"avp"``: replan at ``replan_hz`` until ``stop_before_s`` before touchdown;
+    ``"oneshot"``: plan once from the first detection and fly it."""
+    detection: str = "rendered"
+    """``"rendered"``: OpenCV-rendered frames through the real AprilTag detector;
+    ``"analytic"``: projection with the calibrated error model (fast, for sweeps)."""
+    replan_hz: float = 30.0
+    """Replanning rate, Hz (paper: 30 Hz)."""
+    detection_hz: float = 10.0
+    """Tag detection rate, Hz (paper: 10 Hz)."""
+    latency_floor_s: float = 1.0 / 30.0
+    """Smallest planning latency, s: the anticipation horizon ``t_ex - t_rp`` (eq. "anti")."""
+    measured_latency: bool = False
+    """When True, the latency is ``max(floor, measured wall-clock time of the planner)``: the
+    previous call's for ``t_ex``, this call's for the switch. The episode then depends on the
+    machine's speed; the default False keeps it deterministic for a seed (the measured figures
+    are reported either way)."""
+    stop_before_s: float = 0.3
+    """No replanning starts later than this before the planned touchdown, s (it must exceed the
+    attitude window ``perch.t_k``)."""
+    timeout_after_s: float = 0.5
+    """The episode ends as a time-out this long after the planned touchdown without contact, s."""
+    noise: EstimatorNoise = field(default_factory=lambda: VIO_NOISE)
+    """State-estimate noise and drift; default :data:`VIO_NOISE`."""
+    image_noise_std: float = 2.0
+    """Sensor noise of the rendered frames, grey levels."""
+    motion_blur: bool = True
+    """Blur the rendered frames by the body rate over the exposure."""
+    solver: str | None = "proxsuite"
+    """QP backend of the replanning; ``None`` takes the scenario's."""
+    fov_fallback: str = "drop-relaxed"
+    """``planner.fov_fallback`` used inside the loop (one elastic LP instead of several)."""
+    keep_frames: int = 6
+    """Rendered frames kept for the camera strip (evenly spread over the episode); 0: none."""
+    dt: float = 1e-3
+    """Physics and control step, s."""
+    contact_offset: float = 0.03
+    """Distance from the centre of mass to the hook-and-loop patch under the vehicle, along
+    ``-b3``, m (ours: the paper does not give it): contact is when the patch reaches the pad.
+    The loop's plans aim the patch at the pad centre: every request gets ``perch.standoff =
+    contact_offset`` (the scenario's own standoff is replaced)."""
+    criteria: SuccessCriteria = field(default_factory=SuccessCriteria)
+    """When a contact counts as a perch."""
+
+    def __post_init__(self) -> None:
+        if self.mode not in MODES:
+            raise ScenarioError(f"mode must be one of {', '.join(MODES)}, got {self.mode!r}")
+        if self.detection not in DETECTION_MODES:
+            raise ScenarioError(
+                f"detection must be one of {', '.join(DETECTION_MODES)}, got {self.detection!r}"
+            )
+        for name in ("replan_hz", "detection_hz", "dt"):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v > 0):
+                raise ScenarioError(f"{name} must be a positive number, got {v!r}")
+        for name in (
+            "latency_floor_s",
+            "stop_before_s",
+            "timeout_after_s",
+            "image_noise_std",
+            "contact_offset",
+        ):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v >= 0):
+                raise ScenarioError(f"{name} must be a finite number >= 0, got {v!r}")
+        if self.dt > 0.002:
+            raise ScenarioError(f"dt = {self.dt:g} s: the physics step must be 2 ms or finer")
