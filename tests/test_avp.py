@@ -116,7 +116,9 @@ def test_avp_episode_perches_and_replans(avp_15) -> None:
     r = avp_15
     assert r.exit_status is ExitStatus.CONTACT and r.success, r.table()
     assert r.replans >= 20  # 30 Hz over about 0.9 s
-    assert r.replan_failures == 0, [p.error for p in r.plans if not p.ok]
+    # the only failed replans are plans rejected by the body-rate sanity check, and few
+    errors = [p.error for p in r.plans if not p.ok]
+    assert all("rejected" in e for e in errors) and len(errors) <= 3, errors
     # the switches happen at the replanning ticks: one per 33 steps
     sw = np.diff(r.log.switch_times)
     assert np.allclose(sw, 0.033, atol=1e-9)
@@ -254,3 +256,30 @@ def test_initial_state_attitude_follows_the_start_acceleration() -> None:
     np.testing.assert_allclose(st.R.T @ st.R, np.eye(3), atol=1e-12)
     # the Z-Y-X yaw: b1 is orthogonal to b2_des = (-sin psi, cos psi, 0)
     assert st.R[:, 0] @ np.array([-0.5, math.sqrt(3) / 2, 0.0]) == pytest.approx(0.0, abs=1e-12)
+
+
+def test_peak_body_rate_against_finite_differences_of_the_rotation(wall_plan) -> None:
+    from avp_opt.avp.episode import _peak_body_rate
+    from avp_opt.sim.controller import flatness_feedforward, reference_at
+    from avp_opt.sim.dynamics import vee
+
+    s = scenario_from_flags(distance=1.5, incline_deg=90.0)
+    peak = _peak_body_rate(wall_plan, s)
+    t = np.linspace(wall_plan.t0, wall_plan.t_final, 120)
+    h = 1e-5
+    rates = []
+    for tk in t[1:-1]:
+        Rp = flatness_feedforward(reference_at(wall_plan, tk + h), s.vehicle)[0]
+        Rm = flatness_feedforward(reference_at(wall_plan, tk - h), s.vehicle)[0]
+        R0 = flatness_feedforward(reference_at(wall_plan, tk), s.vehicle)[0]
+        rates.append(np.linalg.norm(vee(R0.T @ (Rp - Rm) / (2 * h))))
+    assert peak == pytest.approx(max(rates), rel=1e-3)
+    assert peak > 5.0  # the pitch-up of a wall perch
+
+
+def test_replans_above_the_body_rate_cap_are_rejected() -> None:
+    s = scenario_from_flags(distance=1.5, incline_deg=90.0)
+    r = run_episode(s, dataclasses.replace(FAST, max_body_rate=0.5), seed=0)
+    assert r.replans == 0 and r.replan_failures > 10
+    assert all("rejected" in p.error for p in r.plans[1:])
+    assert r.exit_status is ExitStatus.CONTACT  # the first plan is flown to the end

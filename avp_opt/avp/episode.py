@@ -10,7 +10,9 @@ The loop, at the physics step ``dt`` (1 ms by default):
    (eq. "anti"), plan from there towards the latest pad estimate with the FoV constraint
    linearised around the current plan (eq. "FoV linear" at the anticipated states), and switch
    to the new plan at ``t_ex`` (later when ``measured_latency`` and the planner was slower);
-   a failed replan keeps the current plan;
+   a failed replan keeps the current plan, and so does a replan whose sampled body rate exceeds
+   ``max_body_rate`` (a cheap sanity check: the default vehicle has no body-rate limit for the
+   exact checks, and a plan from a noisy state close to touchdown can ask for hundreds of rad/s);
 4. the geometric controller (eq. "control") tracks the current plan with the flatness
    feedforward, from the estimate; the dynamics (eq. "model") advance the truth by RK4.
 
@@ -37,6 +39,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import AvpError, ScenarioError
+from ..models import flatness_function
+from ..models.evaluate import evaluate_many
 from ..planner import PlanResult, plan
 from ..scenario import G, Scenario
 from ..sim.controller import FlatReference, Gains, GeometricController, flatness_feedforward
@@ -131,6 +135,14 @@ class _Loop:
             result = plan(scenario, previous=previous, t0=t_ex)
         except AvpError as e:
             err = f"{type(e).__name__}: {e}"
+        if result is not None and previous is not None:
+            peak = _peak_body_rate(result.trajectory, scenario)
+            if peak > self.settings.max_body_rate:
+                err = (
+                    f"replan rejected: its body rate reaches {peak:.1f} rad/s "
+                    f"(max_body_rate {self.settings.max_body_rate:g} rad/s)"
+                )
+                result = None
         latency = time.perf_counter() - t0
         self.last_latency = latency
         fov = result.fov if result is not None else None
@@ -151,6 +163,25 @@ class _Loop:
             self.failures.append(f"t = {t_rp:.3f} s: {err}")
             log.info("replan at t = %.3f s failed: %s", t_rp, err)
         return result, record
+
+
+def _peak_body_rate(traj: Trajectory, scenario: Scenario, samples: int = 120) -> float:
+    """Largest ``|Omega|`` of the flatness map over ``samples`` times of ``traj``, rad/s."""
+    t = np.linspace(traj.t0, traj.t_final, samples)
+    d = [traj.evaluate(t, k) for k in range(5)]
+    v = scenario.vehicle
+    out = evaluate_many(
+        flatness_function(),
+        d[2][:, :3],
+        d[3][:, :3],
+        d[4][:, :3],
+        d[0][:, 3],
+        d[1][:, 3],
+        d[2][:, 3],
+        float(v.mass),
+        np.asarray(v.inertia, float),
+    )
+    return float(np.max(np.linalg.norm(np.asarray(out[3]).reshape(samples, 3), axis=1)))
 
 
 def _steps(period: float, dt: float) -> int:

@@ -73,6 +73,9 @@ class AvpSettings:
     stop_before_s: float = 0.3
     """No replanning starts later than this before the planned touchdown, s (it must exceed the
     attitude window ``perch.t_k``)."""
+    max_body_rate: float = 25.0
+    """A replan whose body rate, sampled at 120 times, exceeds this is rejected and the current
+    plan kept, rad/s (ours: about twice the paper's 750 deg/s envelope)."""
     timeout_after_s: float = 0.5
     """The episode ends as a time-out this long after the planned touchdown without contact, s."""
     noise: EstimatorNoise = field(default_factory=lambda: VIO_NOISE)
@@ -104,7 +107,7 @@ class AvpSettings:
             raise ScenarioError(
                 f"detection must be one of {', '.join(DETECTION_MODES)}, got {self.detection!r}"
             )
-        for name in ("replan_hz", "detection_hz", "dt"):
+        for name in ("replan_hz", "detection_hz", "dt", "max_body_rate"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
                 raise ScenarioError(f"{name} must be a positive number, got {v!r}")
