@@ -2,9 +2,8 @@
 
 ``python -m benchmarks.avp_campaign [--quick] [--seeds N] [--detection analytic|rendered]``
 prints, per distance and mode: success rate, mean and RMS in-plane interception error, mean
-anticipation RMSE, mean visibility, and the planner's latency. ``--quick`` runs 2 seeds at 1.5 m
-and 7.5 m with the analytic detector (the tests call it); the full run is 10 seeds at 1.5, 3.5 and
-7.5 m.
+anticipation RMSE, mean visibility, and the planner's latency. ``--quick`` runs 2 seeds (the
+tests call it), the full run 10, each at 1.5, 3.5 and 7.5 m, analytic detection by default.
 """
 
 from __future__ import annotations
@@ -124,14 +123,14 @@ def table(rows: Sequence[CampaignRow]) -> str:
 
 def main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m benchmarks.avp_campaign", description=__doc__)
-    p.add_argument("--quick", action="store_true", help="2 seeds at 1.5 and 7.5 m (for the tests)")
+    p.add_argument("--quick", action="store_true", help="2 seeds (for the tests)")
     p.add_argument("--seeds", type=int, default=10, help="number of seeds (default 10)")
     p.add_argument("--detection", choices=("analytic", "rendered"), default="analytic")
     p.add_argument(
         "--noise", type=float, help="state-estimate noise std (m, m/s); default VIO-like"
     )
     args = p.parse_args(argv)
-    distances = (1.5, 7.5) if args.quick else (1.5, 3.5, 7.5)
+    distances = (1.5, 3.5, 7.5)
     seeds = range(2 if args.quick else args.seeds)
     rows = run(distances, list(seeds), args.detection, noise=args.noise, progress=not args.quick)
     print(table(rows))

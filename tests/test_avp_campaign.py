@@ -10,12 +10,12 @@ from benchmarks import avp_campaign
 
 @pytest.fixture(scope="module")
 def rows() -> dict[tuple[float, str], avp_campaign.CampaignRow]:
-    out = avp_campaign.run(distances=(1.5, 7.5), seeds=(0, 1))
+    out = avp_campaign.run(distances=(1.5, 3.5, 7.5), seeds=(0, 1))
     return {(r.distance, r.mode): r for r in out}
 
 
 def test_avp_perches_at_every_distance(rows) -> None:
-    for d in (1.5, 7.5):
+    for d in (1.5, 3.5, 7.5):
         assert rows[(d, "avp")].success_rate == 1.0, rows[(d, "avp")]
 
 
@@ -26,7 +26,7 @@ def test_avp_intercepts_closer_than_oneshot_at_7p5_m(rows) -> None:
 
 
 def test_anticipation_error_is_centimetres(rows) -> None:
-    for d in (1.5, 7.5):
+    for d in (1.5, 3.5, 7.5):
         an = rows[(d, "avp")].anticipation_rmse
         assert 0.0 < max(an.values()) < 0.03, an
 
@@ -42,7 +42,7 @@ def test_quick_command_prints_the_table(
 
     monkeypatch.setattr(avp_campaign, "run", fake_run)
     assert avp_campaign.main(["--quick"]) == 0
-    assert calls == [((1.5, 7.5), (0, 1), "analytic")]
+    assert calls == [((1.5, 3.5, 7.5), (0, 1), "analytic")]
     out = capsys.readouterr().out
     assert out.splitlines()[0].split()[:3] == ["dist", "mode", "n"]
-    assert len(out.splitlines()) == 5  # header + 2 distances x 2 modes
+    assert len(out.splitlines()) == 7  # header + 3 distances x 2 modes
