@@ -39,11 +39,16 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import AvpError, ScenarioError
-from ..models import flatness_function
-from ..models.evaluate import evaluate_many
 from ..planner import PlanResult, plan
 from ..scenario import G, Scenario
-from ..sim.controller import FlatReference, Gains, GeometricController, flatness_feedforward
+from ..sim.controller import (
+    FlatReference,
+    Gains,
+    GeometricController,
+    flatness_feedforward,
+    reference_at,
+    reference_samples,
+)
 from ..sim.detection import PadDetector, PadObservation, make_detector
 from ..sim.dynamics import QuadrotorDynamics, QuadState
 from ..sim.estimator import StateEstimator
@@ -78,10 +83,7 @@ def _reference(traj: Trajectory, t: float) -> FlatReference:
     """The flat reference at ``t``; past ``t_f`` a constant-acceleration continuation."""
     tf = traj.t_final
     if t <= tf:
-        d = [np.asarray(traj.evaluate(t, order=k), float) for k in range(5)]
-        return FlatReference(
-            d[0][:3], d[1][:3], d[2][:3], d[3][:3], d[4][:3], d[0][3], d[1][3], d[2][3], t
-        )
+        return reference_at(traj, t)
     d = [np.asarray(traj.evaluate(tf, order=k), float) for k in range(3)]
     h = t - tf
     x = d[0][:3] + d[1][:3] * h + 0.5 * d[2][:3] * h * h
@@ -168,20 +170,8 @@ class _Loop:
 def _peak_body_rate(traj: Trajectory, scenario: Scenario, samples: int = 120) -> float:
     """Largest ``|Omega|`` of the flatness map over ``samples`` times of ``traj``, rad/s."""
     t = np.linspace(traj.t0, traj.t_final, samples)
-    d = [traj.evaluate(t, k) for k in range(5)]
-    v = scenario.vehicle
-    out = evaluate_many(
-        flatness_function(),
-        d[2][:, :3],
-        d[3][:, :3],
-        d[4][:, :3],
-        d[0][:, 3],
-        d[1][:, 3],
-        d[2][:, 3],
-        float(v.mass),
-        np.asarray(v.inertia, float),
-    )
-    return float(np.max(np.linalg.norm(np.asarray(out[3]).reshape(samples, 3), axis=1)))
+    omega = reference_samples(traj, t, scenario.vehicle)["Omega"]
+    return float(np.max(np.linalg.norm(omega, axis=1)))
 
 
 def _steps(period: float, dt: float) -> int:

@@ -35,6 +35,7 @@ __all__ = [
     "GeometricController",
     "TrackingResult",
     "reference_at",
+    "reference_samples",
     "flatness_feedforward",
     "simulate_tracking",
 ]
@@ -236,7 +237,9 @@ class TrackingResult:
         return float(self.b3_error_deg[-1])
 
 
-def _reference_samples(traj: Trajectory, t: np.ndarray, vehicle: Vehicle) -> dict[str, np.ndarray]:
+def reference_samples(traj: Trajectory, t: np.ndarray, vehicle: Vehicle) -> dict[str, np.ndarray]:
+    """Flat outputs up to snap (``x`` .. ``s``, ``psi`` and two rates) and the flatness map's
+    ``R``, ``Omega``, ``dOmega`` of ``traj`` at the times ``t``, one row per time."""
     d = [np.asarray(traj.evaluate(t, order=k), dtype=float) for k in range(5)]
     R, _, _, Om, dOm, _ = evaluate_many(
         flatness_function(),
@@ -284,7 +287,7 @@ def simulate_tracking(
     n = max(1, int(np.ceil(T / dt - 1e-9)))
     h = T / n
     t = traj.t0 + h * np.arange(n + 1)
-    ref = _reference_samples(traj, t, veh)
+    ref = reference_samples(traj, t, veh)
     dyn = QuadrotorDynamics(veh, dt=h, moment_max=moment_max)
     ctl = GeometricController(veh, gains, feedforward=feedforward)
     if x0 is None:
