@@ -168,8 +168,23 @@ def test_episode_is_deterministic_for_a_seed() -> None:
     c = run_episode(s, settings, seed=12).as_dict()
     for d in (a, b, c):
         d.pop("plan_latency_ms")
-    assert a == b
-    assert a["interception_error"] != c["interception_error"]
+    # equal up to the solvers' round-off (ProxSuite and BLAS sums depend on memory alignment)
+    assert a.keys() == b.keys()
+    for key in a:
+        if isinstance(a[key], dict):
+            assert a[key].keys() == b[key].keys(), key
+            for k, v in a[key].items():
+                w = b[key][k]
+                if isinstance(v, float) and isinstance(w, float):
+                    assert v == pytest.approx(w, rel=1e-6, abs=1e-9), (key, k)
+                else:
+                    assert v == w, (key, k)
+        elif isinstance(a[key], float):
+            assert a[key] == pytest.approx(b[key], rel=1e-6, abs=1e-9), key
+        else:
+            assert a[key] == b[key], key
+    ie_a, ie_c = a["interception_error"], c["interception_error"]
+    assert abs(ie_a["upslope"] - ie_c["upslope"]) > 1e-4  # another seed, another episode
 
 
 def test_oneshot_plans_once_and_without_noise_hits_the_centre() -> None:
