@@ -94,7 +94,52 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", type=Path, help="write the metrics (avp_opt.episode/1) to this file")
     p.add_argument("--plots", type=Path, help="write the episode's plots into this folder")
     p.set_defaults(func=_cmd_simulate)
+
+    p = sub.add_parser(
+        "compare",
+        help="compare the linearised QP with the nonlinear SQP formulations on one scenario",
+        description="Plan with the perception-aware QP, then solve the polynomial-coefficient NLP "
+        "(exact FoV cone) and the discretised NLP (flat-state setpoints, as in the paper's ACADOS "
+        "comparison) with CasADi sqpmethod and ipopt, starting from the QP's answer. Writes "
+        "compare.csv, compare.md (with the paper's table 'solving time') and compare_paths.png.",
+    )
+    _add_scenario_flags(p)
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument(
+        "--quick", action="store_true", help="2 repeats, a 50 ms step, fewer solvers (seconds)"
+    )
+    p.add_argument("--repeats", type=_positive_int, help="solves per row for the timing")
+    p.add_argument(
+        "--step",
+        type=_positive_float,
+        action="append",
+        help="step of the discretised NLP, s (repeatable; default 0.02, quick 0.05)",
+    )
+    p.add_argument(
+        "--no-fine", action="store_true", help="skip the paper's 1 ms discretisation (full mode)"
+    )
+    p.set_defaults(func=_cmd_compare)
     return parser
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from e
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return value
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from e
+    if not (value > 0.0 and value < float("inf")):
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
+    return value
 
 
 def _add_scenario_flags(p: argparse.ArgumentParser) -> None:
@@ -254,6 +299,37 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
         for path in plot_episode(result, scenario, args.plots):
             print(f"  wrote              {path}")
+    return 0
+
+
+def _cmd_compare(args: argparse.Namespace) -> int:
+    import dataclasses
+
+    from tqdm import tqdm
+
+    from .compare import CompareSettings, run_compare, write_report
+
+    scenario = _scenario_from_args(args)
+    settings = CompareSettings.quick() if args.quick else CompareSettings()
+    changes: dict[str, object] = {}
+    if args.repeats is not None:
+        changes["repeats"] = args.repeats
+    if args.step:
+        changes["steps"] = tuple(args.step)
+    if args.no_fine:
+        changes["fine_step"] = None
+    settings = dataclasses.replace(settings, **changes)  # type: ignore[arg-type]
+    with tqdm(total=None, desc="compare", unit="stage", disable=None, leave=False) as bar:
+
+        def progress(message: str) -> None:
+            bar.set_postfix_str(message)
+            bar.update(1)
+
+        report = run_compare(scenario, settings, progress)
+    files = write_report(report, args.out)
+    print(files["md"].read_text(encoding="utf-8").split("\n## FoV points")[0].rstrip())
+    for path in files.values():
+        print(f"wrote {path}")
     return 0
 
 

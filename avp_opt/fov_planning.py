@@ -57,6 +57,9 @@ class FovReport:
     nonlinear_margin: np.ndarray = field(default_factory=lambda: np.zeros(0))
     """The same margin ``h`` evaluated exactly on the final trajectory (m): the linearisation
     error is ``|linear_margin - nonlinear_margin|``."""
+    targets: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """Right-hand side ``target_k`` of the last pass's rows ``h_lin >= target_k`` at the kept
+    points (m; NaN at dropped points): what the QP demanded of the margin there."""
     dense_share_in_view: float = float("nan")
     """Share of a dense grid over ``[t_1, t_np]`` with the tag inside the exact cone."""
     dense_min_margin: float = float("nan")
@@ -177,7 +180,9 @@ def plan_with_fov(
     margin = exact_cone_margin(scenario, traj, traj.t0 + times)
     linear = np.full(times.size, np.nan)
     nonlinear = np.full(times.size, np.nan)
+    targets = np.full(times.size, np.nan)
     if used is not None:
+        targets[used.ids] = used.targets
         xi = flat_state(traj, traj.t0 + used.times)
         linear[used.ids] = used.h0 + np.sum(used.grad * (xi - used.xi0), axis=1)
         exact_lin = linearize_fov(scenario, traj, used.times, policy=pl.fov_policy)
@@ -195,6 +200,7 @@ def plan_with_fov(
         exact_margin=margin,
         linear_margin=linear,
         nonlinear_margin=nonlinear,
+        targets=targets,
         dense_share_in_view=float(np.mean(dense >= 0.0)),
         dense_min_margin=float(dense.min()),
     )

@@ -20,7 +20,7 @@ from .models import evaluate_many, thrust_function  # noqa: E402
 from .scenario import Scenario  # noqa: E402
 from .trajectory import Trajectory  # noqa: E402
 
-__all__ = ["plot_trajectory"]
+__all__ = ["plot_trajectory", "plot_paths"]
 
 
 def _pad_corners(scenario: Scenario, side: float) -> np.ndarray:
@@ -99,4 +99,61 @@ def plot_trajectory(
         p = Path(path)
         p.parent.mkdir(parents=True, exist_ok=True)
         fig.savefig(p, dpi=110)
+    return fig
+
+
+def plot_paths(
+    paths: dict[str, Trajectory], scenario: Scenario, path: str | Path | None = None
+) -> Figure:
+    """Several solutions of one scenario on one 3-D plot (m), with the visible part of each path
+    drawn solid and the rest dotted; and their thrust (N) against time. Save as PNG when
+    ``path`` is given (``avp-opt compare``)."""
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    fig = plt.figure(figsize=(12, 5.2))
+    ax = fig.add_subplot(1, 2, 1, projection="3d")
+    ax2 = fig.add_subplot(1, 2, 2)
+    side = max(scenario.target.size * 2.0, 0.4)
+    ax.add_collection3d(
+        Poly3DCollection([_pad_corners(scenario, side)], facecolor="tab:blue", alpha=0.35)
+    )
+    lo = np.asarray(scenario.target.position, float) - side
+    hi = np.asarray(scenario.target.position, float) + side
+    for i, (name, traj) in enumerate(paths.items()):
+        colour = f"C{i}"
+        t = traj.sample(600)
+        pos = traj.evaluate(t, 0)[:, :3]
+        vis = visibility(traj, scenario, t)
+        ax.plot(*pos.T, color=colour, lw=0.8, ls=":")
+        shown = np.where(vis, pos[:, 2], np.nan)
+        ax.plot(pos[:, 0], pos[:, 1], shown, color=colour, lw=2.0, label=name)
+        (thrust,) = evaluate_many(
+            thrust_function(), traj.evaluate(t, 2)[:, :3], scenario.vehicle.mass
+        )
+        ax2.plot(t - traj.t0, thrust, color=colour, label=f"{name} ({traj.duration:.2f} s)")
+        lo = np.minimum(lo, pos.min(axis=0))
+        hi = np.maximum(hi, pos.max(axis=0))
+    centre, half = (lo + hi) / 2.0, float((hi - lo).max()) / 2.0
+    ax.set(
+        xlim=(centre[0] - half, centre[0] + half),
+        ylim=(centre[1] - half, centre[1] + half),
+        zlim=(centre[2] - half, centre[2] + half),
+        xlabel="x [m]",
+        ylabel="y [m]",
+        zlabel="z [m]",
+        title="paths (solid: tag in view)",
+    )
+    ax.legend(loc="upper left", fontsize=8)
+    v = scenario.vehicle
+    ax2.axhline(v.thrust_max, color="tab:red", ls="--", lw=0.8)
+    ax2.axhline(v.thrust_min, color="tab:orange", ls="--", lw=0.8)
+    ax2.set(xlabel="t [s]", ylabel="thrust [N]", title="thrust against the limits")
+    ax2.legend(fontsize=8)
+    ax2.grid(alpha=0.3)
+    fig.tight_layout()
+    if path is not None:
+        p = Path(path)
+        p.parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(p, dpi=110)
+    plt.close(fig)
     return fig

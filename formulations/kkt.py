@@ -69,8 +69,11 @@ def kkt_residuals(qp: QPData, z: np.ndarray, y: np.ndarray) -> KKTResiduals:
     primal = np.maximum(qp.l - Az, 0.0) + np.maximum(Az - qp.u, 0.0)
     y_pos, y_neg = np.maximum(y, 0.0), np.maximum(-y, 0.0)
     dual = np.where(np.isinf(qp.u), y_pos, 0.0) + np.where(np.isinf(qp.l), y_neg, 0.0)
-    with np.errstate(invalid="ignore"):
-        comp = np.nan_to_num(y_pos * (qp.u - Az)) + np.nan_to_num(y_neg * (Az - qp.l))
+    # A multiplier pushing on an infinite bound is a dual-feasibility defect (counted above), not
+    # an infinite complementarity product.
+    gap_u = np.where(np.isinf(qp.u), 0.0, qp.u - Az)
+    gap_l = np.where(np.isinf(qp.l), 0.0, Az - qp.l)
+    comp = y_pos * gap_u + y_neg * gap_l
     return KKTResiduals(_inf(stat), _inf(primal), _inf(dual), _inf(comp))
 
 

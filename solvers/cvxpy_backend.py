@@ -14,6 +14,7 @@ linear program :func:`avp_opt.formulations.kkt.infeasibility_certificate`.
 from __future__ import annotations
 
 import time
+import warnings
 
 import cvxpy as cp
 import numpy as np
@@ -65,7 +66,9 @@ def solve(qp: QPData, options: SolverOptions) -> Solution:
         kwargs["max_iter"] = options.max_iter
     t1 = time.perf_counter()
     try:
-        problem.solve(solver=cp.CLARABEL, **kwargs)
+        with warnings.catch_warnings():  # "may be inaccurate": the status says so, and is mapped
+            warnings.simplefilter("ignore", UserWarning)
+            problem.solve(solver=cp.CLARABEL, **kwargs)
         native = str(problem.status)
     except cp.error.SolverError as e:
         native = f"solver_error: {e}"

@@ -1,0 +1,510 @@
+"""QP against SQP on one scenario (``avp-opt compare``): what linearising the FoV cone costs or
+gains, and what each formulation and solver takes to solve.
+
+Rows (one per formulation and solver; every NLP starts from the QP's solution):
+
+* ``qp``: the planner's final perception-aware QP (linearised FoV rows eq. "FoV linear" and their
+  trust region), solved again by each QP backend; ``planner``: the whole planning step of
+  :func:`avp_opt.planner.plan` (FoV-free solve, FoV pass, Sturm checks, metrics);
+* ``coef-nlp``: the QP's variables with the *exact* cone at the QP's points and the QP's targets
+  (:func:`~avp_opt.formulations.nlp.build_coefficient_nlp`): the effect of linearising alone;
+  ``coef-nlp-strict``: the exact cone ``h >= 0`` at every point (the paper's intent);
+* ``discrete-nlp``: flat-state setpoints at a step ``h`` (the paper's ACADOS comparison,
+  :func:`~avp_opt.formulations.nlp.build_discrete_nlp`) with the QP's FoV rows;
+  ``discrete-nlp-strict``: the exact cone at every node of the FoV span;
+* ``*-free-time``: the same with a free final time (time-weighted snap).
+
+Per row: median and p90 wall time over ``repeats`` solves (the solver call only; CasADi's solver
+construction is reported once in ``build_ms``), iterations, the snap cost of eq. "cost integral",
+duration, the exact cone's worst violation at the QP's points (eq. "fov nonlinear"), how far the
+exact margin falls short of the QP's targets there, the thrust bound's violation on a dense grid
+and its exact Sturm check (eq. "global constraint", Algorithm "GBC"), the share of time in view,
+whether the touchdown checks hold, and the KKT residual. Infeasible or failed solves are rows
+too, with their status.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import time
+from collections.abc import Callable, Iterable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .formulations.nlp import (
+    NLPProblem,
+    build_coefficient_nlp,
+    build_discrete_nlp,
+    make_nlp_solver,
+)
+from .formulations.qp import attitude_window
+from .fov_planning import exact_cone_margin
+from .metrics import compute_metrics
+from .planner import PlanResult, plan
+from .scenario import Scenario
+from .solvers import solve_qp
+from .thrust_bounds import check_thrust
+from .trajectory import Trajectory
+
+__all__ = [
+    "CompareSettings",
+    "CompareRow",
+    "CompareReport",
+    "PAPER_SOLVING_TIME_MS",
+    "run_compare",
+    "write_report",
+    "touchdown_ok",
+    "window_violation",
+]
+
+PAPER_SOLVING_TIME_MS = {
+    "OOQP (linearised QP), Intel i5-9300H": 11.0,
+    "ACADOS SQP (1 ms setpoints), Intel i5-9300H": 13.0,
+    "OOQP, Snapdragon (on board)": 29.0,
+    "OOQP, Xavier NX": 28.0,
+    "ACADOS SQP, Xavier NX": 40.0,
+}
+"""Table "solving time" of the paper, ms."""
+
+SLOW_S = 1.0
+"""A solve slower than this (s) is repeated only :data:`SLOW_REPEATS` times."""
+SLOW_REPEATS = 3
+
+TOUCHDOWN_TOL = 1e-5
+"""Tolerance of the touchdown checks: m, m/s, m/s^2 and degrees."""
+
+
+@dataclass(frozen=True)
+class CompareSettings:
+    """How much to run. ``steps`` are the discrete NLP's steps (s); ``fine_step`` an extra
+    discretisation solved with ``fine_solvers`` only (the paper's 1 ms), ``None`` to skip it."""
+
+    repeats: int = 15
+    steps: tuple[float, ...] = (0.02,)
+    fine_step: float | None = 0.001
+    fine_solvers: tuple[str, ...] = ("ipopt", "sqp-qrqp")
+    fine_repeats: int = 3
+    qp_backends: tuple[str, ...] = ("osqp", "proxsuite", "cvxpy")
+    coef_solvers: tuple[str, ...] = ("sqp-qrqp", "sqp-osqp", "sqp-proxqp", "ipopt")
+    discrete_solvers: tuple[str, ...] = ("sqp-qrqp", "sqp-osqp", "sqp-proxqp", "ipopt")
+    strict_solvers: tuple[str, ...] = ("sqp-proxqp", "ipopt")
+    free_time_solvers: tuple[str, ...] = ("ipopt",)
+    time_weight: float = 100.0
+
+    @classmethod
+    def quick(cls) -> CompareSettings:
+        """A few seconds' worth: 2 repeats, a 50 ms step, no 1 ms discretisation."""
+        return cls(
+            repeats=2,
+            steps=(0.05,),
+            fine_step=None,
+            coef_solvers=("sqp-proxqp", "ipopt"),
+            discrete_solvers=("sqp-qrqp", "ipopt"),
+            strict_solvers=("ipopt",),
+        )
+
+
+@dataclass(frozen=True)
+class CompareRow:
+    """One line of ``compare.csv`` (units in the names: ms, s, m, N)."""
+
+    formulation: str
+    solver: str
+    status: str
+    median_ms: float
+    p90_ms: float
+    build_ms: float
+    iterations: int
+    cost: float
+    duration_s: float
+    cone_violation_m: float
+    qp_target_shortfall_m: float
+    thrust_violation_N: float
+    thrust_exact_ok: bool
+    visibility: float
+    touchdown_ok: bool
+    window_violation: float
+    kkt_max: float
+    variables: int
+    note: str = ""
+
+    def as_dict(self) -> dict[str, object]:
+        return asdict(self)
+
+
+@dataclass
+class CompareReport:
+    """Rows, trajectories to draw, and the per-point FoV table."""
+
+    scenario: Scenario
+    rows: list[CompareRow] = field(default_factory=list)
+    paths: dict[str, Trajectory] = field(default_factory=dict)
+    fov_times: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """The QP's FoV points, s from the start; on a trajectory of another duration (free time)
+    the same fractions of its duration."""
+    fov_total: float = 1.0
+    """The QP's duration, s."""
+    qp_targets: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    qp_active: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
+    margins: dict[str, np.ndarray] = field(default_factory=dict)
+    """Exact cone margin ``min(front, cone)`` (m) at the QP's FoV points, per drawn row."""
+
+
+def touchdown_ok(traj: Trajectory, scenario: Scenario) -> bool:
+    """Touchdown position, thrust axis (b3 along the pad normal) and impact velocity hold on
+    ``traj`` within :data:`TOUCHDOWN_TOL` (m, deg, m/s)."""
+    m = compute_metrics(traj, scenario, samples=201)
+    per = scenario.perch
+    ok = m.touchdown_position_error_m <= TOUCHDOWN_TOL and m.touchdown_b3_error_deg <= 1e-3
+    if per.v_in is not None:
+        ok = ok and abs(m.v_in - per.v_in) <= TOUCHDOWN_TOL
+    if per.v_slope is not None:
+        ok = ok and abs(m.v_slope - per.v_slope) <= TOUCHDOWN_TOL
+    return bool(ok)
+
+
+def window_violation(traj: Trajectory, scenario: Scenario, samples: int = 301) -> float:
+    """Largest excursion (m/s^2) of the acceleration out of the attitude-window box
+    (eq. "acceleration discrete ineq constraint") on a dense grid of the last ``t_k`` seconds:
+    0 for the QP up to round-off between its samples' spacing, positive between the nodes of a
+    coarse discretisation."""
+    lo, hi = attitude_window(scenario)
+    t = np.linspace(traj.t_final - min(scenario.perch.t_k, traj.duration), traj.t_final, samples)
+    acc = traj.evaluate(t, 2)[:, :3]
+    return float(np.max(np.maximum(lo - acc, 0.0) + np.maximum(acc - hi, 0.0)))
+
+
+def _stats(times: list[float]) -> tuple[float, float]:
+    arr = 1e3 * np.asarray(times)
+    return float(np.median(arr)), float(np.percentile(arr, 90))
+
+
+def _row(
+    report: CompareReport,
+    formulation: str,
+    solver: str,
+    status: str,
+    times: list[float],
+    build_s: float,
+    iterations: int,
+    cost: float,
+    traj: Trajectory | None,
+    kkt_max: float,
+    variables: int,
+    note: str = "",
+) -> CompareRow:
+    sc = report.scenario
+    nan = float("nan")
+    med, p90 = _stats(times) if times else (nan, nan)
+    if traj is None:
+        return CompareRow(
+            formulation, solver, status, med, p90, 1e3 * build_s, iterations, cost, nan, nan,
+            nan, nan, False, nan, False, nan, kkt_max, variables, note,
+        )  # fmt: skip
+    t_pts = traj.t0 + report.fov_times * traj.duration / report.fov_total
+    margin = exact_cone_margin(sc, traj, t_pts)
+    shortfall = np.where(
+        np.isfinite(report.qp_targets), np.maximum(report.qp_targets - margin, 0.0), 0.0
+    )
+    metrics = compute_metrics(traj, sc)
+    v = sc.vehicle
+    thrust_viol = max(0.0, metrics.thrust_max_N - v.thrust_max, v.thrust_min - metrics.thrust_min_N)
+    exact = all(c.satisfied for c in check_thrust(traj, v))
+    return CompareRow(
+        formulation=formulation,
+        solver=solver,
+        status=status,
+        median_ms=med,
+        p90_ms=p90,
+        build_ms=1e3 * build_s,
+        iterations=iterations,
+        cost=cost,
+        duration_s=traj.duration,
+        cone_violation_m=float(np.max(np.maximum(-margin, 0.0))),
+        qp_target_shortfall_m=float(shortfall.max()) if shortfall.size else 0.0,
+        thrust_violation_N=thrust_viol,
+        thrust_exact_ok=exact,
+        visibility=metrics.visibility_time,
+        touchdown_ok=touchdown_ok(traj, sc),
+        window_violation=window_violation(traj, sc),
+        kkt_max=kkt_max,
+        variables=variables,
+        note=note,
+    )
+
+
+def _qp_rows(report: CompareReport, result: PlanResult, settings: CompareSettings) -> None:
+    data = result.qp.data
+    for backend in settings.qp_backends:
+        times, sol = [], None
+        for _ in range(settings.repeats):
+            tic = time.perf_counter()
+            sol = solve_qp(data, backend)
+            times.append(time.perf_counter() - tic)
+        assert sol is not None
+        traj = result.qp.trajectory(sol.x) if np.all(np.isfinite(sol.x)) else None
+        row = _row(
+            report, "qp", backend, sol.status.value, times, 0.0, sol.iterations,
+            sol.objective, traj, sol.kkt_residuals(data).max(), data.n,
+            "linearised FoV rows + trust region",
+        )  # fmt: skip
+        report.rows.append(row)
+        if sol.status.ok and traj is not None and "qp" not in report.paths:
+            report.paths["qp"] = traj
+
+
+def _planner_rows(
+    report: CompareReport, settings: CompareSettings, backends: Iterable[str]
+) -> None:
+    sc = report.scenario
+    for backend in backends:
+        times, res = [], None
+        for _ in range(settings.repeats):
+            tic = time.perf_counter()
+            res = plan(sc, backend)
+            times.append(time.perf_counter() - tic)
+        assert res is not None
+        report.rows.append(
+            _row(
+                report,
+                "planner",
+                backend,
+                res.solution.status.value,
+                times,
+                0.0,
+                res.solution.iterations,
+                res.solution.objective,
+                res.trajectory,
+                res.kkt.max(),
+                res.qp.data.n,
+                f"full step: FoV pass, Sturm checks, {res.extensions} extensions",
+            )  # fmt: skip
+        )
+
+
+def _nlp_rows(
+    report: CompareReport,
+    name: str,
+    problem: NLPProblem,
+    solvers: Iterable[str],
+    start: Trajectory,
+    repeats: int,
+    note: str,
+    draw: bool = False,
+) -> None:
+    x0 = problem.x_from_trajectory(start)
+    for solver_name in solvers:
+        tic = time.perf_counter()
+        solver = make_nlp_solver(problem, solver_name)
+        build = time.perf_counter() - tic
+        res = solver(x0)
+        times = [res.solve_time_s]
+        count = repeats if res.solve_time_s < SLOW_S else min(repeats, SLOW_REPEATS)
+        for _ in range(count - 1):
+            res = solver(x0)
+            times.append(res.solve_time_s)
+        traj = res.trajectory
+        report.rows.append(
+            _row(
+                report,
+                name,
+                solver_name,
+                res.status.value,
+                times,
+                build,
+                res.iterations,
+                res.snap_cost,
+                traj,
+                res.kkt.max(),
+                problem.n,
+                note
+                + ("" if res.status.ok else f" ({res.native_status})")
+                + (f"; {count} repeats" if count < repeats else ""),
+            )  # fmt: skip
+        )
+        if draw and res.status.ok and traj is not None and name not in report.paths:
+            report.paths[name] = traj
+
+
+def run_compare(
+    scenario: Scenario,
+    settings: CompareSettings | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> CompareReport:
+    """Plan with the QP, then solve every formulation of the module docstring from its answer.
+
+    Raises the planner's errors (:class:`~avp_opt.errors.InfeasibleError`, ...) when the QP
+    itself cannot be planned: there is nothing to start the NLPs from.
+    """
+    st = settings or CompareSettings()
+    say = progress or (lambda _msg: None)
+    say("planning the QP")
+    result = plan(scenario, "proxsuite")
+    traj = result.trajectory
+    report = CompareReport(scenario=scenario)
+    fov = result.fov
+    total = float(result.qp.durations.sum())
+    n_p = len(fov.times)
+    report.fov_times = np.asarray(fov.times, float)
+    report.fov_total = total
+    report.qp_targets = (
+        np.asarray(fov.targets, float) if fov.targets.size == n_p else np.full(n_p, np.nan)
+    )
+    report.qp_active = _active_fov_rows(result, n_p)
+    frac = report.fov_times / total if n_p else np.zeros(0)
+    targets = np.where(np.isfinite(report.qp_targets), report.qp_targets, -np.inf)
+
+    say("QP backends")
+    _qp_rows(report, result, st)
+    _planner_rows(report, st, ("osqp", "proxsuite"))
+    D = result.qp.durations
+    kw = {"time_weight": st.time_weight}
+
+    say("coefficient NLP")
+    match = build_coefficient_nlp(scenario, D, targets)
+    _nlp_rows(report, "coef-nlp", match, st.coef_solvers, traj, st.repeats,
+              "QP's FoV rows, exact cone", draw=True)  # fmt: skip
+    strict = build_coefficient_nlp(scenario, D)
+    _nlp_rows(report, "coef-nlp-strict", strict, st.strict_solvers, traj, st.repeats,
+              "exact cone h >= 0 at every point", draw=True)  # fmt: skip
+    free = build_coefficient_nlp(scenario, D, targets, free_time=True, **kw)
+    _nlp_rows(report, "coef-nlp-free-time", free, st.free_time_solvers, traj, st.repeats,
+              "QP's FoV rows, free final time", draw=True)  # fmt: skip
+
+    for step in st.steps:
+        tag = f"{1e3 * step:g}ms"
+        say(f"discrete NLP, {tag}")
+        disc = build_discrete_nlp(scenario, total, step, fov_points=frac, fov_targets=targets)
+        _nlp_rows(report, f"discrete-nlp-{tag}", disc, st.discrete_solvers, traj, st.repeats,
+                  "QP's FoV rows at the nearest nodes", draw=True)  # fmt: skip
+        every = build_discrete_nlp(scenario, total, step)
+        _nlp_rows(report, f"discrete-nlp-strict-{tag}", every, st.strict_solvers, traj,
+                  st.repeats, "exact cone at every node of the FoV span")  # fmt: skip
+        free_d = build_discrete_nlp(
+            scenario, total, step, fov_points=frac, fov_targets=targets, free_time=True, **kw
+        )
+        _nlp_rows(report, f"discrete-nlp-free-time-{tag}", free_d, st.free_time_solvers, traj,
+                  st.repeats, "QP's FoV rows, free final time")  # fmt: skip
+    if st.fine_step is not None:
+        tag = f"{1e3 * st.fine_step:g}ms"
+        say(f"discrete NLP, {tag}")
+        fine = build_discrete_nlp(scenario, total, st.fine_step, fov_points=frac,
+                                  fov_targets=targets)  # fmt: skip
+        _nlp_rows(report, f"discrete-nlp-{tag}", fine, st.fine_solvers, traj, st.fine_repeats,
+                  "the paper's 1 ms setpoints, QP's FoV rows")  # fmt: skip
+    for name, path in report.paths.items():
+        t = path.t0 + report.fov_times * path.duration / total
+        report.margins[name] = exact_cone_margin(scenario, path, t)
+    return report
+
+
+def _active_fov_rows(result: PlanResult, n_p: int) -> np.ndarray:
+    """Which of the QP's linearised FoV rows ``fov[k]:cone`` hold with equality at its answer."""
+    data = result.qp.data
+    active = np.zeros(n_p, bool)
+    az = data.A @ result.solution.x
+    for i, label in enumerate(data.labels):
+        if label.startswith("fov[") and label.endswith(":cone"):
+            k = int(label[4 : label.index("]")])
+            slack = az[i] - data.l[i]
+            active[k] = bool(slack <= 1e-6 * (1.0 + abs(data.l[i])))
+    return active
+
+
+def _fmt(v: object) -> str:
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, float):
+        if not math.isfinite(v):
+            return "-"
+        return f"{v:.3g}" if abs(v) < 1e4 else f"{v:.4g}"
+    return str(v)
+
+
+def write_report(report: CompareReport, out: str | Path) -> dict[str, Path]:
+    """Write ``compare.csv``, ``compare.md`` and ``compare_paths.png`` into ``out``."""
+    out_dir = Path(out)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    rows = [r.as_dict() for r in report.rows]
+    csv_path = out_dir / "compare.csv"
+    with csv_path.open("w", newline="", encoding="utf-8") as fh:
+        writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    md_path = out_dir / "compare.md"
+    md_path.write_text(_markdown(report), encoding="utf-8")
+    png_path = out_dir / "compare_paths.png"
+    from .plotting import plot_paths
+
+    plot_paths(report.paths, report.scenario, png_path)
+    return {"csv": csv_path, "md": md_path, "png": png_path}
+
+
+def _markdown(report: CompareReport) -> str:
+    sc = report.scenario
+    cols = [
+        ("formulation", "formulation"), ("solver", "solver"), ("status", "status"),
+        ("median_ms", "median ms"), ("p90_ms", "p90 ms"), ("iterations", "iter"),
+        ("cost", "snap cost"), ("duration_s", "T s"), ("cone_violation_m", "cone viol. m"),
+        ("qp_target_shortfall_m", "short of QP targets m"),
+        ("thrust_violation_N", "thrust viol. N"), ("thrust_exact_ok", "Sturm ok"),
+        ("visibility", "in view"), ("touchdown_ok", "touchdown ok"),
+        ("window_violation", "window viol. m/s2"), ("kkt_max", "KKT"),
+    ]  # fmt: skip
+    lines = [
+        f"# QP against SQP: {sc.target.inclination_deg:g} deg pad at "
+        f"{list(sc.target.position)} m, start {list(sc.start.position)} m",
+        "",
+        "Times are wall-clock medians and 90th percentiles of repeated solves from the QP's "
+        "solution, on this machine. *cone viol.* is the exact cone's worst violation "
+        '(eq. "fov nonlinear") at the QP\'s FoV points; *short of QP targets* is how far the exact '
+        "margin falls below what the QP's linearised rows demanded there.",
+        "",
+        "| " + " | ".join(h for _, h in cols) + " |",
+        "|" + "---|" * len(cols),
+    ]
+    for r in report.rows:
+        d = r.as_dict()
+        lines.append("| " + " | ".join(_fmt(d[k]) for k, _ in cols) + " |")
+    lines += ["", "## FoV points", ""]
+    names = list(report.margins)
+    lines.append("| k | t (QP) s | QP target m | QP row active | " + " | ".join(
+        f"{n} margin m" for n in names) + " |")  # fmt: skip
+    lines.append("|" + "---|" * (4 + len(names)))
+    for k, t in enumerate(report.fov_times):
+        cells = [str(k), f"{t:.3f}", _fmt(float(report.qp_targets[k])),
+                 _fmt(bool(report.qp_active[k]))]  # fmt: skip
+        cells += [_fmt(float(report.margins[n][k])) for n in names]
+        lines.append("| " + " | ".join(cells) + " |")
+    lines += ["", _active_statement(report), "", '## The paper\'s table "solving time"', ""]
+    lines += ["| setting | ms |", "|---|---|"]
+    lines += [f"| {k} | {v:g} |" for k, v in PAPER_SOLVING_TIME_MS.items()]
+    ours = [r for r in report.rows if r.formulation in ("qp", "planner") or "1ms" in r.formulation]
+    lines += ["", "Ours, on this machine:", "", "| formulation | solver | status | median ms |"]
+    lines += ["|---|---|---|---|"]
+    lines += [f"| {r.formulation} | {r.solver} | {r.status} | {_fmt(r.median_ms)} |" for r in ours]
+    return "\n".join(lines) + "\n"
+
+
+def _active_statement(report: CompareReport) -> str:
+    """Where the QP's linearised rows were active, does each SQP answer satisfy the exact cone
+    (``margin >= 0``) and the exact version of the QP's row (``margin >= target``)?"""
+    act = np.flatnonzero(report.qp_active)
+    if act.size == 0:
+        return "No linearised FoV row was active at the QP's answer."
+    parts = [f"The QP's linearised FoV rows were active at points {act.tolist()}."]
+    for name, margin in report.margins.items():
+        if name == "qp":
+            continue
+        m = margin[act]
+        tg = report.qp_targets[act]
+        in_view = int(np.sum(m >= -1e-6))
+        meets = int(np.sum(m >= tg - 1e-6))
+        parts.append(
+            f"{name}: exact cone satisfied at {in_view}/{act.size} of them, the exact version "
+            f"of the QP's row at {meets}/{act.size}."
+        )
+    return " ".join(parts)

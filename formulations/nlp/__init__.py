@@ -1,0 +1,35 @@
+"""Nonlinear formulations generated from the same CasADi models as the QP (design card:
+"formulations.nlp").
+
+* :func:`build_coefficient_nlp` -- the QP's spline coefficients with the exact FoV cone instead of
+  its linearisation (:mod:`.coefficients`), isolating the effect of linearising;
+* :func:`build_discrete_nlp` -- flat-state setpoints with a held snap, as in the paper's ACADOS
+  comparison (:mod:`.discrete`);
+* :func:`solve_nlp` / :func:`make_nlp_solver` -- CasADi ``sqpmethod`` (``qrqp``, OSQP or ProxQP
+  inside) and ``ipopt`` (:mod:`.solve`), each answer with status, iterations, time, cost and the
+  KKT residuals of :mod:`avp_opt.formulations.kkt`.
+
+Both take ``free_time=True`` for a time-optimal perch within the same bounds.
+"""
+
+from .coefficients import THRUST_SAMPLES, build_coefficient_nlp
+from .discrete import build_discrete_nlp, zoh_matrices
+from .problem import NLPProblem, constraint_violation, linearised_qp, nlp_kkt_residuals
+from .solve import FEAS_TOL, NLP_SOLVERS, NLPResult, NLPSolver, make_nlp_solver, solve_nlp
+
+__all__ = [
+    "THRUST_SAMPLES",
+    "build_coefficient_nlp",
+    "build_discrete_nlp",
+    "zoh_matrices",
+    "NLPProblem",
+    "constraint_violation",
+    "linearised_qp",
+    "nlp_kkt_residuals",
+    "FEAS_TOL",
+    "NLP_SOLVERS",
+    "NLPResult",
+    "NLPSolver",
+    "make_nlp_solver",
+    "solve_nlp",
+]

@@ -1,0 +1,292 @@
+"""The polynomial-coefficient NLP: the QP's decision variables with the exact FoV cone.
+
+Same spline, same cost (eq. "cost integral"), same start, continuity, touchdown, impact-velocity
+and attitude-window rows as :func:`avp_opt.formulations.qp.build_perching_qp`, built from that
+function's own rows; only the FoV rows differ: at the QP's ``n_p`` points the smooth margin
+``h(xi) >= target_k`` of :mod:`avp_opt.models.fov` (eq. "fov nonlinear", conservative by at most
+``FOV_EPS`` = 1 mm) replaces its linearisation eq. "FoV linear", and there is no trust region (it
+exists only to keep the linearisation valid). Comparing this program with the QP therefore
+isolates the effect of linearising. The thrust bounds of eq. "global constraint" are added as
+``(tau_min/m)^2 <= |a + g e3|^2 <= (tau_max/m)^2`` on a grid of samples per segment (the QP
+leaves them to the Sturm check; the Sturm check of the answer is still what decides).
+
+Variables: the equalities are eliminated as for the QP backends
+(:func:`~avp_opt.formulations.reduce.eliminate_equalities`), ``z = z0 + T w``, so the NLP is in
+the well-conditioned ``w``.
+
+**Free final time.** All segment durations scale by one factor ``lam`` (the QP's equal
+allocation is kept). In normalised time an order-``r`` row scales by ``lam^-r``, so the equality
+system is ``E z = b(lam)`` with ``E`` fixed and ``b_i(lam) = lam^{r_i} b_i``: the null space
+stays, ``z = sum_r lam^r z0_r + T w``. The cost becomes ``lam^(1-2j) c'Qc + w_T lam T0``
+(``w_T`` = ``time_weight``, in cost units per second): a time-optimal perch regularised by the
+snap energy (pure time optimality leaves the snap unbounded). The FoV points and the thrust
+samples sit at fixed fractions of the duration; the attitude-window samples at fixed times
+before touchdown move in normalised time, so their rows are nonlinear in ``lam``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import casadi as ca
+import numpy as np
+
+from ...errors import ScenarioError
+from ...models import fov_margin_function
+from ...scenario import G, Scenario
+from ...spline import derivative_row, from_seconds, to_seconds
+from ...trajectory import Trajectory
+from ..fov import fov_times
+from ..qp import build_perching_qp, window_times
+from ..reduce import eliminate_equalities
+from .problem import NLPProblem, reference_cost
+
+__all__ = ["build_coefficient_nlp", "THRUST_SAMPLES"]
+
+THRUST_SAMPLES = 40
+"""Thrust-bound samples per segment (equally spaced in normalised time, ends included)."""
+
+
+def _rhs_order(label: str) -> int:
+    """Time-derivative order of an equality row's right-hand side (how it scales with ``lam``)."""
+    group, detail = label.split(":", 1)
+    if group == "start":
+        return int(detail[1 : detail.index(".")])
+    if group == "touchdown":
+        return 2 if detail.startswith("acceleration") else 0
+    if group == "impact_velocity":
+        return 1
+    if group == "continuity":
+        return 0  # right-hand side 0: the order does not matter
+    raise ValueError(f"no derivative order known for equality row {label!r}")
+
+
+def _locate(durations: np.ndarray, t: float) -> tuple[int, float]:
+    breaks = np.concatenate(([0.0], np.cumsum(durations)))
+    seg = int(np.clip(np.searchsorted(breaks, t, side="right") - 1, 0, len(durations) - 1))
+    return seg, float(np.clip((t - breaks[seg]) / durations[seg], 0.0, 1.0))
+
+
+def _row(n: int, degree: int, seg: int, axis: int, order: int, tau: float, dur: float):
+    r = np.zeros(n)
+    w = degree + 1
+    start = (seg * 4 + axis) * w
+    r[start : start + w] = derivative_row(degree, order, tau, dur)
+    return r
+
+
+def build_coefficient_nlp(
+    scenario: Scenario,
+    durations: Sequence[float],
+    fov_targets: Sequence[float] | None = None,
+    *,
+    fov: bool = True,
+    free_time: bool = False,
+    time_weight: float = 100.0,
+    duration_bounds: tuple[float, float] | None = None,
+    thrust_samples: int = THRUST_SAMPLES,
+    cost_scale: float | None = None,
+) -> NLPProblem:
+    """The coefficient NLP for a time allocation (``durations``, s; module docstring).
+
+    Parameters
+    ----------
+    fov_targets : right-hand side ``target_k`` (m) per FoV point (``planner.fov_points`` of them,
+        at ``t_k = k T / (n_p + 1)`` as in the QP); ``-inf`` leaves a point out. Default 0
+        everywhere: the exact cone at every point. Pass a
+        :class:`~avp_opt.formulations.fov.FovLinearization`'s ``targets`` to impose the QP's rows
+        exactly instead of linearised.
+    fov : impose the FoV rows at all (``planner.fov`` is not consulted, so that both can be
+        compared on one scenario).
+    free_time : the common scale of the durations is a variable (module docstring).
+    time_weight : ``w_T``, cost per second of duration (free time only).
+    duration_bounds : ``(T_min, T_max)`` of the total duration, s (free time only); default
+        ``(max(4 t_k, T/3), 3 T)``.
+    thrust_samples : samples of the thrust bounds per segment.
+    cost_scale : divisor of the cost in ``f``; default :func:`.problem.reference_cost`.
+    """
+    pl = scenario.planner
+    D = np.asarray(durations, float)
+    base = build_perching_qp(scenario, D.tolist())
+    data = base.data
+    red = eliminate_equalities(data)
+    N, S = pl.degree, pl.segments
+    n = data.n
+    total0 = float(D.sum())
+    eq = red.eq_rows
+    orders = np.array([_rhs_order(data.labels[i]) for i in eq], dtype=int)
+
+    if free_time:
+        lo_T, hi_T = duration_bounds or (max(4.0 * scenario.perch.t_k, total0 / 3.0), 3 * total0)
+        if not 0.0 < lo_T <= total0 <= hi_T or not math.isfinite(hi_T):
+            raise ScenarioError(
+                f"duration_bounds must satisfy 0 < T_min <= {total0:.3f} s <= T_max, "
+                f"got ({lo_T}, {hi_T})"
+            )
+        lam = ca.SX.sym("lam")
+    else:
+        lam = ca.SX(1.0)
+    w = ca.SX.sym("w", red.T.shape[1])
+    z = ca.mtimes(ca.DM(red.T), w)
+    b = data.l[eq]
+    E = data.A[eq].toarray()
+    z0_parts: dict[int, np.ndarray] = {}
+    for r in sorted(set(orders.tolist())):
+        b_r = np.where(orders == r, b, 0.0)
+        z0_parts[r] = np.linalg.lstsq(E, b_r, rcond=None)[0]
+        z = z + (lam**r) * ca.DM(z0_parts[r])
+
+    # Cost (eq. "cost integral"): 1/2 z'Pz at the base allocation, scaled by lam^(1-2j).
+    P = ca.DM(data.P.toarray())
+    snap = 0.5 * ca.dot(z, ca.mtimes(P, z)) * lam ** (1 - 2 * pl.cost_derivative)
+    scale = reference_cost(scenario, D) if cost_scale is None else float(cost_scale)
+    f = (snap + (time_weight * lam * total0 if free_time else 0.0)) / scale
+
+    g: list[ca.SX] = []
+    lbg: list[float] = []
+    ubg: list[float] = []
+    labels: list[str] = []
+
+    def add(expr: ca.SX, lo: float, hi: float, label: str) -> None:
+        g.append(expr)
+        lbg.append(lo)
+        ubg.append(hi)
+        labels.append(label)
+
+    names = ("x", "y", "z")
+    # Attitude window (eq. "acceleration discrete ineq constraint"): the QP's own rows when the
+    # time is fixed; at free time the samples t_f - t_k + j dt move in normalised time.
+    lo_w, hi_w = _window_bounds(data)
+    if not free_time:
+        for i in red.in_rows:
+            row = ca.DM(data.A[i].toarray().ravel()).T
+            add(ca.mtimes(row, z), float(data.l[i]), float(data.u[i]), data.labels[i])
+    else:
+        w_last = D[-1]
+        for j, t in enumerate(window_times(scenario, total0)):
+            back = total0 - float(t)  # s before touchdown
+            tau = 1.0 - back / (lam * w_last)
+            for axis in range(3):
+                expr = _symbolic_derivative(z, N, S - 1, axis, 2, tau) / (lam * w_last) ** 2
+                add(expr, lo_w[axis], hi_w[axis], f"attitude_window:{j}.{names[axis]}")
+
+    # Exact FoV cone (eq. "fov nonlinear") at the QP's points.
+    frac = fov_times(1.0, pl.fov_points)
+    targets = np.zeros(frac.size) if fov_targets is None else np.asarray(fov_targets, float)
+    if targets.shape != frac.shape:
+        raise ScenarioError(f"fov_targets needs {frac.size} entries, got {targets.size}")
+    cam = scenario.camera
+    margin = fov_margin_function()
+    s_pad = ca.DM(np.asarray(scenario.target.position, float))
+    offset = ca.DM(np.asarray(cam.offset, float))
+    tilt = math.radians(cam.tilt_deg)
+    ratio = math.tan(math.radians(cam.fov_deg) / 2.0)
+    if fov:
+        for k, phi in enumerate(frac):
+            if not np.isfinite(targets[k]):
+                continue
+            seg, tau = _locate(D, phi * total0)
+            pos, yaw, acc = _flat_at(z, n, N, seg, tau, D[seg], lam)
+            h = margin(pos, yaw, acc, s_pad, offset, tilt, ratio)
+            add(h, float(targets[k]), np.inf, f"fov[{k}]:cone")
+
+    # Thrust (eq. "global constraint") on samples.
+    v = scenario.vehicle
+    lo_a, hi_a = (v.thrust_min / v.mass) ** 2, (v.thrust_max / v.mass) ** 2
+    for seg in range(S):
+        for tau in np.linspace(0.0, 1.0, thrust_samples)[(1 if seg else 0) :]:
+            _, _, acc = _flat_at(z, n, N, seg, float(tau), D[seg], lam)
+            f_vec = acc + ca.DM([0.0, 0.0, G])
+            add(ca.dot(f_vec, f_vec), lo_a, hi_a, f"thrust:{seg}.{tau:.4f}")
+
+    x = ca.vertcat(w, lam) if free_time else w
+    big = np.full(red.T.shape[1], np.inf)
+    lbx, ubx = -big, big.copy()
+    guess = np.zeros(red.T.shape[1])
+    if free_time:
+        lbx = np.append(lbx, lo_T / total0)
+        ubx = np.append(ubx, hi_T / total0)
+        guess = np.append(guess, 1.0)
+    z_fn = ca.Function("z", [x], [z])
+
+    def coeffs_of(xv: np.ndarray) -> np.ndarray:
+        return np.asarray(z_fn(xv), float).ravel()
+
+    def scale_of(xv: np.ndarray) -> float:
+        return float(np.asarray(xv, float).ravel()[-1]) if free_time else 1.0
+
+    def to_trajectory(xv: np.ndarray) -> Trajectory:
+        c = coeffs_of(xv).reshape(S, 4, N + 1)
+        d = D * scale_of(xv)
+        secs = np.stack([to_seconds(c[i], d[i]) for i in range(S)])
+        return Trajectory(durations=d, coeffs=secs)
+
+    snap_fn = ca.Function("snap", [x], [snap])
+    pinv_T = np.linalg.pinv(red.T)
+
+    def x_from_trajectory(traj: Trajectory) -> np.ndarray:
+        """``w = T^+ (z - z0)`` (and ``lam``) of a trajectory with proportional durations; exact
+        when it satisfies the equalities (e.g. the QP's solution on the same allocation)."""
+        d = np.asarray(traj.durations, float)
+        scale = float(d.sum() / total0)
+        if d.shape != D.shape or not np.allclose(d, D * scale, rtol=1e-9):
+            raise ScenarioError(
+                f"the trajectory's durations {d.tolist()} are not a multiple of this NLP's "
+                f"allocation {D.tolist()}"
+            )
+        if not free_time and abs(scale - 1.0) > 1e-9:
+            raise ScenarioError("a fixed-time NLP needs a trajectory of the same duration")
+        c = np.stack([from_seconds(traj.coeffs[i], d[i]) for i in range(S)]).ravel()
+        # Undo the scaling: the coefficients at lam are those of the base allocation.
+        zb = c - sum(scale**r * z0_r for r, z0_r in z0_parts.items())
+        wv = pinv_T @ zb
+        return np.append(wv, scale) if free_time else wv
+
+    return NLPProblem(
+        kind="coefficients",
+        scenario=scenario,
+        x=x,
+        f=f,
+        g=ca.vertcat(*g),
+        lbx=lbx,
+        ubx=ubx,
+        lbg=np.array(lbg),
+        ubg=np.array(ubg),
+        labels=tuple(labels),
+        guess=guess,
+        free_time=free_time,
+        fov_times=frac[np.isfinite(targets)] if fov else np.zeros(0),
+        to_trajectory=to_trajectory,
+        duration_of=lambda xv: total0 * scale_of(xv),
+        snap_cost_of=lambda xv: float(snap_fn(xv)),
+        x_from_trajectory=x_from_trajectory,
+        cost_scale=scale,
+        info={"time_weight": float(time_weight), "variables": float(len(guess))},
+    )
+
+
+def _window_bounds(data) -> tuple[np.ndarray, np.ndarray]:
+    lo = np.full(3, -np.inf)
+    hi = np.full(3, np.inf)
+    for i, lab in enumerate(data.labels):
+        if lab.startswith("attitude_window:"):
+            axis = "xyz".index(lab[-1])
+            lo[axis], hi[axis] = data.l[i], data.u[i]
+    return lo, hi
+
+
+def _symbolic_derivative(z, degree: int, seg: int, axis: int, order: int, tau) -> ca.SX:
+    """``sum_k k!/(k-r)! z_k tau^(k-r)`` for a symbolic ``tau`` (no 1/T^r factor)."""
+    start = (seg * 4 + axis) * (degree + 1)
+    out = ca.SX(0.0)
+    for k in range(order, degree + 1):
+        out = out + math.perm(k, order) * z[start + k] * tau ** (k - order)
+    return out
+
+
+def _flat_at(z, n: int, degree: int, seg: int, tau: float, dur: float, lam):
+    """Position (3), yaw and acceleration (3) at normalised time ``tau`` of segment ``seg``."""
+    pos = [ca.mtimes(ca.DM(_row(n, degree, seg, a, 0, tau, dur)).T, z) for a in range(4)]
+    acc = [ca.mtimes(ca.DM(_row(n, degree, seg, a, 2, tau, dur)).T, z) / lam**2 for a in range(3)]
+    return ca.vertcat(*pos[:3]), pos[3], ca.vertcat(*acc)

@@ -1,0 +1,295 @@
+"""CasADi NLP solvers for :class:`~avp_opt.formulations.nlp.problem.NLPProblem`.
+
+Names (:data:`NLP_SOLVERS`):
+
+* ``sqp-qrqp``: CasADi ``sqpmethod`` (exact Hessian, regularised when indefinite, line search)
+  with CasADi's own active-set QP solver ``qrqp`` inside (the one that code-generates);
+* ``sqp-osqp``, ``sqp-proxqp``: the same SQP with OSQP or ProxQP inside;
+* ``ipopt``: interior point (MUMPS), exact Hessian.
+
+:func:`make_nlp_solver` builds the solver once (CasADi's construction costs far more than a solve)
+and returns a callable; :func:`solve_nlp` is the one-call form. Warm starts: the primal point and,
+for SQP, the multipliers of a previous :class:`NLPResult` are passed on; ipopt additionally gets
+``warm_start_init_point``.
+
+Every answer is re-checked from the problem alone: its KKT residuals
+(:func:`~avp_opt.formulations.nlp.problem.nlp_kkt_residuals`) and constraint violations are
+computed, and a "success" whose constraints are violated by more than ``FEAS_TOL`` is reported as
+``solved_inaccurate``, never as solved.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from ...errors import SolverNotFound
+from ...solvers.base import SolveStatus
+from ...trajectory import Trajectory
+from ..kkt import KKTResiduals
+from .problem import NLPProblem, constraint_violation, nlp_kkt_residuals
+
+__all__ = [
+    "NLP_SOLVERS",
+    "FEAS_TOL",
+    "STATIONARITY_TOL",
+    "NLPResult",
+    "NLPSolver",
+    "make_nlp_solver",
+    "solve_nlp",
+]
+
+NLP_SOLVERS = ("sqp-qrqp", "sqp-osqp", "sqp-proxqp", "ipopt")
+"""Solver names accepted by :func:`make_nlp_solver`."""
+
+FEAS_TOL = 1e-6
+"""Largest constraint violation (in the rows' units) of an answer reported as solved."""
+STATIONARITY_TOL = 1e-6
+"""Largest stationarity residual (of the scaled objective) accepted from an SQP that stopped on
+a vanishing step."""
+
+_IPOPT_STATUS = {
+    "Solve_Succeeded": SolveStatus.SOLVED,
+    "Solved_To_Acceptable_Level": SolveStatus.SOLVED_INACCURATE,
+    "Maximum_Iterations_Exceeded": SolveStatus.MAX_ITER,
+    "Maximum_CpuTime_Exceeded": SolveStatus.TIME_LIMIT,
+    "Maximum_WallTime_Exceeded": SolveStatus.TIME_LIMIT,
+    "Infeasible_Problem_Detected": SolveStatus.PRIMAL_INFEASIBLE,
+}
+_SQP_STATUS = {
+    "Solve_Succeeded": SolveStatus.SOLVED,
+    "Maximum_Iterations_Exceeded": SolveStatus.MAX_ITER,
+    "Search_Direction_Becomes_Too_Small": SolveStatus.SOLVED_INACCURATE,
+}
+
+
+@dataclass(frozen=True)
+class NLPResult:
+    """One NLP solve: native and mapped status, primal and multipliers (CasADi convention,
+    positive on an active upper bound), iterations, wall time of the solver call (s), objective
+    ``f``, the snap cost of eq. "cost integral", the duration (s), the KKT residuals and the
+    largest violation per constraint group, all recomputed from the problem."""
+
+    status: SolveStatus
+    native_status: str
+    solver: str
+    x: np.ndarray
+    lam_g: np.ndarray
+    lam_x: np.ndarray
+    iterations: int
+    solve_time_s: float
+    objective: float
+    snap_cost: float
+    duration_s: float
+    kkt: KKTResiduals
+    violation: dict[str, float] = field(default_factory=dict)
+    trajectory: Trajectory | None = None
+
+    @property
+    def max_violation(self) -> float:
+        """Largest constraint violation over all groups and bounds."""
+        return max(self.violation.values(), default=0.0)
+
+
+def _options(
+    name: str, max_iter: int, tol: float, warm: bool, convexify: str | None = None
+) -> tuple[str, dict]:
+    if name == "ipopt":
+        opts = {
+            "print_time": False,
+            "ipopt.print_level": 0,
+            "ipopt.sb": "yes",
+            "ipopt.tol": tol,
+            "ipopt.constr_viol_tol": tol,
+            "ipopt.max_iter": max_iter,
+        }
+        if warm:
+            opts.update(
+                {
+                    "ipopt.warm_start_init_point": "yes",
+                    "ipopt.mu_init": 1e-6,
+                    "ipopt.warm_start_bound_push": 1e-9,
+                    "ipopt.warm_start_mult_bound_push": 1e-9,
+                }
+            )
+        return "ipopt", opts
+    inner = name.removeprefix("sqp-")
+    if inner == "qrqp":
+        qp_opts: dict = {
+            "print_iter": False,
+            "print_header": False,
+            "print_info": False,
+            "max_iter": 300,
+        }
+    elif inner == "osqp":
+        qp_opts = {
+            "osqp": {
+                "verbose": False,
+                "eps_abs": 1e-9,
+                "eps_rel": 1e-9,
+                "max_iter": 20000,
+                "polish": True,
+            },
+        }
+    else:
+        qp_opts = {"proxqp": {"eps_abs": 1e-9, "max_iter": 200}}
+    qp_opts["error_on_fail"] = False
+    extra = {} if convexify is None else {"convexify_strategy": convexify}
+    return "sqpmethod", {
+        **extra,
+        "qpsol": inner,
+        "qpsol_options": qp_opts,
+        "hessian_approximation": "exact",
+        "max_iter": max_iter,
+        "tol_pr": tol,
+        "tol_du": tol,
+        "print_header": False,
+        "print_iteration": False,
+        "print_status": False,
+        "print_time": False,
+        "error_on_fail": False,
+    }
+
+
+class NLPSolver:
+    """A CasADi solver built once for one problem; call it to solve (optionally warm)."""
+
+    def __init__(
+        self,
+        problem: NLPProblem,
+        name: str,
+        max_iter: int = 200,
+        tol: float = 1e-8,
+        convexify: str | None = None,
+    ) -> None:
+        if name not in NLP_SOLVERS:
+            raise SolverNotFound(
+                f"unknown NLP solver '{name}'; choose one of: " + ", ".join(NLP_SOLVERS)
+            )
+        plugin, opts = _options(name, max_iter, tol, warm=False, convexify=convexify)
+        conic = opts.get("qpsol")
+        if conic is not None and not ca.has_conic(conic):
+            raise SolverNotFound(f"this CasADi build has no '{conic}' QP plugin for {name}")
+        self.problem = problem
+        self.name = name
+        nlp = {"x": problem.x, "f": problem.f, "g": problem.g}
+        self._cold = ca.nlpsol(f"avp_{name.replace('-', '_')}", plugin, nlp, opts)
+        self._warm = self._cold
+        if name == "ipopt":
+            _, warm_opts = _options(name, max_iter, tol, warm=True)
+            self._warm = ca.nlpsol("avp_ipopt_warm", plugin, nlp, warm_opts)
+
+    def __call__(self, x0: np.ndarray | None = None, warm: NLPResult | None = None) -> NLPResult:
+        """Solve from ``x0`` (default: the problem's guess), or warm from a previous result."""
+        p = self.problem
+        args: dict = {"lbx": p.lbx, "ubx": p.ubx, "lbg": p.lbg, "ubg": p.ubg}
+        solver = self._cold
+        if warm is not None:
+            args.update({"x0": warm.x, "lam_g0": warm.lam_g, "lam_x0": warm.lam_x})
+            solver = self._warm
+        else:
+            args["x0"] = p.guess if x0 is None else np.asarray(x0, float)
+        tic = time.perf_counter()
+        try:
+            out = solver(**args)
+        except RuntimeError as e:  # e.g. OSQP refusing an indefinite QP subproblem
+            elapsed = time.perf_counter() - tic
+            return self._failed(str(e).strip().splitlines()[-1], elapsed)
+        elapsed = time.perf_counter() - tic
+        stats = solver.stats()
+        native = str(stats.get("return_status", "unknown"))
+        table = _IPOPT_STATUS if self.name == "ipopt" else _SQP_STATUS
+        status = table.get(native, SolveStatus.ERROR)
+        xv = np.asarray(out["x"], float).ravel()
+        lam_g = np.asarray(out["lam_g"], float).ravel()
+        lam_x = np.asarray(out["lam_x"], float).ravel()
+        finite = bool(np.all(np.isfinite(xv)) and np.all(np.isfinite(lam_g)))
+        if not finite:
+            status = SolveStatus.ERROR
+            viol = {"all": float("inf")}
+            nan = float("nan")
+            kkt = KKTResiduals(nan, nan, nan, nan)
+        else:
+            viol = constraint_violation(p, xv)
+            kkt = nlp_kkt_residuals(p, xv, lam_g, lam_x)
+        worst = max(viol.values(), default=0.0)
+        if status is SolveStatus.SOLVED and worst > FEAS_TOL:
+            status = SolveStatus.SOLVED_INACCURATE
+        elif (
+            status is SolveStatus.SOLVED_INACCURATE
+            and native in _SQP_STATUS
+            and worst <= FEAS_TOL
+            and kkt.stationarity <= STATIONARITY_TOL
+        ):
+            # sqpmethod stops on a vanishing step before its own dual test when the multipliers
+            # carry round-off; the independent KKT check decides.
+            status = SolveStatus.SOLVED
+        traj = p.to_trajectory(xv) if finite else None
+        return NLPResult(
+            status=status,
+            native_status=native,
+            solver=self.name,
+            x=xv,
+            lam_g=lam_g,
+            lam_x=lam_x,
+            iterations=int(stats.get("iter_count", -1)),
+            solve_time_s=elapsed,
+            objective=float(out["f"]) * p.cost_scale,
+            snap_cost=p.snap_cost_of(xv) if finite else float("nan"),
+            duration_s=p.duration_of(xv) if finite else float("nan"),
+            kkt=kkt,
+            violation=viol,
+            trajectory=traj,
+        )
+
+    def _failed(self, message: str, elapsed: float) -> NLPResult:
+        n, m = self.problem.n, self.problem.m
+        nan = float("nan")
+        return NLPResult(
+            status=SolveStatus.ERROR,
+            native_status=message,
+            solver=self.name,
+            x=np.full(n, nan),
+            lam_g=np.full(m, nan),
+            lam_x=np.full(n, nan),
+            iterations=-1,
+            solve_time_s=elapsed,
+            objective=nan,
+            snap_cost=nan,
+            duration_s=nan,
+            kkt=KKTResiduals(nan, nan, nan, nan),
+            violation={"all": float("inf")},
+        )
+
+
+def make_nlp_solver(
+    problem: NLPProblem,
+    name: str = "sqp-qrqp",
+    max_iter: int = 200,
+    tol: float = 1e-8,
+    convexify: str | None = None,
+) -> NLPSolver:
+    """Build solver ``name`` (:data:`NLP_SOLVERS`) for ``problem``; ``tol`` is the primal and
+    dual stopping tolerance, ``max_iter`` the iteration limit. ``convexify`` is sqpmethod's
+    ``convexify_strategy`` for an indefinite Hessian of the Lagrangian (``"regularize"``,
+    ``"eigen-reflect"``, ``"eigen-clip"``); the default, none, is what converged on the most
+    paper cases (measured: regularising stalls at the iteration limit on 10 of 18 SQP runs,
+    eigen-reflect fails inside CasADi 3.8 on 5 of them; without it qrqp diverges on the
+    1.5 m discretised case, which ``avp-opt compare`` reports)."""
+    return NLPSolver(problem, name, max_iter, tol, convexify)
+
+
+def solve_nlp(
+    problem: NLPProblem,
+    name: str = "sqp-qrqp",
+    x0: np.ndarray | None = None,
+    warm: NLPResult | None = None,
+    max_iter: int = 200,
+    tol: float = 1e-8,
+    convexify: str | None = None,
+) -> NLPResult:
+    """Build and call :class:`NLPSolver` once (arguments of :func:`make_nlp_solver`)."""
+    return make_nlp_solver(problem, name, max_iter, tol, convexify)(x0, warm)

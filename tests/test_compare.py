@@ -1,0 +1,107 @@
+"""``avp-opt compare``: the QP-versus-SQP report, its numbers recomputed independently."""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+from pathlib import Path
+
+import pytest
+
+from avp_opt.cli import main
+from avp_opt.compare import touchdown_ok, window_violation
+from avp_opt.planner import plan
+from avp_opt.scenario import scenario_from_flags
+from avp_opt.solvers import SolveStatus
+
+STATUSES = {s.value for s in SolveStatus}
+
+
+@pytest.fixture(scope="module")
+def report_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("compare")
+    assert main(["compare", "--distance", "3.5", "--quick", "--out", str(out)]) == 0
+    return out
+
+
+@pytest.fixture(scope="module")
+def rows(report_dir: Path) -> list[dict[str, str]]:
+    with (report_dir / "compare.csv").open(encoding="utf-8") as fh:
+        return list(csv.DictReader(fh))
+
+
+def _find(rows: list[dict[str, str]], formulation: str, solver: str) -> dict[str, str]:
+    hits = [r for r in rows if r["formulation"] == formulation and r["solver"] == solver]
+    assert len(hits) == 1, (formulation, solver)
+    return hits[0]
+
+
+def test_report_files_and_rows(report_dir: Path, rows: list[dict[str, str]]) -> None:
+    assert (report_dir / "compare_paths.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    md = (report_dir / "compare.md").read_text(encoding="utf-8")
+    assert '## The paper\'s table "solving time"' in md and "## FoV points" in md
+    forms = {r["formulation"] for r in rows}
+    assert {"qp", "planner", "coef-nlp", "coef-nlp-strict", "coef-nlp-free-time"} <= forms
+    assert {"discrete-nlp-50ms", "discrete-nlp-strict-50ms"} <= forms
+    for r in rows:
+        assert r["status"] in STATUSES
+        assert float(r["p90_ms"]) >= float(r["median_ms"]) > 0.0
+    assert len(md.splitlines()) > len(rows)
+
+
+def test_qp_rows_agree_with_the_planner(rows: list[dict[str, str]]) -> None:
+    sc = scenario_from_flags(distance=3.5, incline_deg=90.0)
+    res = plan(sc, "proxsuite")
+    margin = res.fov.exact_margin
+    for backend in ("osqp", "proxsuite"):
+        r = _find(rows, "qp", backend)
+        assert r["status"] == "solved"
+        assert float(r["cost"]) == pytest.approx(res.solution.objective, rel=1e-5)
+        assert float(r["cone_violation_m"]) == pytest.approx(
+            max(0.0, -float(margin.min())), abs=1e-5
+        )
+        assert float(r["visibility"]) == pytest.approx(res.metrics.visibility_time, abs=1e-6)
+        assert r["thrust_exact_ok"] == "True" and r["touchdown_ok"] == "True"
+
+
+def test_exact_nlp_meets_the_qp_rows_exactly(rows: list[dict[str, str]]) -> None:
+    qp = _find(rows, "qp", "proxsuite")
+    for solver in ("sqp-proxqp", "ipopt"):
+        r = _find(rows, "coef-nlp", solver)
+        assert r["status"] == "solved"
+        assert float(r["qp_target_shortfall_m"]) <= 1e-6
+        assert float(r["cost"]) <= float(qp["cost"]) * (1 + 1e-9)
+        assert float(r["kkt_max"]) < 1e-5
+    d = _find(rows, "discrete-nlp-50ms", "sqp-qrqp")
+    assert d["status"] == "solved" and int(d["iterations"]) <= 10
+    assert d["touchdown_ok"] == "True" and d["thrust_exact_ok"] == "True"
+
+
+def test_infeasible_strict_cases_are_reported_not_hidden(rows: list[dict[str, str]]) -> None:
+    """The exact cone at every point cannot hold at 1.8 s on the 3.5 m wall (the vehicle pitches
+    past the half field of view to brake): the rows are there, unsolved, with their violation."""
+    for form in ("coef-nlp-strict", "discrete-nlp-strict-50ms"):
+        r = _find(rows, form, "ipopt")
+        if r["status"] != "solved":
+            assert float(r["cone_violation_m"]) > 0.0 or r["cone_violation_m"] == "nan"
+
+
+def test_compare_bad_flags_are_one_line_errors(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    for flags in (["--repeats", "0"], ["--step", "-1"], ["--distance", "nan"]):
+        code = main(["compare", "--quick", "--out", str(tmp_path), *flags])
+        err = capsys.readouterr().err.strip()
+        assert code == 2
+        assert len(err.splitlines()) == 1 and err.startswith("avp-opt: error:")
+
+
+def test_touchdown_and_window_checks_detect_violations() -> None:
+    sc = scenario_from_flags(distance=3.5, incline_deg=90.0)
+    traj = plan(sc, "proxsuite").trajectory
+    assert touchdown_ok(traj, sc)
+    assert window_violation(traj, sc) < 1e-3
+    faster = sc.replace(perch=dataclasses.replace(sc.perch, v_in=0.5))
+    assert not touchdown_ok(traj, faster)
+    harder = sc.replace(perch=dataclasses.replace(sc.perch, alpha=6.0))
+    assert window_violation(traj, harder) > 1.0
