@@ -12,7 +12,9 @@ Rows (one per formulation and solver; every NLP starts from the QP's solution):
 * ``discrete-nlp``: flat-state setpoints at a step ``h`` (the paper's ACADOS comparison,
   :func:`~avp_opt.formulations.nlp.build_discrete_nlp`) with the QP's FoV rows;
   ``discrete-nlp-strict``: the exact cone at every node of the FoV span;
-* ``*-free-time``: the same with a free final time (time-weighted snap).
+* ``*-free-time``: the same with a free final time (time-weighted snap, duration within
+  ``[T/3, 3T]``): ``coef-nlp-strict-free-time`` asks whether more (or less) time makes the exact
+  cone at every point feasible.
 
 Per row: median and p90 wall time over ``repeats`` solves (the solver call only; CasADi's solver
 construction is reported once in ``build_ms``), iterations, the snap cost of eq. "cost integral",
@@ -85,18 +87,24 @@ class CompareSettings:
     repeats: int = 15
     steps: tuple[float, ...] = (0.02,)
     fine_step: float | None = 0.001
-    fine_solvers: tuple[str, ...] = ("ipopt", "sqp-qrqp")
-    fine_repeats: int = 3
+    fine_solvers: tuple[str, ...] = ("sqp-qrqp", "ipopt")
+    fine_repeats: int = 1
     qp_backends: tuple[str, ...] = ("osqp", "proxsuite", "cvxpy")
     coef_solvers: tuple[str, ...] = ("sqp-qrqp", "sqp-osqp", "sqp-proxqp", "ipopt")
-    discrete_solvers: tuple[str, ...] = ("sqp-qrqp", "sqp-osqp", "sqp-proxqp", "ipopt")
+    discrete_solvers: tuple[str, ...] = ("sqp-qrqp", "sqp-proxqp", "ipopt")
+    """No ``sqp-osqp``: OSQP rejects the indefinite Hessian of the Lagrangian that the exact
+    cone gives the discretised program (CasADi then prints the whole QP to stderr)."""
     strict_solvers: tuple[str, ...] = ("sqp-proxqp", "ipopt")
+    discrete_strict_solvers: tuple[str, ...] = ("sqp-qrqp", "ipopt")
     free_time_solvers: tuple[str, ...] = ("ipopt",)
     time_weight: float = 100.0
+    max_iter: int = 50
+    """Iteration limit of every NLP solver (the solved cases take at most 36 with ipopt and 15
+    with SQP; a diverging SQP on the 1.5 m case costs about 0.8 s per iteration)."""
 
     @classmethod
     def quick(cls) -> CompareSettings:
-        """A few seconds' worth: 2 repeats, a 50 ms step, no 1 ms discretisation."""
+        """Seconds' worth: 2 repeats, a 50 ms step, no 1 ms discretisation, fewer solvers."""
         return cls(
             repeats=2,
             steps=(0.05,),
@@ -104,6 +112,7 @@ class CompareSettings:
             coef_solvers=("sqp-proxqp", "ipopt"),
             discrete_solvers=("sqp-qrqp", "ipopt"),
             strict_solvers=("ipopt",),
+            discrete_strict_solvers=("ipopt",),
         )
 
 
@@ -293,12 +302,13 @@ def _nlp_rows(
     start: Trajectory,
     repeats: int,
     note: str,
-    draw: bool = False,
+    draw: bool,
+    max_iter: int,
 ) -> None:
     x0 = problem.x_from_trajectory(start)
     for solver_name in solvers:
         tic = time.perf_counter()
-        solver = make_nlp_solver(problem, solver_name)
+        solver = make_nlp_solver(problem, solver_name, max_iter=max_iter)
         build = time.perf_counter() - tic
         res = solver(x0)
         times = [res.solve_time_s]
@@ -363,38 +373,68 @@ def run_compare(
     D = result.qp.durations
     kw = {"time_weight": st.time_weight}
 
+    def nlp_rows(
+        name: str, problem: NLPProblem, solvers: Iterable[str], note: str, draw: bool = False
+    ) -> None:
+        repeats = st.fine_repeats if name.endswith(f"-{fine_tag}") else st.repeats
+        _nlp_rows(report, name, problem, solvers, traj, repeats, note, draw, st.max_iter)
+
+    fine_tag = "none" if st.fine_step is None else f"{1e3 * st.fine_step:g}ms"
     say("coefficient NLP")
     match = build_coefficient_nlp(scenario, D, targets)
-    _nlp_rows(report, "coef-nlp", match, st.coef_solvers, traj, st.repeats,
-              "QP's FoV rows, exact cone", draw=True)  # fmt: skip
+    nlp_rows("coef-nlp", match, st.coef_solvers, "QP's FoV rows, exact cone", draw=True)
     strict = build_coefficient_nlp(scenario, D)
-    _nlp_rows(report, "coef-nlp-strict", strict, st.strict_solvers, traj, st.repeats,
-              "exact cone h >= 0 at every point", draw=True)  # fmt: skip
+    nlp_rows("coef-nlp-strict", strict, st.strict_solvers, "exact cone h >= 0 at every point")
+    strict_free = build_coefficient_nlp(scenario, D, free_time=True, **kw)
+    nlp_rows(
+        "coef-nlp-strict-free-time",
+        strict_free,
+        st.free_time_solvers,
+        "exact cone at every point, free final time",
+        draw=True,
+    )
     free = build_coefficient_nlp(scenario, D, targets, free_time=True, **kw)
-    _nlp_rows(report, "coef-nlp-free-time", free, st.free_time_solvers, traj, st.repeats,
-              "QP's FoV rows, free final time", draw=True)  # fmt: skip
-
+    nlp_rows(
+        "coef-nlp-free-time", free, st.free_time_solvers, "QP's FoV rows, free final time", True
+    )
     for step in st.steps:
         tag = f"{1e3 * step:g}ms"
         say(f"discrete NLP, {tag}")
         disc = build_discrete_nlp(scenario, total, step, fov_points=frac, fov_targets=targets)
-        _nlp_rows(report, f"discrete-nlp-{tag}", disc, st.discrete_solvers, traj, st.repeats,
-                  "QP's FoV rows at the nearest nodes", draw=True)  # fmt: skip
+        nlp_rows(
+            f"discrete-nlp-{tag}",
+            disc,
+            st.discrete_solvers,
+            "QP's FoV rows at the nearest nodes",
+            draw=True,
+        )
         every = build_discrete_nlp(scenario, total, step)
-        _nlp_rows(report, f"discrete-nlp-strict-{tag}", every, st.strict_solvers, traj,
-                  st.repeats, "exact cone at every node of the FoV span")  # fmt: skip
+        nlp_rows(
+            f"discrete-nlp-strict-{tag}",
+            every,
+            st.discrete_strict_solvers,
+            "exact cone at every node of the FoV span",
+        )
         free_d = build_discrete_nlp(
             scenario, total, step, fov_points=frac, fov_targets=targets, free_time=True, **kw
         )
-        _nlp_rows(report, f"discrete-nlp-free-time-{tag}", free_d, st.free_time_solvers, traj,
-                  st.repeats, "QP's FoV rows, free final time")  # fmt: skip
+        nlp_rows(
+            f"discrete-nlp-free-time-{tag}",
+            free_d,
+            st.free_time_solvers,
+            "QP's FoV rows, free final time",
+        )
     if st.fine_step is not None:
-        tag = f"{1e3 * st.fine_step:g}ms"
-        say(f"discrete NLP, {tag}")
-        fine = build_discrete_nlp(scenario, total, st.fine_step, fov_points=frac,
-                                  fov_targets=targets)  # fmt: skip
-        _nlp_rows(report, f"discrete-nlp-{tag}", fine, st.fine_solvers, traj, st.fine_repeats,
-                  "the paper's 1 ms setpoints, QP's FoV rows")  # fmt: skip
+        say(f"discrete NLP, {fine_tag}")
+        fine = build_discrete_nlp(
+            scenario, total, st.fine_step, fov_points=frac, fov_targets=targets
+        )
+        nlp_rows(
+            f"discrete-nlp-{fine_tag}",
+            fine,
+            st.fine_solvers,
+            "the paper's 1 ms setpoints, QP's FoV rows",
+        )
     for name, path in report.paths.items():
         t = path.t0 + report.fov_times * path.duration / total
         report.margins[name] = exact_cone_margin(scenario, path, t)

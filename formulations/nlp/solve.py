@@ -163,12 +163,14 @@ class NLPSolver:
         name: str,
         max_iter: int = 200,
         tol: float = 1e-8,
-        convexify: str | None = None,
+        convexify: str | None = "auto",
     ) -> None:
         if name not in NLP_SOLVERS:
             raise SolverNotFound(
                 f"unknown NLP solver '{name}'; choose one of: " + ", ".join(NLP_SOLVERS)
             )
+        if convexify == "auto":
+            convexify = "eigen-clip" if name == "sqp-osqp" else None
         plugin, opts = _options(name, max_iter, tol, warm=False, convexify=convexify)
         conic = opts.get("qpsol")
         if conic is not None and not ca.has_conic(conic):
@@ -270,15 +272,17 @@ def make_nlp_solver(
     name: str = "sqp-qrqp",
     max_iter: int = 200,
     tol: float = 1e-8,
-    convexify: str | None = None,
+    convexify: str | None = "auto",
 ) -> NLPSolver:
     """Build solver ``name`` (:data:`NLP_SOLVERS`) for ``problem``; ``tol`` is the primal and
     dual stopping tolerance, ``max_iter`` the iteration limit. ``convexify`` is sqpmethod's
-    ``convexify_strategy`` for an indefinite Hessian of the Lagrangian (``"regularize"``,
-    ``"eigen-reflect"``, ``"eigen-clip"``); the default, none, is what converged on the most
-    paper cases (measured: regularising stalls at the iteration limit on 10 of 18 SQP runs,
-    eigen-reflect fails inside CasADi 3.8 on 5 of them; without it qrqp diverges on the
-    1.5 m discretised case, which ``avp-opt compare`` reports)."""
+    ``convexify_strategy`` for an indefinite Hessian of the Lagrangian (``None``,
+    ``"regularize"``, ``"eigen-reflect"``, ``"eigen-clip"``). ``"auto"``: ``"eigen-clip"`` for
+    ``sqp-osqp`` (OSQP rejects a non-convex QP; measured: solved on the 1.5, 3.5 and 7.5 m
+    coefficient NLPs in 6-13 iterations) and none for the others, which is what converged on the
+    most paper cases (regularising stalls at the iteration limit on 10 of 18 SQP runs,
+    eigen-reflect fails inside CasADi 3.8 on 5 of them; without it qrqp diverges on the 1.5 m
+    discretised case, which ``avp-opt compare`` reports)."""
     return NLPSolver(problem, name, max_iter, tol, convexify)
 
 
@@ -289,7 +293,7 @@ def solve_nlp(
     warm: NLPResult | None = None,
     max_iter: int = 200,
     tol: float = 1e-8,
-    convexify: str | None = None,
+    convexify: str | None = "auto",
 ) -> NLPResult:
     """Build and call :class:`NLPSolver` once (arguments of :func:`make_nlp_solver`)."""
     return make_nlp_solver(problem, name, max_iter, tol, convexify)(x0, warm)
