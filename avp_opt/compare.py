@@ -99,8 +99,10 @@ class CompareSettings:
     free_time_solvers: tuple[str, ...] = ("ipopt",)
     time_weight: float = 100.0
     max_iter: int = 50
-    """Iteration limit of every NLP solver (the solved cases take at most 36 with ipopt and 15
-    with SQP; a diverging SQP on the 1.5 m case costs about 0.8 s per iteration)."""
+    """Iteration limit of the SQP solvers (the solved cases take at most 15; a diverging SQP on
+    the 1.5 m case costs about 0.8 s per iteration)."""
+    max_iter_ipopt: int = 200
+    """Iteration limit of ipopt (the solved cases take up to 70)."""
 
     @classmethod
     def quick(cls) -> CompareSettings:
@@ -377,7 +379,9 @@ def run_compare(
         name: str, problem: NLPProblem, solvers: Iterable[str], note: str, draw: bool = False
     ) -> None:
         repeats = st.fine_repeats if name.endswith(f"-{fine_tag}") else st.repeats
-        _nlp_rows(report, name, problem, solvers, traj, repeats, note, draw, st.max_iter)
+        for solver_name in solvers:
+            limit = st.max_iter_ipopt if solver_name == "ipopt" else st.max_iter
+            _nlp_rows(report, name, problem, (solver_name,), traj, repeats, note, draw, limit)
 
     fine_tag = "none" if st.fine_step is None else f"{1e3 * st.fine_step:g}ms"
     say("coefficient NLP")

@@ -38,7 +38,7 @@ from ...scenario import G, Scenario
 from ...spline import derivative_row, from_seconds, to_seconds
 from ...trajectory import Trajectory
 from ..fov import fov_times
-from ..qp import build_perching_qp, window_times
+from ..qp import _locate, build_perching_qp, window_times
 from ..reduce import eliminate_equalities
 from .problem import NLPProblem, reference_cost
 
@@ -60,12 +60,6 @@ def _rhs_order(label: str) -> int:
     if group == "continuity":
         return 0  # right-hand side 0: the order does not matter
     raise ValueError(f"no derivative order known for equality row {label!r}")
-
-
-def _locate(durations: np.ndarray, t: float) -> tuple[int, float]:
-    breaks = np.concatenate(([0.0], np.cumsum(durations)))
-    seg = int(np.clip(np.searchsorted(breaks, t, side="right") - 1, 0, len(durations) - 1))
-    return seg, float(np.clip((t - breaks[seg]) / durations[seg], 0.0, 1.0))
 
 
 def _row(n: int, degree: int, seg: int, axis: int, order: int, tau: float, dur: float):
