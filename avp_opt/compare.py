@@ -90,11 +90,11 @@ class CompareSettings:
     fine_solvers: tuple[str, ...] = ("sqp-qrqp", "ipopt")
     fine_repeats: int = 1
     qp_backends: tuple[str, ...] = ("osqp", "proxsuite", "cvxpy")
-    coef_solvers: tuple[str, ...] = ("sqp-qrqp", "sqp-osqp", "sqp-proxqp", "ipopt")
-    discrete_solvers: tuple[str, ...] = ("sqp-qrqp", "sqp-proxqp", "ipopt")
+    coef_solvers: tuple[str, ...] = ("sqp-qrqp", "sqp-osqp", "ipopt")
+    discrete_solvers: tuple[str, ...] = ("sqp-qrqp", "ipopt")
     """No ``sqp-osqp``: OSQP rejects the indefinite Hessian of the Lagrangian that the exact
     cone gives the discretised program (CasADi then prints the whole QP to stderr)."""
-    strict_solvers: tuple[str, ...] = ("sqp-proxqp", "ipopt")
+    strict_solvers: tuple[str, ...] = ("sqp-osqp", "ipopt")
     discrete_strict_solvers: tuple[str, ...] = ("sqp-qrqp", "ipopt")
     free_time_solvers: tuple[str, ...] = ("ipopt",)
     time_weight: float = 100.0
@@ -111,7 +111,7 @@ class CompareSettings:
             repeats=2,
             steps=(0.05,),
             fine_step=None,
-            coef_solvers=("sqp-proxqp", "ipopt"),
+            coef_solvers=("sqp-osqp", "ipopt"),
             discrete_solvers=("sqp-qrqp", "ipopt"),
             strict_solvers=("ipopt",),
             discrete_strict_solvers=("ipopt",),

@@ -66,7 +66,7 @@ def test_qp_rows_agree_with_the_planner(rows: list[dict[str, str]]) -> None:
 
 def test_exact_nlp_meets_the_qp_rows_exactly(rows: list[dict[str, str]]) -> None:
     qp = _find(rows, "qp", "proxsuite")
-    for solver in ("sqp-proxqp", "ipopt"):
+    for solver in ("sqp-osqp", "ipopt"):
         r = _find(rows, "coef-nlp", solver)
         assert r["status"] == "solved"
         assert float(r["qp_target_shortfall_m"]) <= 1e-6

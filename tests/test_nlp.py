@@ -149,9 +149,9 @@ def test_linearised_qp_matches_finite_differences(case: Case) -> None:
 
 def test_sqp_from_the_qp_solution_converges_in_few_iterations(case: Case) -> None:
     nlp = build_coefficient_nlp(case.sc, case.D, case.lin.targets)
-    res = solve_nlp(nlp, "sqp-proxqp", nlp.x_from_trajectory(case.traj))
+    res = solve_nlp(nlp, "sqp-osqp", nlp.x_from_trajectory(case.traj))
     assert res.status is SolveStatus.SOLVED, res.native_status
-    assert res.iterations <= 8
+    assert res.iterations <= 10  # measured 7
     assert res.kkt.max() < 1e-6
     assert res.max_violation <= FEAS_TOL
     # Without the trust region the exact program does at least as well as the QP.
@@ -166,7 +166,7 @@ def test_ipopt_agrees_with_sqp_on_the_coefficient_nlp(case: Case) -> None:
     nlp = build_coefficient_nlp(case.sc, case.D, case.lin.targets)
     x0 = nlp.x_from_trajectory(case.traj)
     a = solve_nlp(nlp, "ipopt", x0)
-    b = solve_nlp(nlp, "sqp-proxqp", x0)
+    b = solve_nlp(nlp, "sqp-osqp", x0)
     assert a.status is SolveStatus.SOLVED and b.status is SolveStatus.SOLVED
     assert a.snap_cost == pytest.approx(b.snap_cost, rel=1e-6)
     t = a.trajectory.sample(201)

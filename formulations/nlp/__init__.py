@@ -5,7 +5,7 @@
   its linearisation (:mod:`.coefficients`), isolating the effect of linearising;
 * :func:`build_discrete_nlp` -- flat-state setpoints with a held snap, as in the paper's ACADOS
   comparison (:mod:`.discrete`);
-* :func:`solve_nlp` / :func:`make_nlp_solver` -- CasADi ``sqpmethod`` (``qrqp``, OSQP or ProxQP
+* :func:`solve_nlp` / :func:`make_nlp_solver` -- CasADi ``sqpmethod`` (``qrqp`` or OSQP
   inside) and ``ipopt`` (:mod:`.solve`), each answer with status, iterations, time, cost and the
   KKT residuals of :mod:`avp_opt.formulations.kkt`.
 

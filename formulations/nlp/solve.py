@@ -4,7 +4,7 @@ Names (:data:`NLP_SOLVERS`):
 
 * ``sqp-qrqp``: CasADi ``sqpmethod`` (exact Hessian, regularised when indefinite, line search)
   with CasADi's own active-set QP solver ``qrqp`` inside (the one that code-generates);
-* ``sqp-osqp``, ``sqp-proxqp``: the same SQP with OSQP or ProxQP inside;
+* ``sqp-osqp``: the same SQP with OSQP inside (the Hessian convexified, OSQP needs a convex QP);
 * ``ipopt``: interior point (MUMPS), exact Hessian.
 
 :func:`make_nlp_solver` builds the solver once (CasADi's construction costs far more than a solve)
@@ -42,8 +42,10 @@ __all__ = [
     "solve_nlp",
 ]
 
-NLP_SOLVERS = ("sqp-qrqp", "sqp-osqp", "sqp-proxqp", "ipopt")
-"""Solver names accepted by :func:`make_nlp_solver`."""
+NLP_SOLVERS = ("sqp-qrqp", "sqp-osqp", "ipopt")
+"""Solver names accepted by :func:`make_nlp_solver`. CasADi's ProxQP plugin is deliberately not
+offered: it reads out of bounds inside ``ProxqpInterface::solve`` (casadi/casadi#3205, open), and
+the test suite, which used it inside sqpmethod, aborted on heap corruption in 2 of 5 runs."""
 
 FEAS_TOL = 1e-6
 """Largest constraint violation (in the rows' units) of an answer reported as solved."""
@@ -124,7 +126,7 @@ def _options(
             "print_info": False,
             "max_iter": 300,
         }
-    elif inner == "osqp":
+    else:
         qp_opts = {
             "osqp": {
                 "verbose": False,
@@ -134,8 +136,6 @@ def _options(
                 "polish": True,
             },
         }
-    else:
-        qp_opts = {"proxqp": {"eps_abs": 1e-9, "max_iter": 200}}
     qp_opts["error_on_fail"] = False
     extra = {} if convexify is None else {"convexify_strategy": convexify}
     return "sqpmethod", {
