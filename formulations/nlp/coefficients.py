@@ -33,14 +33,13 @@ import casadi as ca
 import numpy as np
 
 from ...errors import ScenarioError
-from ...models import fov_margin_function
-from ...scenario import G, Scenario
+from ...scenario import Scenario
 from ...spline import derivative_row, from_seconds, to_seconds
 from ...trajectory import Trajectory
 from ..fov import fov_times
 from ..qp import _locate, build_perching_qp, window_times
 from ..reduce import eliminate_equalities
-from .problem import NLPProblem, reference_cost
+from .problem import ConstraintRows, NLPProblem, exact_cone_margin_sx, reference_cost, thrust_row
 
 __all__ = ["build_coefficient_nlp", "THRUST_SAMPLES"]
 
@@ -137,17 +136,8 @@ def build_coefficient_nlp(
     scale = reference_cost(scenario, D) if cost_scale is None else float(cost_scale)
     f = (snap + (time_weight * lam * total0 if free_time else 0.0)) / scale
 
-    g: list[ca.SX] = []
-    lbg: list[float] = []
-    ubg: list[float] = []
-    labels: list[str] = []
-
-    def add(expr: ca.SX, lo: float, hi: float, label: str) -> None:
-        g.append(expr)
-        lbg.append(lo)
-        ubg.append(hi)
-        labels.append(label)
-
+    rows = ConstraintRows()
+    add = rows.add
     names = ("x", "y", "z")
     # Attitude window (eq. "acceleration discrete ineq constraint"): the QP's own rows when the
     # time is fixed; at free time the samples t_f - t_k + j dt move in normalised time.
@@ -170,29 +160,19 @@ def build_coefficient_nlp(
     targets = np.zeros(frac.size) if fov_targets is None else np.asarray(fov_targets, float)
     if targets.shape != frac.shape:
         raise ScenarioError(f"fov_targets needs {frac.size} entries, got {targets.size}")
-    cam = scenario.camera
-    margin = fov_margin_function()
-    s_pad = ca.DM(np.asarray(scenario.target.position, float))
-    offset = ca.DM(np.asarray(cam.offset, float))
-    tilt = math.radians(cam.tilt_deg)
-    ratio = math.tan(math.radians(cam.fov_deg) / 2.0)
     if fov:
         for k, phi in enumerate(frac):
             if not np.isfinite(targets[k]):
                 continue
             seg, tau = _locate(D, phi * total0)
             pos, yaw, acc = _flat_at(z, n, N, seg, tau, D[seg], lam)
-            h = margin(pos, yaw, acc, s_pad, offset, tilt, ratio)
-            add(h, float(targets[k]), np.inf, f"fov[{k}]:cone")
+            add(exact_cone_margin_sx(scenario, pos, yaw, acc), targets[k], np.inf, f"fov[{k}]:cone")
 
     # Thrust (eq. "global constraint") on samples.
-    v = scenario.vehicle
-    lo_a, hi_a = (v.thrust_min / v.mass) ** 2, (v.thrust_max / v.mass) ** 2
     for seg in range(S):
         for tau in np.linspace(0.0, 1.0, thrust_samples)[(1 if seg else 0) :]:
             _, _, acc = _flat_at(z, n, N, seg, float(tau), D[seg], lam)
-            f_vec = acc + ca.DM([0.0, 0.0, G])
-            add(ca.dot(f_vec, f_vec), lo_a, hi_a, f"thrust:{seg}.{tau:.4f}")
+            add(*thrust_row(scenario, acc), f"thrust:{seg}.{tau:.4f}")
 
     x = ca.vertcat(w, lam) if free_time else w
     big = np.full(red.T.shape[1], np.inf)
@@ -242,12 +222,12 @@ def build_coefficient_nlp(
         scenario=scenario,
         x=x,
         f=f,
-        g=ca.vertcat(*g),
+        g=ca.vertcat(*rows.g),
         lbx=lbx,
         ubx=ubx,
-        lbg=np.array(lbg),
-        ubg=np.array(ubg),
-        labels=tuple(labels),
+        lbg=np.array(rows.lo),
+        ubg=np.array(rows.hi),
+        labels=tuple(rows.labels),
         guess=guess,
         free_time=free_time,
         fov_times=frac[np.isfinite(targets)] if fov else np.zeros(0),

@@ -46,11 +46,10 @@ import casadi as ca
 import numpy as np
 
 from ...errors import ScenarioError
-from ...models import fov_margin_function
-from ...scenario import G, Scenario
+from ...scenario import Scenario
 from ...trajectory import Trajectory
 from ..qp import attitude_window
-from .problem import NLPProblem, reference_cost
+from .problem import ConstraintRows, NLPProblem, exact_cone_margin_sx, reference_cost, thrust_row
 
 __all__ = ["build_discrete_nlp", "zoh_matrices", "STATES", "INPUTS"]
 
@@ -124,7 +123,6 @@ def build_discrete_nlp(
         raise ScenarioError(f"fov_every must be a positive integer, got {fov_every}")
     pl = scenario.planner
     per = scenario.perch
-    v = scenario.vehicle
     if free_time:
         lo_T, hi_T = duration_bounds or (max(4.0 * per.t_k, duration / 3.0), 3.0 * duration)
         lo_T = max(lo_T, 1.01 * per.t_k)
@@ -142,18 +140,8 @@ def build_discrete_nlp(
     s_nodes = ca.SX.sym("s", STATES, K + 1)
     u_nodes = ca.SX.sym("u", INPUTS, K)
 
-    g: list[ca.SX] = []
-    lbg: list[float] = []
-    ubg: list[float] = []
-    labels: list[str] = []
-
-    def add(expr, lo, hi, label: str) -> None:
-        expr = ca.vec(expr)
-        size = expr.numel()
-        g.append(expr)
-        lbg.extend(np.broadcast_to(np.asarray(lo, float), (size,)).tolist())
-        ubg.extend(np.broadcast_to(np.asarray(hi, float), (size,)).tolist())
-        labels.extend([label] if size == 1 else [f"{label}.{i}" for i in range(size)])
+    rows = ConstraintRows()
+    add = rows.add
 
     # Dynamics: exact zero-order hold per axis.
     matrices = []
@@ -220,12 +208,6 @@ def build_discrete_nlp(
         keep = np.isfinite(tg)
         fov_nodes = [nearest(f * duration) for f in frac[keep]]
         node_targets = tg[keep].tolist()
-    cam = scenario.camera
-    margin = fov_margin_function()
-    s_pad = ca.DM(np.asarray(scenario.target.position, float))
-    offset = ca.DM(np.asarray(cam.offset, float))
-    tilt = math.radians(cam.tilt_deg)
-    ratio = math.tan(math.radians(cam.fov_deg) / 2.0)
 
     def pos_yaw_acc(k: int):
         col = s_nodes[:, k]
@@ -235,15 +217,12 @@ def build_discrete_nlp(
 
     for j, (k, target) in enumerate(zip(fov_nodes, node_targets, strict=True)):
         pos, yaw, acc = pos_yaw_acc(k)
-        h_k = margin(pos, yaw, acc, s_pad, offset, tilt, ratio)
-        add(h_k, target, np.inf, f"fov[{j}]:node{k}")
+        add(exact_cone_margin_sx(scenario, pos, yaw, acc), target, np.inf, f"fov[{j}]:node{k}")
 
     # Thrust (eq. "global constraint") at every node.
-    lo_a, hi_a = (v.thrust_min / v.mass) ** 2, (v.thrust_max / v.mass) ** 2
     for k in range(K + 1):
         _, _, acc = pos_yaw_acc(k)
-        f_vec = acc + ca.DM([0.0, 0.0, G])
-        add(ca.dot(f_vec, f_vec), lo_a, hi_a, f"thrust:{k}")
+        add(*thrust_row(scenario, acc), f"thrust:{k}")
 
     weights = ca.DM([1.0, 1.0, 1.0, pl.yaw_weight])
     energy = ca.sum1(u_nodes**2 * weights)  # (1, K): weighted squared snap per step
@@ -308,12 +287,12 @@ def build_discrete_nlp(
         scenario=scenario,
         x=x,
         f=f,
-        g=ca.vertcat(*g),
+        g=ca.vertcat(*rows.g),
         lbx=lbx,
         ubx=ubx,
-        lbg=np.array(lbg),
-        ubg=np.array(ubg),
-        labels=tuple(labels),
+        lbg=np.array(rows.lo),
+        ubg=np.array(rows.hi),
+        labels=tuple(rows.labels),
         guess=guess,
         free_time=free_time,
         fov_times=node_t[fov_nodes] / duration,

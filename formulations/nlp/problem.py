@@ -20,6 +20,7 @@ the convention of :mod:`avp_opt.formulations.kkt` (positive on an active upper b
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -27,12 +28,64 @@ import casadi as ca
 import numpy as np
 import scipy.sparse as sp
 
-from ...scenario import Scenario
+from ...models import fov_margin_function
+from ...scenario import G, Scenario
 from ...trajectory import Trajectory
 from ..kkt import KKTResiduals, kkt_residuals
 from ..qp import QPData
 
-__all__ = ["NLPProblem", "nlp_kkt_residuals", "constraint_violation", "reference_cost"]
+__all__ = [
+    "NLPProblem",
+    "ConstraintRows",
+    "exact_cone_margin_sx",
+    "thrust_row",
+    "nlp_kkt_residuals",
+    "constraint_violation",
+    "reference_cost",
+]
+
+
+class ConstraintRows:
+    """Accumulates the labelled rows ``lo <= g <= hi`` of an NLP (a vector expression gets one
+    label per entry, ``label.i``)."""
+
+    def __init__(self) -> None:
+        self.g: list[ca.SX] = []
+        self.lo: list[float] = []
+        self.hi: list[float] = []
+        self.labels: list[str] = []
+
+    def add(self, expr: ca.SX, lo: float, hi: float, label: str) -> None:
+        expr = ca.vec(expr)
+        size = int(expr.numel())
+        self.g.append(expr)
+        self.lo.extend([float(lo)] * size)
+        self.hi.extend([float(hi)] * size)
+        self.labels.extend([label] if size == 1 else [f"{label}.{i}" for i in range(size)])
+
+
+def exact_cone_margin_sx(scenario: Scenario, pos: ca.SX, yaw: ca.SX, acc: ca.SX) -> ca.SX:
+    """The FoV margin ``h`` (m) of eq. "fov nonlinear" at a flat state, through the smooth
+    margin of :mod:`avp_opt.models.fov` (``h >= 0`` implies the pad centre is visible; it is
+    conservative by at most ``FOV_EPS`` = 1 mm)."""
+    cam = scenario.camera
+    return fov_margin_function()(
+        pos,
+        yaw,
+        acc,
+        ca.DM(np.asarray(scenario.target.position, float)),
+        ca.DM(np.asarray(cam.offset, float)),
+        math.radians(cam.tilt_deg),
+        math.tan(math.radians(cam.fov_deg) / 2.0),
+    )
+
+
+def thrust_row(scenario: Scenario, acc: ca.SX) -> tuple[ca.SX, float, float]:
+    """Eq. "global constraint" as a smooth row: ``|a + g e3|^2`` between
+    ``(tau_min/m)^2`` and ``(tau_max/m)^2`` (m^2/s^4)."""
+    v = scenario.vehicle
+    f_vec = acc + ca.DM([0.0, 0.0, G])
+    return ca.dot(f_vec, f_vec), (v.thrust_min / v.mass) ** 2, (v.thrust_max / v.mass) ** 2
 
 
 def reference_cost(scenario: Scenario, durations: np.ndarray) -> float:
