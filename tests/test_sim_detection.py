@@ -376,3 +376,31 @@ def test_benchmark_quick(capsys: pytest.CaptureFixture[str]) -> None:
         assert float(parts[3]) >= 0.8  # rendered detection rate
     wall = {float(p[1]): float(p[4]) for p in lines if p[0] == "90"}
     assert wall[1.5] < wall[3.5] < wall[7.5] and wall[1.5] < 5.0
+
+
+def test_apriltag_detector_is_freed_before_its_families() -> None:
+    """pupil-apriltags frees the tag families first and the detector then reads them (a heap
+    corruption that aborted our suite); our subclass frees the detector first, exactly once."""
+    from avp_opt.sim.detection import _Detector
+
+    calls: list[tuple[str, object]] = []
+
+    class FakeLibc:
+        def __getattr__(self, name: str):
+            def fn(arg: object) -> None:
+                calls.append((name, arg))
+
+            return fn
+
+    det = _Detector.__new__(_Detector)
+    det.libc = FakeLibc()
+    det.tag_detector_ptr = "detector"
+    det.tag_families = {"tag36h11": "family"}
+    det.__del__()
+    assert calls == [("apriltag_detector_destroy", "detector"), ("tag36h11_destroy", "family")]
+    det.__del__()  # nothing left to free
+    assert len(calls) == 2
+    # and a real one is created and freed without error
+    real = _Detector(families="tag36h11", nthreads=1)
+    real.__del__()
+    assert real.tag_detector_ptr is None

@@ -404,6 +404,32 @@ def _set_min_white_black_diff(detector: pupil_apriltags.Detector, value: int) ->
     return True
 
 
+class _Detector(pupil_apriltags.Detector):
+    """``pupil_apriltags.Detector`` freed in the right order.
+
+    pupil-apriltags 1.0.4 destroys the tag families *before* the detector, whose destructor then
+    reads the freed families (``apriltag_detector_clear_families``): a use-after-free that
+    corrupts the heap whenever a detector is garbage-collected (pupil-labs/apriltags#65, open).
+    Our test suite aborted on it ("Fatal Python error: Aborted" inside numpy, in 3 of 7 runs)
+    once enough detectors were created and collected. Here the detector goes first, as in the
+    upstream example, and the original ``__del__`` then finds nothing left to free.
+    """
+
+    def __del__(self) -> None:
+        ptr = getattr(self, "tag_detector_ptr", None)
+        if ptr is None:
+            return
+        self.libc.apriltag_detector_destroy.restype = None
+        self.libc.apriltag_detector_destroy(ptr)
+        setattr(self, "tag_detector_ptr", None)  # noqa: B010 - keep the parent's attribute type
+        families: dict[str, Any] = getattr(self, "tag_families", {})
+        for family, tf in families.items():
+            destroy = getattr(self.libc, f"{family}_destroy")
+            destroy.restype = None
+            destroy(tf)
+        setattr(self, "tag_families", {})  # noqa: B010
+
+
 class RenderedDetector(_Base):
     """Render the frame from the true pose and run the AprilTag detector.
 
@@ -464,7 +490,7 @@ class RenderedDetector(_Base):
         self.keep_frames = bool(keep_frames)
         self.tag_id = int(tag_id)
         self.frames: list[tuple[float, np.ndarray, np.ndarray | None]] = []
-        self._detector = pupil_apriltags.Detector(
+        self._detector = _Detector(
             families="tag36h11",
             nthreads=1,
             quad_decimate=float(quad_decimate),
