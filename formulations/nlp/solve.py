@@ -45,7 +45,7 @@ __all__ = [
 NLP_SOLVERS = ("sqp-qrqp", "sqp-osqp", "ipopt")
 """Solver names accepted by :func:`make_nlp_solver`. CasADi's ProxQP plugin is deliberately not
 offered: valgrind shows it reading out of bounds inside ``ProxqpInterface::solve``
-(casadi/casadi#3205, open), and it was 2 to 45 times slower than OSQP inside sqpmethod here."""
+(casadi/casadi#3205, open)."""
 
 FEAS_TOL = 1e-6
 """Largest constraint violation (in the rows' units) of an answer reported as solved."""
