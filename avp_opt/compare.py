@@ -44,7 +44,7 @@ from .formulations.nlp import (
 )
 from .formulations.qp import attitude_window
 from .fov_planning import exact_cone_margin
-from .metrics import compute_metrics
+from .metrics import TrajectoryMetrics, compute_metrics
 from .planner import PlanResult, plan
 from .scenario import Scenario
 from .solvers import solve_qp
@@ -164,10 +164,13 @@ class CompareReport:
     """Exact cone margin ``min(front, cone)`` (m) at the QP's FoV points, per drawn row."""
 
 
-def touchdown_ok(traj: Trajectory, scenario: Scenario) -> bool:
+def touchdown_ok(
+    traj: Trajectory, scenario: Scenario, metrics: TrajectoryMetrics | None = None
+) -> bool:
     """Touchdown position, thrust axis (b3 along the pad normal) and impact velocity hold on
-    ``traj`` within :data:`TOUCHDOWN_TOL` (m, deg, m/s)."""
-    m = compute_metrics(traj, scenario, samples=201)
+    ``traj`` within :data:`TOUCHDOWN_TOL` (m, deg, m/s); ``metrics`` of ``traj`` when already
+    computed (the touchdown figures do not depend on the sample count)."""
+    m = metrics if metrics is not None else compute_metrics(traj, scenario, samples=201)
     per = scenario.perch
     ok = m.touchdown_position_error_m <= TOUCHDOWN_TOL and m.touchdown_b3_error_deg <= 1e-3
     if per.v_in is not None:
@@ -239,7 +242,7 @@ def _row(
         thrust_violation_N=thrust_viol,
         thrust_exact_ok=exact,
         visibility=metrics.visibility_time,
-        touchdown_ok=touchdown_ok(traj, sc),
+        touchdown_ok=touchdown_ok(traj, sc, metrics),
         window_violation=window_violation(traj, sc),
         kkt_max=kkt_max,
         variables=variables,

@@ -35,6 +35,28 @@ def _pad_corners(scenario: Scenario, side: float) -> np.ndarray:
     )
 
 
+def _cube_axes(ax, lo: np.ndarray, hi: np.ndarray, title: str) -> None:
+    """Equal-scale 3-D axes (m) around the box ``[lo, hi]``."""
+    centre, half = (lo + hi) / 2.0, float((hi - lo).max()) / 2.0
+    ax.set(
+        xlim=(centre[0] - half, centre[0] + half),
+        ylim=(centre[1] - half, centre[1] + half),
+        zlim=(centre[2] - half, centre[2] + half),
+        xlabel="x [m]",
+        ylabel="y [m]",
+        zlabel="z [m]",
+        title=title,
+    )
+
+
+def _save(fig: Figure, path: str | Path | None) -> None:
+    """Write ``fig`` as a PNG when ``path`` is given (parent folders created)."""
+    if path is not None:
+        p = Path(path)
+        p.parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(p, dpi=110)
+
+
 def plot_trajectory(
     traj: Trajectory, scenario: Scenario, path: str | Path | None = None, arrows: int = 14
 ) -> Figure:
@@ -64,16 +86,7 @@ def plot_trajectory(
     ax.scatter(*scenario.target.position, color="tab:blue", s=25, label="pad centre")
     lo = np.minimum(pos.min(axis=0), np.asarray(scenario.target.position) - side)
     hi = np.maximum(pos.max(axis=0), np.asarray(scenario.target.position) + side)
-    centre, half = (lo + hi) / 2.0, float((hi - lo).max()) / 2.0
-    ax.set(
-        xlim=(centre[0] - half, centre[0] + half),
-        ylim=(centre[1] - half, centre[1] + half),
-        zlim=(centre[2] - half, centre[2] + half),
-        xlabel="x [m]",
-        ylabel="y [m]",
-        zlabel="z [m]",
-        title=f"{scenario.target.inclination_deg:g} deg pad, {traj.duration:.2f} s",
-    )
+    _cube_axes(ax, lo, hi, f"{scenario.target.inclination_deg:g} deg pad, {traj.duration:.2f} s")
     ax.legend(loc="upper left", fontsize=8)
 
     ax2 = fig.add_subplot(1, 2, 2)
@@ -95,10 +108,7 @@ def plot_trajectory(
     ax2.legend(fontsize=8)
     ax2.grid(alpha=0.3)
     fig.tight_layout()
-    if path is not None:
-        p = Path(path)
-        p.parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(p, dpi=110)
+    _save(fig, path)
     return fig
 
 
@@ -133,16 +143,7 @@ def plot_paths(
         ax2.plot(t - traj.t0, thrust, color=colour, label=f"{name} ({traj.duration:.2f} s)")
         lo = np.minimum(lo, pos.min(axis=0))
         hi = np.maximum(hi, pos.max(axis=0))
-    centre, half = (lo + hi) / 2.0, float((hi - lo).max()) / 2.0
-    ax.set(
-        xlim=(centre[0] - half, centre[0] + half),
-        ylim=(centre[1] - half, centre[1] + half),
-        zlim=(centre[2] - half, centre[2] + half),
-        xlabel="x [m]",
-        ylabel="y [m]",
-        zlabel="z [m]",
-        title="paths (solid: tag in view)",
-    )
+    _cube_axes(ax, lo, hi, "paths (solid: tag in view)")
     ax.legend(loc="upper left", fontsize=8)
     v = scenario.vehicle
     ax2.axhline(v.thrust_max, color="tab:red", ls="--", lw=0.8)
@@ -151,9 +152,6 @@ def plot_paths(
     ax2.legend(fontsize=8)
     ax2.grid(alpha=0.3)
     fig.tight_layout()
-    if path is not None:
-        p = Path(path)
-        p.parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(p, dpi=110)
+    _save(fig, path)
     plt.close(fig)
     return fig
