@@ -33,6 +33,7 @@ bench: $(STAMP)
 	$(BIN)/python -m benchmarks.conditioning
 	$(BIN)/python -m benchmarks.detection
 	$(BIN)/python -m benchmarks.avp_campaign
+	$(BIN)/python -m benchmarks.codegen
 
 clean:
 	rm -rf $(VENV) demo build *.egg-info

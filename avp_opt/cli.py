@@ -119,6 +119,33 @@ def build_parser() -> argparse.ArgumentParser:
         "--no-fine", action="store_true", help="skip the paper's 1 ms discretisation (full mode)"
     )
     p.set_defaults(func=_cmd_compare)
+
+    p = sub.add_parser(
+        "export",
+        help="write the replanning step as a self-contained C library (libc and libm only)",
+        description="Generate the perching QP of the scenario's fixed part (degree, segments, FoV "
+        "points, perching conditions) as C from the same CasADi models, with the dense "
+        "dual active-set QP solver, the interval-arithmetic thrust bound check, a header "
+        "(avp_replan.h), an example program, a Makefile and a CMakeLists.txt.",
+    )
+    _add_scenario_flags(p, backend_flag=False)
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument(
+        "--solver",
+        dest="c_solver",
+        default="dual-active-set",
+        help="QP solver of the C library: dual-active-set (the only one; see the README for "
+        "CasADi's qrqp)",
+    )
+    p.add_argument(
+        "--formulation", default="qp", help="formulation of the C library: qp (the only one)"
+    )
+    p.add_argument(
+        "--build",
+        action="store_true",
+        help="also build it with make and run the example on the scenario",
+    )
+    p.set_defaults(func=_cmd_export)
     return parser
 
 
@@ -142,8 +169,9 @@ def _positive_float(text: str) -> float:
     return value
 
 
-def _add_scenario_flags(p: argparse.ArgumentParser) -> None:
-    """The flags shared by ``plan`` and ``simulate``: the scenario and the planner settings."""
+def _add_scenario_flags(p: argparse.ArgumentParser, backend_flag: bool = True) -> None:
+    """The flags shared by ``plan`` and ``simulate``: the scenario and the planner settings
+    (``export`` has its own ``--solver``, for the C library, hence ``backend_flag``)."""
     p.add_argument("--scenario", type=Path, help="scenario TOML file (shared/conventions.md)")
     p.add_argument(
         "--distance", type=float, help="horizontal distance start to pad along the approach, m"
@@ -170,11 +198,12 @@ def _add_scenario_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--cost-derivative", type=int, help="minimised derivative: 4 snap (default), 3 jerk"
     )
-    p.add_argument(
-        "--solver",
-        help="QP backend (default osqp): "
-        + "; ".join(f"{b.name}: {b.description}" for b in BACKENDS.values()),
-    )
+    if backend_flag:
+        p.add_argument(
+            "--solver",
+            help="QP backend (default osqp): "
+            + "; ".join(f"{b.name}: {b.description}" for b in BACKENDS.values()),
+        )
     p.add_argument(
         "--fov",
         action=argparse.BooleanOptionalAction,
@@ -243,7 +272,7 @@ def _scenario_from_args(args: argparse.Namespace) -> Scenario:
             ("fov_policy", "fov_policy"),
             ("fov_fallback", "fov_fallback"),
         )
-        if getattr(args, attr) is not None
+        if getattr(args, attr, None) is not None
     }
     if changes:
         planner = PlannerSettings(**{**planner.__dict__, **changes})
@@ -330,6 +359,34 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     print(files["md"].read_text(encoding="utf-8").split("\n## FoV points")[0].rstrip())
     for path in files.values():
         print(f"wrote {path}")
+    return 0
+
+
+def _cmd_export(args: argparse.Namespace) -> int:
+    import subprocess
+
+    from .codegen.export import build_c, export_c
+
+    scenario = _scenario_from_args(args)
+    result = export_c(scenario, args.out, solver=args.c_solver, formulation=args.formulation)
+    lay = result.layout
+    print(
+        f"avp-opt export: degree {lay.degree}, {lay.segments} segments, {lay.coeffs} variables, "
+        f"{result.rows} rows ({result.equality_rows} equalities), {lay.fov_points} FoV points "
+        f"(fallback drop-all), {lay.max_extensions} time extensions"
+    )
+    for name in result.files:
+        print(f"  wrote              {result.directory / name}")
+    if args.build:
+        build_c(result.directory)
+        run = subprocess.run(
+            ["./avp_example", "example_input.txt"],
+            cwd=result.directory,
+            capture_output=True,
+            text=True,
+        )
+        print(f"  built              {result.directory / 'libavp_replan.so'}")
+        print("  example            " + " | ".join(run.stdout.splitlines()[:6]))
     return 0
 
 

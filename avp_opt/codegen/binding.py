@@ -1,0 +1,218 @@
+"""Call an exported, built C library from Python (ctypes), and the Python path it reproduces.
+
+Used by the tests, the benchmark and the notebook to compare the generated code with
+:func:`avp_opt.planner.plan` on the same requests.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import AvpError, CodegenError, InfeasibleError, ScenarioError, SolverError
+from ..planner import PlanResult, plan
+from ..scenario import Scenario
+from ..solvers import SolverOptions
+from ..trajectory import Trajectory
+from .layout import reference_scenario
+
+REFERENCE_OPTIONS = SolverOptions(
+    eps_abs=1e-11, max_iter=200, max_inner_iter=300, check_duality_gap=True
+)
+"""ProxSuite tolerances of the Python reference: tighter than the planner's defaults, so that a
+comparison at 1e-6 measures the C code and not the reference's stopping point."""
+
+__all__ = [
+    "REFERENCE_OPTIONS",
+    "STATUS_OF_ERROR",
+    "CReplanner",
+    "CResult",
+    "PythonResult",
+    "python_replan",
+]
+
+STATUS_OF_ERROR: dict[type[AvpError] | None, int] = {
+    None: 0,
+    ScenarioError: 1,
+    InfeasibleError: 2,
+    SolverError: 3,
+}
+"""C status code of each Python outcome (``avp_replan.h``: AVP_OK .. AVP_SOLVER_FAILED)."""
+
+
+@dataclass(frozen=True)
+class CResult:
+    """One call of ``avp_replan``."""
+
+    status: int
+    reason: int
+    reason_text: str
+    trajectory: Trajectory | None
+    extensions: int
+    fov_passes: int
+    qp_iterations: int
+    cost: float
+
+
+@dataclass(frozen=True)
+class PythonResult:
+    """The Python path's outcome on the same request: its status code and plan or error."""
+
+    status: int
+    result: PlanResult | None
+    error: AvpError | None
+
+
+def _config(directory: Path) -> dict[str, float]:
+    text = (directory / "avp_config.h").read_text()
+    return {m[1]: float(m[2]) for m in re.finditer(r"#define (AVP_\w+) ([-0-9.e+]+)", text)}
+
+
+class CReplanner:
+    """The built library in ``directory`` (``build_c`` first)."""
+
+    def __init__(self, directory: str | Path) -> None:
+        self.directory = Path(directory)
+        so = self.directory / "libavp_replan.so"
+        if not so.exists():
+            raise CodegenError(f"{so} does not exist: build the export first (make)")
+        cfg = _config(self.directory)
+        self.segments = int(cfg["AVP_SEGMENTS"])
+        self.degree = int(cfg["AVP_DEGREE"])
+        n = int(cfg["AVP_COEFFS"])
+        S = self.segments
+        d3 = ctypes.c_double * 3
+
+        class Input(ctypes.Structure):
+            _fields_ = [
+                ("position", d3),
+                ("velocity", d3),
+                ("acceleration", d3),
+                ("jerk", d3),
+                ("snap", d3),
+                ("yaw", d3),
+                ("pad_position", d3),
+                ("pad_inclination", ctypes.c_double),
+                ("pad_azimuth", ctypes.c_double),
+                ("duration", ctypes.c_double),
+                ("previous_durations", ctypes.c_double * S),
+                ("previous_coeffs", ctypes.c_double * n),
+                ("previous_offset", ctypes.c_double),
+                ("has_previous", ctypes.c_int),
+                ("mass", ctypes.c_double),
+                ("thrust_min", ctypes.c_double),
+                ("thrust_max", ctypes.c_double),
+            ]
+
+        class Output(ctypes.Structure):
+            _fields_ = [
+                ("status", ctypes.c_int),
+                ("reason", ctypes.c_int),
+                ("durations", ctypes.c_double * S),
+                ("coeffs", ctypes.c_double * n),
+                ("duration", ctypes.c_double),
+                ("extensions", ctypes.c_int),
+                ("fov_passes", ctypes.c_int),
+                ("qp_iterations", ctypes.c_int),
+                ("cost", ctypes.c_double),
+                ("failed_segment", ctypes.c_int),
+            ]
+
+        self._Input, self._Output = Input, Output
+        self._lib = ctypes.CDLL(str(so))
+        self._lib.avp_workspace_size.restype = ctypes.c_size_t
+        self._lib.avp_reason_name.restype = ctypes.c_char_p
+        self._lib.avp_replan.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]
+        self._work = ctypes.create_string_buffer(int(self._lib.avp_workspace_size()))
+
+    def request(
+        self,
+        scenario: Scenario,
+        previous: Trajectory | None = None,
+        previous_offset: float = 0.0,
+    ) -> ctypes.Structure:
+        """The ``avp_replan_input`` of a scenario (start, pad, duration, vehicle) and previous
+        plan; ``previous_offset`` is the new plan's start on ``previous``'s clock minus its
+        ``t0``, s."""
+        st, tg, v = scenario.start, scenario.target, scenario.vehicle
+        inp = self._Input()
+        for name, val in (
+            ("position", st.position),
+            ("velocity", st.velocity),
+            ("acceleration", st.acceleration),
+            ("jerk", st.jerk),
+            ("snap", st.snap),
+            ("yaw", np.radians([st.yaw_deg, st.yaw_rate_deg, st.yaw_accel_deg])),
+            ("pad_position", tg.position),
+        ):
+            getattr(inp, name)[:] = [float(x) for x in val]
+        inp.pad_inclination = math.radians(tg.inclination_deg)
+        inp.pad_azimuth = math.radians(tg.azimuth_deg)
+        inp.duration = scenario.planner.duration or 0.0
+        if previous is not None:
+            if previous.coeffs.shape != (self.segments, 4, self.degree + 1):
+                raise CodegenError(
+                    f"the previous plan has shape {previous.coeffs.shape}; this library takes "
+                    f"{(self.segments, 4, self.degree + 1)}"
+                )
+            inp.previous_durations[:] = [float(x) for x in previous.durations]
+            inp.previous_coeffs[:] = [float(x) for x in previous.coeffs.ravel()]
+            inp.previous_offset = float(previous_offset)
+            inp.has_previous = 1
+        inp.mass, inp.thrust_min, inp.thrust_max = v.mass, v.thrust_min, v.thrust_max
+        return inp
+
+    def call(self, inp: ctypes.Structure) -> ctypes.Structure:
+        """One raw call of ``avp_replan`` on a request from :meth:`request`."""
+        out = self._Output()
+        self._lib.avp_replan(ctypes.byref(inp), ctypes.byref(out), self._work)
+        return out
+
+    def replan(
+        self,
+        scenario: Scenario,
+        previous: Trajectory | None = None,
+        previous_offset: float = 0.0,
+        t0: float = 0.0,
+    ) -> CResult:
+        """Plan with the C library; the trajectory starts at ``t0`` (s)."""
+        out = self.call(self.request(scenario, previous, previous_offset))
+        traj = None
+        if out.status == 0:
+            traj = Trajectory(
+                durations=np.array(out.durations[:]),
+                coeffs=np.array(out.coeffs[:]).reshape(self.segments, 4, self.degree + 1),
+                t0=float(t0),
+            )
+        return CResult(
+            status=int(out.status),
+            reason=int(out.reason),
+            reason_text=self._lib.avp_reason_name(out.reason).decode(),
+            trajectory=traj,
+            extensions=int(out.extensions),
+            fov_passes=int(out.fov_passes),
+            qp_iterations=int(out.qp_iterations),
+            cost=float(out.cost),
+        )
+
+
+def python_replan(
+    scenario: Scenario, previous: Trajectory | None = None, t0: float = 0.0
+) -> PythonResult:
+    """:func:`avp_opt.planner.plan` on the scenario the C library reproduces
+    (:func:`avp_opt.codegen.layout.reference_scenario`), with its outcome as a C status code."""
+    try:
+        result = plan(
+            reference_scenario(scenario), options=REFERENCE_OPTIONS, previous=previous, t0=t0
+        )
+    except AvpError as e:
+        for kind in (ScenarioError, InfeasibleError, SolverError):
+            if isinstance(e, kind):
+                return PythonResult(STATUS_OF_ERROR[kind], None, e)
+        raise
+    return PythonResult(0, result, None)

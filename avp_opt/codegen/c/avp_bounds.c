@@ -1,0 +1,164 @@
+/* Bound checks of Algorithm "GBC" in outward-rounded interval arithmetic.
+ *
+ * The Python toolkit decides in exact rational arithmetic (Sturm's theorem, avp_opt.bounds).
+ * A libc-only flight library has no big integers, so this check proves the same statement with
+ * intervals instead: every coefficient is an interval [lo, hi] that contains the exact value
+ * (each operation rounds to nearest and is widened by one ulp with nextafter, which contains
+ * the exact result), the polynomial is mapped to [0, 1] and written in the Bernstein basis,
+ * whose coefficients bound it (convex hull), and boxes that cannot be decided are halved by de
+ * Casteljau's algorithm; before that, F is evaluated (interval Horner) at 257 equally spaced
+ * points, where a value >= 0 proves a violation, as the "sample" step of the Python check. The guarantee is the Python one: a violated bound is never reported as
+ * satisfied. The converse is weaker: a maximum within about 1e-12 of the bound may stay
+ * undecided, which the planner treats as a violation (time extension), the conservative side.
+ * The subdivision is depth first, at most MAX_DEPTH halvings deep and MAX_BOXES boxes in all.
+ */
+#include "avp_bounds.h"
+
+#include <math.h>
+
+#define G_ACC 9.81
+#define MAX_DEPTH 40
+#define STACK 64
+#define MAX_BOXES 4000 /* subdivision budget: past it, undecided */
+#define SAMPLES 256    /* sample points searched for a violation first */
+
+typedef struct {
+    double lo, hi;
+} iv;
+
+static iv widen(double lo, double hi) {
+    iv r;
+    r.lo = nextafter(lo, -HUGE_VAL);
+    r.hi = nextafter(hi, HUGE_VAL);
+    return r;
+}
+static iv iv_of(double x) {
+    iv r;
+    r.lo = r.hi = x;
+    return r;
+}
+static iv iv_add(iv a, iv b) { return widen(a.lo + b.lo, a.hi + b.hi); }
+static iv iv_sub(iv a, iv b) { return widen(a.lo - b.hi, a.hi - b.lo); }
+static iv iv_mul(iv a, iv b) {
+    double p1 = a.lo * b.lo, p2 = a.lo * b.hi, p3 = a.hi * b.lo, p4 = a.hi * b.hi;
+    double lo = fmin(fmin(p1, p2), fmin(p3, p4)), hi = fmax(fmax(p1, p2), fmax(p3, p4));
+    return widen(lo, hi);
+}
+static iv iv_div_pos(iv a, double d) { /* d > 0 exact */
+    return widen(a.lo / d, a.hi / d);
+}
+static iv iv_half(iv a) { return widen(0.5 * a.lo, 0.5 * a.hi); }
+
+static double binom(int n, int k) {
+    double r = 1.0;
+    int i;
+    for (i = 1; i <= k; ++i) r = r * (n - k + i) / i; /* exact for n <= 32 (integers < 2^53) */
+    return r;
+}
+
+/* Bernstein box test of b[0..n]; returns PROVED, VIOLATED (an end point >= 0) or UNDECIDED. */
+static int box(int n, const iv *b) {
+    int i, all_neg = 1;
+    if (b[0].lo >= 0.0 || b[n].lo >= 0.0) return AVP_BOUND_VIOLATED;
+    for (i = 0; i <= n; ++i)
+        if (!(b[i].hi < 0.0)) all_neg = 0;
+    return all_neg ? AVP_BOUND_PROVED : AVP_BOUND_UNDECIDED;
+}
+
+int avp_check_negative(int degree, const double *flo, const double *fhi, double duration) {
+    iv f[AVP_BOUNDS_MAX_DEGREE + 1], b[AVP_BOUNDS_MAX_DEGREE + 1];
+    iv stack[STACK][AVP_BOUNDS_MAX_DEGREE + 1];
+    int depth[STACK], top = 0, i, k, n = degree, undecided = 0, boxes = 0;
+    iv tp = iv_of(1.0), T = iv_of(duration);
+    if (n < 0 || n > AVP_BOUNDS_MAX_DEGREE || !(duration > 0.0)) return AVP_BOUND_UNDECIDED;
+    for (k = 0; k <= n; ++k) { /* F(T s): coefficients f_k T^k */
+        iv c;
+        c.lo = flo[k];
+        c.hi = fhi[k];
+        if (!(c.lo <= c.hi) || !isfinite(c.lo) || !isfinite(c.hi)) return AVP_BOUND_UNDECIDED;
+        f[k] = iv_mul(c, tp);
+        tp = iv_mul(tp, T);
+    }
+    for (i = 0; i <= SAMPLES; ++i) { /* a sample where F >= 0 proves a violation */
+        iv s = iv_of((double)i / SAMPLES), acc = f[n];
+        for (k = n - 1; k >= 0; --k) acc = iv_add(iv_mul(acc, s), f[k]);
+        if (acc.lo >= 0.0) return AVP_BOUND_VIOLATED;
+    }
+    for (i = 0; i <= n; ++i) { /* b_i = sum_{k<=i} C(i,k)/C(n,k) f_k */
+        iv s = iv_of(0.0);
+        for (k = 0; k <= i; ++k) s = iv_add(s, iv_div_pos(iv_mul(iv_of(binom(i, k)), f[k]), binom(n, k)));
+        b[i] = s;
+    }
+    for (i = 0; i <= n; ++i) stack[0][i] = b[i];
+    depth[0] = 0;
+    top = 1;
+    while (top > 0) {
+        iv cur[AVP_BOUNDS_MAX_DEGREE + 1], left[AVP_BOUNDS_MAX_DEGREE + 1];
+        int d, verdict;
+        --top;
+        for (i = 0; i <= n; ++i) cur[i] = stack[top][i];
+        d = depth[top];
+        verdict = box(n, cur);
+        if (verdict == AVP_BOUND_VIOLATED) return AVP_BOUND_VIOLATED;
+        if (verdict == AVP_BOUND_PROVED) continue;
+        if (d >= MAX_DEPTH || top + 2 > STACK || ++boxes > MAX_BOXES) {
+            undecided = 1;
+            continue;
+        }
+        /* de Casteljau at s = 1/2: left half in left[], right half in cur[] */
+        for (i = 0; i <= n; ++i) {
+            left[i] = cur[0];
+            for (k = 0; k < n - i; ++k) cur[k] = iv_half(iv_add(cur[k], cur[k + 1]));
+        }
+        for (i = 0; i <= n; ++i) stack[top][i] = cur[i];
+        depth[top++] = d + 1;
+        for (i = 0; i <= n; ++i) stack[top][i] = left[i];
+        depth[top++] = d + 1;
+    }
+    return undecided ? AVP_BOUND_UNDECIDED : AVP_BOUND_PROVED;
+}
+
+void avp_check_thrust(int degree, const double *cx, const double *cy, const double *cz,
+                      double duration, double mass, double thrust_min, double thrust_max,
+                      int *upper, int *lower) {
+    iv h[AVP_BOUNDS_MAX_DEGREE + 1], acc[AVP_BOUNDS_MAX_DEGREE + 1];
+    double flo[AVP_BOUNDS_MAX_DEGREE + 1], fhi[AVP_BOUNDS_MAX_DEGREE + 1];
+    const double *axes[3];
+    int na = degree - 2, nh, a, i, k;
+    iv m2 = iv_mul(iv_of(mass), iv_of(mass)), bound;
+    axes[0] = cx;
+    axes[1] = cy;
+    axes[2] = cz;
+    if (na < 0) na = 0;
+    nh = 2 * na;
+    if (nh > AVP_BOUNDS_MAX_DEGREE) {
+        *upper = *lower = AVP_BOUND_UNDECIDED;
+        return;
+    }
+    for (k = 0; k <= nh; ++k) h[k] = iv_of(0.0);
+    for (a = 0; a < 3; ++a) { /* H = m^2 sum_a (a_a + g e3_a)^2 */
+        for (k = 0; k <= na; ++k)
+            acc[k] = degree >= 2 ? iv_mul(iv_of(axes[a][k + 2]), iv_of((double)(k + 2) * (k + 1)))
+                                 : iv_of(0.0);
+        if (a == 2) acc[0] = iv_add(acc[0], iv_of(G_ACC));
+        for (i = 0; i <= na; ++i)
+            for (k = 0; k <= na; ++k) h[i + k] = iv_add(h[i + k], iv_mul(acc[i], acc[k]));
+    }
+    for (k = 0; k <= nh; ++k) h[k] = iv_mul(h[k], m2);
+    /* upper: H - tau_max^2 < 0 */
+    bound = iv_mul(iv_of(thrust_max), iv_of(thrust_max));
+    for (k = 0; k <= nh; ++k) {
+        iv f = k == 0 ? iv_sub(h[0], bound) : h[k];
+        flo[k] = f.lo;
+        fhi[k] = f.hi;
+    }
+    *upper = avp_check_negative(nh, flo, fhi, duration);
+    /* lower: tau_min^2 - H < 0 */
+    bound = iv_mul(iv_of(thrust_min), iv_of(thrust_min));
+    for (k = 0; k <= nh; ++k) {
+        iv f = k == 0 ? iv_sub(bound, h[0]) : iv_sub(iv_of(0.0), h[k]);
+        flo[k] = f.lo;
+        fhi[k] = f.hi;
+    }
+    *lower = avp_check_negative(nh, flo, fhi, duration);
+}

@@ -1,0 +1,23 @@
+/* Dense strictly convex QP after equality elimination, solved by the dual active-set method of
+ * Goldfarb and Idnani (Math. Programming 27, 1983). Part of the avp-opt C export. */
+#ifndef AVP_QP_H
+#define AVP_QP_H
+
+/* Status of avp_qp_solve. */
+#define AVP_QP_SOLVED 0
+#define AVP_QP_INFEASIBLE 1     /* no point satisfies the rows (dual unbounded: proven) */
+#define AVP_QP_NOT_CONVEX 2     /* the cost is not strictly convex on the equalities */
+#define AVP_QP_MAX_ITER 3       /* iteration limit */
+#define AVP_QP_EQUALITIES 4     /* the equalities are inconsistent */
+#define AVP_QP_NUMERICAL 5      /* a full step on a row dependent on the active ones */
+
+/* min 1/2 z'Hz + g'z  s.t.  A_eq z = b_eq,  lo <= A_in z <= hi (dense, row-major).
+ * n variables, meq equality rows, min inequality rows (bounds may be +-HUGE_VAL).
+ * work must hold avp_qp_workspace(n, meq, min) doubles. On AVP_QP_SOLVED, z holds the minimiser.
+ * *iterations receives the number of active-set changes. */
+int avp_qp_solve(int n, int meq, int min, const double *H, const double *g, const double *A_eq,
+                 const double *b_eq, const double *A_in, const double *lo, const double *hi,
+                 double *z, int *iterations, double *work);
+long avp_qp_workspace(int n, int meq, int min);
+
+#endif

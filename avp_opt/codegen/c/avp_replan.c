@@ -1,0 +1,288 @@
+/* The replanning step of avp_opt.planner.plan, in C (see avp_replan.h).
+ *
+ * 1. validate the inputs and pre-check the thrust limits (planner._precheck);
+ * 2. for each time allocation T, T + S ext, ... (Algorithm "GBC", time extension):
+ *    a. the FoV-free QP (CasADi-generated avp_qp_data with use_fov = 0), solved by avp_qp_solve;
+ *    b. fov_passes FoV passes linearised around the previous plan (or the FoV-free answer for a
+ *       first plan), then around the last pass; an unsolved pass drops the FoV rows and keeps the
+ *       last solved plan (planner.fov_fallback = "drop-all");
+ *    c. every answer re-checked against every row (planner.ROW_TOL);
+ *    d. thrust bounds proved on every segment (avp_bounds.c); done when all hold.
+ */
+#include "avp_replan.h"
+
+#include <math.h>
+#include <string.h>
+
+#include "avp_bounds.h"
+#include "avp_qp.h"
+#include "avp_qp_data.h"
+
+#define W (AVP_DEGREE + 1)
+#define ROW_TOL 1e-6
+#define AVP_PI 3.14159265358979323846
+
+size_t avp_workspace_size(void) { return sizeof(avp_workspace); }
+
+const char *avp_status_name(int status) {
+    switch (status) {
+    case AVP_OK: return "ok";
+    case AVP_BAD_INPUT: return "bad input";
+    case AVP_INFEASIBLE: return "infeasible";
+    case AVP_SOLVER_FAILED: return "solver failed";
+    default: return "unknown status";
+    }
+}
+
+const char *avp_reason_name(int reason) {
+    switch (reason) {
+    case AVP_REASON_NONE: return "none";
+    case AVP_REASON_NOT_FINITE: return "an input is NaN or infinite";
+    case AVP_REASON_RANGE: return "an input is out of range";
+    case AVP_REASON_START_BEHIND_PAD: return "the start is not 0.05 m in front of the pad plane";
+    case AVP_REASON_MOTORS_TOO_WEAK: return "thrust_max does not exceed the weight";
+    case AVP_REASON_TOUCHDOWN_THRUST: return "the touchdown thrust m alpha is outside the limits";
+    case AVP_REASON_QP_INFEASIBLE: return "the perching QP is infeasible";
+    case AVP_REASON_BOUNDS: return "thrust bounds violated after the last time extension";
+    case AVP_REASON_QP_FAILED: return "the QP solver failed";
+    default: return "unknown reason";
+    }
+}
+
+static int finite_all(const double *x, int n) {
+    int i;
+    for (i = 0; i < n; ++i)
+        if (!isfinite(x[i])) return 0;
+    return 1;
+}
+
+static int fail(avp_replan_output *out, int status, int reason) {
+    out->status = status;
+    out->reason = reason;
+    return status;
+}
+
+/* Nonzeros of output i of avp_qp_data. CasADi's compact sparsity is (nrow, ncol, colind[ncol+1],
+ * row[nnz]), or (nrow, ncol, 1) for a dense matrix (a real colind starts with 0). */
+static int nnz_out(int i) {
+    const int *sp = avp_qp_data_sparsity_out(i);
+    return sp[2] == 1 ? sp[0] * sp[1] : sp[2 + sp[1]];
+}
+
+/* Densify output i (column-compressed) into a row-major array. */
+static void densify(int i, const double *nz, double *dense) {
+    const int *sp = avp_qp_data_sparsity_out(i);
+    int nrow = sp[0], ncol = sp[1], c, k;
+    const int *colind = sp + 2, *row = sp + 2 + ncol + 1;
+    if (sp[2] == 1) {
+        for (c = 0; c < ncol; ++c)
+            for (k = 0; k < nrow; ++k) dense[(long)k * ncol + c] = nz[(long)c * nrow + k];
+        return;
+    }
+    memset(dense, 0, sizeof(double) * (size_t)nrow * (size_t)ncol);
+    for (c = 0; c < ncol; ++c)
+        for (k = colind[c]; k < colind[c + 1]; ++k) dense[(long)row[k] * ncol + c] = nz[k];
+}
+
+static int qp_data(avp_workspace *ws, double use_fov) {
+    const double *arg[2];
+    double *res[5];
+    double *buf = ws->cas_res;
+    int i, off = 0;
+    double fov = use_fov;
+    arg[0] = ws->arg_p;
+    arg[1] = &fov;
+    for (i = 0; i < 5; ++i) {
+        res[i] = buf + off;
+        off += nnz_out(i);
+    }
+    if (avp_qp_data(arg, res, ws->cas_iw, ws->cas_w, 0)) return 1;
+    densify(0, res[0], ws->h);
+    densify(2, res[2], ws->a);
+    densify(3, res[3], ws->lba);
+    densify(4, res[4], ws->uba);
+    return 0;
+}
+
+/* Solve the QP now in ws (its first AVP_EQ_ROWS rows are the equalities); 0 when solved and
+ * every row holds to ROW_TOL, else an AVP_QP_* code or -1 for a row violation. */
+static int solve(avp_workspace *ws, int *iterations) {
+    static const double zero[AVP_COEFFS] = {0};
+    int st, i, k;
+    st = avp_qp_solve(AVP_COEFFS, AVP_EQ_ROWS, AVP_ROWS - AVP_EQ_ROWS, ws->h, zero, ws->a, ws->lba,
+                      ws->a + (long)AVP_EQ_ROWS * AVP_COEFFS, ws->lba + AVP_EQ_ROWS,
+                      ws->uba + AVP_EQ_ROWS, ws->z, iterations, ws->qp_work);
+    if (st != AVP_QP_SOLVED) return st;
+    if (!finite_all(ws->z, AVP_COEFFS)) return AVP_QP_NUMERICAL;
+    for (i = 0; i < AVP_ROWS; ++i) { /* planner._solve_checked */
+        double az = 0.0, excess = 0.0, scale;
+        for (k = 0; k < AVP_COEFFS; ++k) az += ws->a[(long)i * AVP_COEFFS + k] * ws->z[k];
+        if (az < ws->lba[i]) excess = ws->lba[i] - az;
+        if (az > ws->uba[i]) excess = az - ws->uba[i];
+        scale = 1.0 + fmin(fabs(ws->lba[i]), fabs(ws->uba[i]));
+        if (excess / scale > ROW_TOL) return -1;
+    }
+    return 0;
+}
+
+static void to_seconds(const double *z, double D, double *coeffs) {
+    int s, a, k;
+    for (s = 0; s < AVP_SEGMENTS; ++s)
+        for (a = 0; a < 4; ++a) {
+            double scale = 1.0;
+            for (k = 0; k < W; ++k) {
+                coeffs[(s * 4 + a) * W + k] = z[(s * 4 + a) * W + k] / scale;
+                scale *= D;
+            }
+        }
+}
+
+static double cost_of(const avp_workspace *ws, const double *z) {
+    double c = 0.0;
+    int i, k;
+    for (i = 0; i < AVP_COEFFS; ++i)
+        for (k = 0; k < AVP_COEFFS; ++k) c += z[i] * ws->h[(long)i * AVP_COEFFS + k] * z[k];
+    return 0.5 * c;
+}
+
+/* p = (start, pad, T, previous) in the order of avp_opt.codegen.symbolic_qp.QP_INPUTS */
+static void set_params(avp_workspace *ws, const avp_replan_input *in, double T,
+                       const double *prev_d, const double *prev_c, double offset) {
+    double *p = ws->arg_p;
+    int i;
+    for (i = 0; i < 3; ++i) {
+        p[i] = in->position[i];
+        p[3 + i] = in->velocity[i];
+        p[6 + i] = in->acceleration[i];
+        p[9 + i] = in->jerk[i];
+        p[12 + i] = in->snap[i];
+        p[15 + i] = in->yaw[i];
+        p[18 + i] = in->pad_position[i];
+    }
+    p[21] = in->pad_inclination;
+    p[22] = in->pad_azimuth;
+    p[23] = T;
+    for (i = 0; i < AVP_SEGMENTS; ++i) p[24 + i] = prev_d[i];
+    for (i = 0; i < AVP_COEFFS; ++i) p[24 + AVP_SEGMENTS + i] = prev_c[i];
+    p[24 + AVP_SEGMENTS + AVP_COEFFS] = offset;
+}
+
+static int validate(const avp_replan_input *in, avp_replan_output *out) {
+    double n[3], clearance = 0.0, ci, si;
+    int i;
+    const double *groups[7];
+    groups[0] = in->position;
+    groups[1] = in->velocity;
+    groups[2] = in->acceleration;
+    groups[3] = in->jerk;
+    groups[4] = in->snap;
+    groups[5] = in->yaw;
+    groups[6] = in->pad_position;
+    for (i = 0; i < 7; ++i)
+        if (!finite_all(groups[i], 3)) return fail(out, AVP_BAD_INPUT, AVP_REASON_NOT_FINITE);
+    if (!isfinite(in->pad_inclination) || !isfinite(in->pad_azimuth) || !isfinite(in->duration) ||
+        !isfinite(in->mass) || !isfinite(in->thrust_min) || !isfinite(in->thrust_max) ||
+        !isfinite(in->previous_offset))
+        return fail(out, AVP_BAD_INPUT, AVP_REASON_NOT_FINITE);
+    if (in->has_previous && (!finite_all(in->previous_durations, AVP_SEGMENTS) ||
+                             !finite_all(in->previous_coeffs, AVP_COEFFS)))
+        return fail(out, AVP_BAD_INPUT, AVP_REASON_NOT_FINITE);
+    if (in->pad_inclination < -1e-12 || in->pad_inclination > 0.5 * AVP_PI + 1e-12 ||
+        (in->duration > 0.0 && in->duration < AVP_T_K) || !(in->mass > 0.0) ||
+        in->thrust_min < 0.0 || !(in->thrust_max > in->thrust_min) ||
+        (in->has_previous != 0 && in->has_previous != 1))
+        return fail(out, AVP_BAD_INPUT, AVP_REASON_RANGE);
+    if (in->has_previous)
+        for (i = 0; i < AVP_SEGMENTS; ++i)
+            if (!(in->previous_durations[i] > 0.0)) return fail(out, AVP_BAD_INPUT, AVP_REASON_RANGE);
+    ci = cos(in->pad_inclination);
+    si = sin(in->pad_inclination);
+    n[0] = -si * cos(in->pad_azimuth);
+    n[1] = -si * sin(in->pad_azimuth);
+    n[2] = ci;
+    for (i = 0; i < 3; ++i) clearance += (in->position[i] - in->pad_position[i]) * n[i];
+    if (clearance <= 0.05) return fail(out, AVP_BAD_INPUT, AVP_REASON_START_BEHIND_PAD);
+    if (in->thrust_max <= in->mass * AVP_G) return fail(out, AVP_INFEASIBLE, AVP_REASON_MOTORS_TOO_WEAK);
+    {
+        double td = in->mass * AVP_ALPHA;
+        if (!(in->thrust_min < td && td < in->thrust_max))
+            return fail(out, AVP_INFEASIBLE, AVP_REASON_TOUCHDOWN_THRUST);
+    }
+    return AVP_OK;
+}
+
+int avp_replan(const avp_replan_input *in, avp_replan_output *out, avp_workspace *ws) {
+    double T, prev_d[AVP_SEGMENTS], prev_c[AVP_COEFFS];
+    int attempt, i, it = 0;
+    memset(out, 0, sizeof(*out));
+    out->failed_segment = -1;
+    if (validate(in, out) != AVP_OK) return out->status;
+    T = in->duration;
+    if (!(T > 0.0)) { /* planner.initial_duration */
+        double dist = 0.0;
+        for (i = 0; i < 3; ++i) dist += (in->pad_position[i] - in->position[i]) * (in->pad_position[i] - in->position[i]);
+        T = 2.0 * sqrt(sqrt(dist) / AVP_A_REF);
+        if (T < 4.0 * AVP_T_K) T = 4.0 * AVP_T_K;
+    }
+    for (attempt = 0; attempt <= AVP_MAX_EXTENSIONS; ++attempt) {
+        double D = T / AVP_SEGMENTS;
+        int st, pass, passes = 0, upper, lower, ok = 1;
+        for (i = 0; i < AVP_SEGMENTS; ++i) prev_d[i] = D;
+        memset(prev_c, 0, sizeof(prev_c));
+        set_params(ws, in, T, prev_d, prev_c, 0.0);
+        if (qp_data(ws, 0.0)) return fail(out, AVP_SOLVER_FAILED, AVP_REASON_QP_FAILED);
+        st = solve(ws, &it);
+        if (st == AVP_QP_INFEASIBLE || st == AVP_QP_EQUALITIES)
+            return fail(out, AVP_INFEASIBLE, AVP_REASON_QP_INFEASIBLE);
+        if (st != 0) return fail(out, AVP_SOLVER_FAILED, AVP_REASON_QP_FAILED);
+        memcpy(ws->base, ws->z, sizeof(ws->base));
+        out->cost = cost_of(ws, ws->z);
+        if (AVP_FOV) {
+            double offset = 0.0;
+            if (in->has_previous) {
+                memcpy(prev_d, in->previous_durations, sizeof(prev_d));
+                memcpy(prev_c, in->previous_coeffs, sizeof(prev_c));
+                offset = in->previous_offset;
+            } else {
+                to_seconds(ws->base, D, prev_c);
+            }
+            for (pass = 0; pass < AVP_FOV_PASSES; ++pass) {
+                int pit = 0;
+                set_params(ws, in, T, prev_d, prev_c, offset);
+                if (qp_data(ws, 1.0)) return fail(out, AVP_SOLVER_FAILED, AVP_REASON_QP_FAILED);
+                st = solve(ws, &pit);
+                if (st == -1) return fail(out, AVP_SOLVER_FAILED, AVP_REASON_QP_FAILED);
+                if (st != 0) break; /* drop-all: keep the last solved plan */
+                memcpy(ws->base, ws->z, sizeof(ws->base));
+                out->cost = cost_of(ws, ws->z);
+                it = pit;
+                passes += 1;
+                for (i = 0; i < AVP_SEGMENTS; ++i) prev_d[i] = D;
+                to_seconds(ws->base, D, prev_c);
+                offset = 0.0;
+            }
+        }
+        to_seconds(ws->base, D, out->coeffs);
+        for (i = 0; i < AVP_SEGMENTS; ++i) {
+            const double *c = out->coeffs + i * 4 * W;
+            avp_check_thrust(AVP_DEGREE, c, c + W, c + 2 * W, D, in->mass, in->thrust_min,
+                             in->thrust_max, &upper, &lower);
+            if (upper != AVP_BOUND_PROVED || lower != AVP_BOUND_PROVED) {
+                ok = 0;
+                if (out->failed_segment < 0) out->failed_segment = i;
+            }
+        }
+        out->qp_iterations = it;
+        out->fov_passes = passes;
+        out->extensions = attempt;
+        for (i = 0; i < AVP_SEGMENTS; ++i) out->durations[i] = D;
+        out->duration = T;
+        if (ok) {
+            out->failed_segment = -1;
+            return fail(out, AVP_OK, AVP_REASON_NONE);
+        }
+        if (attempt < AVP_MAX_EXTENSIONS) out->failed_segment = -1;
+        T += AVP_SEGMENTS * AVP_EXTENSION_S;
+    }
+    return fail(out, AVP_INFEASIBLE, AVP_REASON_BOUNDS);
+}

@@ -1,0 +1,128 @@
+/* avp-opt example: read a replanning request, replan, print the trajectory.
+ *
+ *   ./avp_example input.txt            one replan, prints status and coefficients
+ *   ./avp_example input.txt --bench N  N replans, prints the latency median and p99 (us)
+ *
+ * The input file holds one "name value..." line per field of avp_replan_input (avp_replan.h);
+ * missing fields are zero, so a first plan needs no previous_* lines. Lines starting with # are
+ * comments. `avp-opt export` writes one for its scenario (example_input.txt).
+ */
+#define _POSIX_C_SOURCE 199309L
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+#include "avp_replan.h"
+
+static int read_values(FILE *f, double *dst, int n) {
+    int i;
+    for (i = 0; i < n; ++i)
+        if (fscanf(f, "%lf", &dst[i]) != 1) return 1;
+    return 0;
+}
+
+static int read_input(const char *path, avp_replan_input *in) {
+    char name[64];
+    FILE *f = fopen(path, "r");
+    if (!f) {
+        fprintf(stderr, "avp_example: cannot open %s\n", path);
+        return 1;
+    }
+    memset(in, 0, sizeof(*in));
+    while (fscanf(f, "%63s", name) == 1) {
+        double flag = 0.0;
+        int bad = 0;
+        if (name[0] == '#') {
+            int c;
+            while ((c = fgetc(f)) != EOF && c != '\n') {}
+            continue;
+        }
+        if (!strcmp(name, "position")) bad = read_values(f, in->position, 3);
+        else if (!strcmp(name, "velocity")) bad = read_values(f, in->velocity, 3);
+        else if (!strcmp(name, "acceleration")) bad = read_values(f, in->acceleration, 3);
+        else if (!strcmp(name, "jerk")) bad = read_values(f, in->jerk, 3);
+        else if (!strcmp(name, "snap")) bad = read_values(f, in->snap, 3);
+        else if (!strcmp(name, "yaw")) bad = read_values(f, in->yaw, 3);
+        else if (!strcmp(name, "pad_position")) bad = read_values(f, in->pad_position, 3);
+        else if (!strcmp(name, "pad_inclination")) bad = read_values(f, &in->pad_inclination, 1);
+        else if (!strcmp(name, "pad_azimuth")) bad = read_values(f, &in->pad_azimuth, 1);
+        else if (!strcmp(name, "duration")) bad = read_values(f, &in->duration, 1);
+        else if (!strcmp(name, "previous_durations")) bad = read_values(f, in->previous_durations, AVP_SEGMENTS);
+        else if (!strcmp(name, "previous_coeffs")) bad = read_values(f, in->previous_coeffs, AVP_COEFFS);
+        else if (!strcmp(name, "previous_offset")) bad = read_values(f, &in->previous_offset, 1);
+        else if (!strcmp(name, "has_previous")) {
+            bad = read_values(f, &flag, 1);
+            in->has_previous = (int)flag;
+        } else if (!strcmp(name, "mass")) bad = read_values(f, &in->mass, 1);
+        else if (!strcmp(name, "thrust_min")) bad = read_values(f, &in->thrust_min, 1);
+        else if (!strcmp(name, "thrust_max")) bad = read_values(f, &in->thrust_max, 1);
+        else {
+            fprintf(stderr, "avp_example: %s: unknown field '%s'\n", path, name);
+            fclose(f);
+            return 1;
+        }
+        if (bad) {
+            fprintf(stderr, "avp_example: %s: too few numbers for '%s'\n", path, name);
+            fclose(f);
+            return 1;
+        }
+    }
+    fclose(f);
+    return 0;
+}
+
+static int compare(const void *a, const void *b) {
+    double x = *(const double *)a, y = *(const double *)b;
+    return (x > y) - (x < y);
+}
+
+int main(int argc, char **argv) {
+    static avp_workspace ws;
+    avp_replan_input in;
+    avp_replan_output out;
+    int i, k, runs = 0;
+    if (argc != 2 && !(argc == 4 && !strcmp(argv[2], "--bench"))) {
+        fprintf(stderr, "usage: %s INPUT [--bench N]\n", argv[0]);
+        return 2;
+    }
+    if (read_input(argv[1], &in)) return 2;
+    if (argc == 4) {
+        double *us;
+        runs = atoi(argv[3]);
+        if (runs < 1) {
+            fprintf(stderr, "avp_example: --bench needs a positive count\n");
+            return 2;
+        }
+        us = (double *)malloc(sizeof(double) * (size_t)runs);
+        if (!us) return 2;
+        for (i = 0; i < runs; ++i) {
+            struct timespec t0, t1;
+            clock_gettime(CLOCK_MONOTONIC, &t0);
+            avp_replan(&in, &out, &ws);
+            clock_gettime(CLOCK_MONOTONIC, &t1);
+            us[i] = 1e6 * (double)(t1.tv_sec - t0.tv_sec) + 1e-3 * (double)(t1.tv_nsec - t0.tv_nsec);
+        }
+        qsort(us, (size_t)runs, sizeof(double), compare);
+        printf("runs %d median_us %.3f p99_us %.3f status %d\n", runs, us[runs / 2],
+               us[(int)(0.99 * (runs - 1))], out.status);
+        free(us);
+        return 0;
+    }
+    avp_replan(&in, &out, &ws);
+    printf("status %d %s\n", out.status, avp_status_name(out.status));
+    printf("reason %d %s\n", out.reason, avp_reason_name(out.reason));
+    if (out.status != AVP_OK) return 1;
+    printf("duration %.17g\nextensions %d\nfov_passes %d\ncost %.17g\n", out.duration,
+           out.extensions, out.fov_passes, out.cost);
+    for (i = 0; i < AVP_SEGMENTS; ++i) {
+        printf("segment %d %.17g\n", i, out.durations[i]);
+        for (k = 0; k < 4; ++k) {
+            int j;
+            printf("  %s", k == 0 ? "x  " : k == 1 ? "y  " : k == 2 ? "z  " : "yaw");
+            for (j = 0; j <= AVP_DEGREE; ++j) printf(" %.17g", out.coeffs[(i * 4 + k) * (AVP_DEGREE + 1) + j]);
+            printf("\n");
+        }
+    }
+    return 0;
+}

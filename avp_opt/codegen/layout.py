@@ -1,0 +1,117 @@
+"""What the exported C library fixes at export time, and what it takes at run time.
+
+A replanning step on a flight computer has fixed sizes: the polynomial degree ``N``, the number
+of segments ``S`` and of FoV points ``n_p``, and the perching conditions that shape the QP's rows
+are those of the scenario the library is exported from (:class:`ReplanLayout`). Everything the
+AVP loop changes between calls is a run-time input (:data:`INPUTS`, in this order in the
+generated ``avp_replan_input`` struct):
+
+* the start state (the anticipated state of eq. "anti"): position to snap, yaw to its second
+  derivative;
+* the pad pose: centre, inclination and azimuth (the estimate of the tag, paper section
+  "Active Visual Perching");
+* the total duration ``T`` (a replan keeps the remaining time of the plan it replaces);
+* the previous plan, to linearise the FoV constraint around (eq. "FoV linear"), and the time
+  since its start at which the new plan starts;
+* the vehicle's mass and thrust limits (checked by Algorithm "GBC", and free to change with the
+  battery).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+from ..errors import CodegenError
+from ..scenario import Scenario
+
+__all__ = ["INPUTS", "ReplanLayout", "layout_of", "reference_scenario"]
+
+INPUTS: tuple[tuple[str, str, str], ...] = (
+    ("position", "3", "start position, m (world frame)"),
+    ("velocity", "3", "start velocity, m/s"),
+    ("acceleration", "3", "start acceleration, m/s^2"),
+    ("jerk", "3", "start jerk, m/s^3"),
+    ("snap", "3", "start snap, m/s^4"),
+    ("yaw", "3", "start yaw, yaw rate, yaw acceleration: rad, rad/s, rad/s^2"),
+    ("pad_position", "3", "pad centre s, m"),
+    ("pad_inclination", "1", "pad inclination theta, rad (0 floor .. pi/2 wall)"),
+    ("pad_azimuth", "1", "pad azimuth phi of the approach direction d, rad"),
+    ("duration", "1", "total duration T, s; <= 0 uses the planner's initial guess"),
+    ("previous_durations", "S", "segment durations of the previous plan, s"),
+    ("previous_coeffs", "S*4*(N+1)", "previous plan, seconds basis, [segment][axis][power]"),
+    ("previous_offset", "1", "time since the previous plan's start at which this plan starts, s"),
+    ("has_previous", "1", "1 to linearise around the previous plan, 0 for a first plan"),
+    ("mass", "1", "vehicle mass, kg"),
+    ("thrust_min", "1", "smallest thrust tau_min, N"),
+    ("thrust_max", "1", "largest thrust tau_max, N"),
+)
+"""Run-time inputs: name, size (in terms of S and N) and meaning with units."""
+
+
+@dataclass(frozen=True)
+class ReplanLayout:
+    """The export-time constants of one C library (from a scenario)."""
+
+    degree: int
+    segments: int
+    fov_points: int
+    fov: bool
+    fov_passes: int
+    fov_policy: str
+    window_samples: int
+    max_extensions: int
+    extension_s: float
+    has_v_in: bool
+    has_v_slope: bool
+
+    @property
+    def coeffs(self) -> int:
+        """Number of QP variables, ``S * 4 * (N + 1)``."""
+        return self.segments * 4 * (self.degree + 1)
+
+
+def layout_of(scenario: Scenario) -> ReplanLayout:
+    """The layout of ``scenario``, or :class:`CodegenError` when it asks for something the C
+    library does not implement (the appendix's optional dynamic limits)."""
+    v = scenario.vehicle
+    extra = [
+        name
+        for name, val in (
+            ("thrust_rate_max", v.thrust_rate_max),
+            ("body_rate_max", v.body_rate_max),
+            ("angular_accel_max", v.angular_accel_max),
+            ("moment_max", v.moment_max),
+        )
+        if val is not None
+    ]
+    if extra:
+        raise CodegenError(
+            f"the C library checks the thrust bounds only; the scenario sets vehicle "
+            f"{', '.join(extra)}: remove them to export (the Python planner checks them)"
+        )
+    pl, p = scenario.planner, scenario.perch
+    return ReplanLayout(
+        degree=pl.degree,
+        segments=pl.segments,
+        fov_points=pl.fov_points if pl.fov else 0,
+        fov=bool(pl.fov and pl.fov_points > 0),
+        fov_passes=pl.fov_passes,
+        fov_policy=pl.fov_policy,
+        window_samples=math.ceil(p.t_k / p.dt - 1e-9),
+        max_extensions=pl.max_extensions,
+        extension_s=pl.extension_s,
+        has_v_in=p.v_in is not None,
+        has_v_slope=p.v_slope is not None,
+    )
+
+
+def reference_scenario(scenario: Scenario) -> Scenario:
+    """The scenario whose Python plan the C library reproduces: the FoV fallback is "drop-all"
+    (the C library does not carry the elastic LP), and the backend is ProxSuite (the most
+    accurate of the Python backends, so that the comparison measures the C code)."""
+    pl = dataclasses.replace(
+        scenario.planner, fov_fallback="drop-all", solver="proxsuite", fallback=()
+    )
+    return scenario.replace(planner=pl)

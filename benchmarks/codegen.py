@@ -1,0 +1,127 @@
+"""Replanning latency of the generated C library beside the Python path, in one run.
+
+Exports the 3.5 m 90-degree case, builds it with ``make`` (``-O2``), and times, on the same
+machine in the same run:
+
+* **C**: ``avp_replan`` called in a loop inside ``avp_example --bench N`` (clock_gettime per
+  call, no Python in the loop), for a first plan and for a replan 0.3 s later around the first
+  plan;
+* **Python**: :func:`avp_opt.planner.plan` on the same requests, with ProxSuite (the C library's
+  reference) and OSQP (the planner's default backend).
+
+Prints the median and p99 (ms) and the ratio Python / C; ``--json F`` writes them.
+
+    python -m benchmarks.codegen [--quick] [--json F]
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from avp_opt.codegen.binding import REFERENCE_OPTIONS, CReplanner
+from avp_opt.codegen.export import build_c, export_c, write_input_file
+from avp_opt.codegen.layout import reference_scenario
+from avp_opt.planner import plan
+from avp_opt.scenario import Scenario, scenario_from_flags
+
+FULL = {"c_runs": 2000, "py_runs": 60}
+QUICK = {"c_runs": 50, "py_runs": 3}
+
+
+def _replan_request(sc: Scenario, prev, t: float) -> Scenario:
+    pos, vel, acc, jerk, snap = (prev.evaluate(t, k) for k in range(5))
+    start = dataclasses.replace(
+        sc.start,
+        position=tuple(pos[:3]),
+        velocity=tuple(vel[:3]),
+        acceleration=tuple(acc[:3]),
+        jerk=tuple(jerk[:3]),
+        snap=tuple(snap[:3]),
+        yaw_deg=float(np.degrees(pos[3])),
+        yaw_rate_deg=float(np.degrees(vel[3])),
+        yaw_accel_deg=float(np.degrees(acc[3])),
+    )
+    return sc.replace(
+        start=start, planner=dataclasses.replace(sc.planner, duration=prev.t_final - t)
+    )
+
+
+def _c_bench(directory: Path, request: Path, runs: int) -> tuple[float, float]:
+    out = subprocess.run(
+        ["./avp_example", str(request), "--bench", str(runs)],
+        cwd=directory,
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout.split()
+    fields = dict(zip(out[::2], out[1::2], strict=False))
+    if fields.get("status") != "0":
+        raise RuntimeError(f"the C replan did not succeed: {' '.join(out)}")
+    return float(fields["median_us"]) / 1e3, float(fields["p99_us"]) / 1e3
+
+
+def _py_bench(sc: Scenario, runs: int, solver: str, **kw) -> tuple[float, float]:
+    times = []
+    for _ in range(runs):
+        tic = time.perf_counter()
+        plan(sc, solver=solver, **kw)
+        times.append(time.perf_counter() - tic)
+    arr = 1e3 * np.array(times)
+    return float(np.median(arr)), float(np.percentile(arr, 99))
+
+
+def run(cfg: dict[str, int]) -> dict[str, dict[str, float]]:
+    """The figures, ms: ``{"<path> <request>": {"median_ms", "p99_ms"}}``."""
+    sc = reference_scenario(scenario_from_flags(distance=3.5, incline_deg=90))
+    results: dict[str, dict[str, float]] = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        d = Path(tmp)
+        export_c(sc, d)
+        build_c(d)
+        lib = CReplanner(d)
+        first = lib.replan(sc)
+        if first.trajectory is None:
+            raise RuntimeError(f"the C first plan failed: {first.reason_text}")
+        prev = plan(sc, options=REFERENCE_OPTIONS).trajectory
+        t = 0.3
+        req2 = _replan_request(sc, prev, t)
+        write_input_file(sc, d / "first.txt")
+        write_input_file(req2, d / "replan.txt", previous=prev, previous_offset=t)
+        for name, path, scen, kw in (
+            ("first plan", d / "first.txt", sc, {}),
+            ("replan", d / "replan.txt", req2, {"previous": prev, "t0": t}),
+        ):
+            med, p99 = _c_bench(d, path, cfg["c_runs"])
+            results[f"c {name}"] = {"median_ms": med, "p99_ms": p99}
+            for solver in ("proxsuite", "osqp"):
+                med, p99 = _py_bench(scen, cfg["py_runs"], solver, **kw)
+                results[f"python-{solver} {name}"] = {"median_ms": med, "p99_ms": p99}
+    return results
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--quick", action="store_true", help="a few runs (seconds)")
+    ap.add_argument("--json", type=Path, help="write the figures here")
+    args = ap.parse_args(argv)
+    res = run(QUICK if args.quick else FULL)
+    print(f"{'path':34s} {'median ms':>10s} {'p99 ms':>10s} {'median / C':>11s}")
+    for key, v in res.items():
+        c = res["c " + key.split(" ", 1)[1]]["median_ms"]
+        print(f"{key:34s} {v['median_ms']:10.3f} {v['p99_ms']:10.3f} {v['median_ms'] / c:11.1f}")
+    if args.json:
+        args.json.write_text(json.dumps(res, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

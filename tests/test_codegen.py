@@ -1,0 +1,374 @@
+"""The C export of the replanning step: generated QP, build with -Werror, answers against Python."""
+
+from __future__ import annotations
+
+import ctypes
+import dataclasses
+import math
+import shutil
+import subprocess
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from avp_opt.bounds import check_upper_bound
+from avp_opt.cli import main
+from avp_opt.codegen.binding import CReplanner, python_replan
+from avp_opt.codegen.export import build_c, export_c, write_input_file
+from avp_opt.codegen.layout import reference_scenario
+from avp_opt.codegen.symbolic_qp import qp_data_function, qp_parameter_vector
+from avp_opt.errors import CodegenError, ScenarioError
+from avp_opt.formulations.fov import fov_times, linearize_fov
+from avp_opt.formulations.qp import build_perching_qp
+from avp_opt.planner import initial_duration, plan
+from avp_opt.scenario import PlannerSettings, Vehicle, scenario_from_flags
+
+HAS_CC = shutil.which("cc") is not None and shutil.which("make") is not None
+needs_cc = pytest.mark.skipif(not HAS_CC, reason="no C compiler or make")
+
+REL_TOL = 1e-6
+
+
+def _start_on(traj, t):
+    """The start state of a replan at ``t`` on ``traj`` (its derivatives there)."""
+    pos, vel, acc, jerk, snap = (traj.evaluate(t, k) for k in range(5))
+    return dict(
+        position=tuple(pos[:3]),
+        velocity=tuple(vel[:3]),
+        acceleration=tuple(acc[:3]),
+        jerk=tuple(jerk[:3]),
+        snap=tuple(snap[:3]),
+        yaw_deg=float(np.degrees(pos[3])),
+        yaw_rate_deg=float(np.degrees(vel[3])),
+        yaw_accel_deg=float(np.degrees(acc[3])),
+    )
+
+
+def _replan_request(sc, prev, t):
+    start = dataclasses.replace(sc.start, **_start_on(prev, t))
+    pl = dataclasses.replace(sc.planner, duration=prev.t_final - t)
+    return sc.replace(start=start, planner=pl)
+
+
+@pytest.fixture(scope="module")
+def lib(tmp_path_factory):
+    if not HAS_CC:
+        pytest.skip("no C compiler or make")
+    out = tmp_path_factory.mktemp("cexport")
+    export_c(scenario_from_flags(distance=3.5, incline_deg=90), out)
+    build_c(out)
+    return CReplanner(out)
+
+
+@pytest.fixture(scope="module")
+def lib_other(tmp_path_factory):
+    """A second layout: degree 11, 3 segments, 4 FoV points, v_slope free, strict policy."""
+    if not HAS_CC:
+        pytest.skip("no C compiler or make")
+    out = tmp_path_factory.mktemp("cexport_other")
+    export_c(_other(scenario_from_flags(distance=3.5, incline_deg=90)), out)
+    build_c(out)
+    return CReplanner(out)
+
+
+def _other(sc):
+    pl = dataclasses.replace(
+        sc.planner, degree=11, segments=3, fov_points=4, fov_policy="strict", fov_passes=2
+    )
+    return sc.replace(planner=pl, perch=dataclasses.replace(sc.perch, v_slope=None))
+
+
+def _rel(a, b):
+    return float(np.max(np.abs(a - b)) / np.max(np.abs(b)))
+
+
+# -- the generated QP is the Python QP ---------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "flags, offset, stretch",
+    [
+        (dict(distance=3.5, incline_deg=90), 0.0, 1.0),
+        (dict(distance=2.0, incline_deg=40, lateral=0.5, azimuth_deg=25), 0.25, 0.9),
+        (dict(distance=6.0, incline_deg=75, height=0.6), 0.6, 1.3),
+    ],
+)
+def test_symbolic_qp_equals_the_numeric_builder(flags, offset, stretch):
+    sc = scenario_from_flags(**flags)
+    f, labels = qp_data_function(sc)
+    T = initial_duration(sc) * stretch
+    S = sc.planner.segments
+    prev = plan(sc).trajectory
+    st = sc.start
+    p = qp_parameter_vector(
+        dict(
+            position=st.position,
+            velocity=st.velocity,
+            acceleration=st.acceleration,
+            jerk=st.jerk,
+            snap=st.snap,
+            yaw=np.radians([st.yaw_deg, st.yaw_rate_deg, st.yaw_accel_deg]),
+            pad_position=sc.target.position,
+            pad_inclination=math.radians(sc.target.inclination_deg),
+            pad_azimuth=math.radians(sc.target.azimuth_deg),
+            duration=T,
+            previous_durations=prev.durations,
+            previous_coeffs=prev.coeffs.ravel(),
+            previous_offset=offset,
+        )
+    )
+    H, _, A, lo, hi = (np.array(ca.DM(x)) for x in f(p, 1))
+    lin = linearize_fov(
+        sc,
+        prev,
+        fov_times(T, sc.planner.fov_points),
+        t_start=prev.t0 + offset,
+        policy=sc.planner.fov_policy,
+    )
+    q = build_perching_qp(sc, np.full(S, T / S), lin).data
+    assert labels == q.labels
+    assert np.allclose(H, q.P.toarray(), rtol=1e-12, atol=1e-9 * np.abs(H).max())
+    assert np.allclose(A, q.A.toarray(), rtol=1e-12, atol=1e-11 * np.abs(A).max())
+    for got, want in ((lo[:, 0], q.l), (hi[:, 0], q.u)):
+        fin = np.isfinite(want)
+        assert np.array_equal(np.isfinite(got), fin)
+        assert np.allclose(got[fin], want[fin], rtol=1e-12, atol=1e-12)
+    # use_fov = 0: the FoV-free QP's rows, the FoV rows unbounded
+    base = build_perching_qp(sc, np.full(S, T / S)).data
+    _, _, A0, lo0, hi0 = (np.array(ca.DM(x)) for x in f(p, 0))
+    assert np.allclose(A0[: base.m], base.A.toarray(), atol=1e-11 * np.abs(A0).max())
+    assert np.allclose(lo0[: base.m, 0], base.l) and np.allclose(hi0[: base.m, 0], base.u)
+    assert np.all(np.isneginf(lo0[base.m :])) and np.all(np.isposinf(hi0[base.m :]))
+
+
+# -- the built library --------------------------------------------------------------------------
+
+
+@needs_cc
+def test_library_depends_on_libc_and_libm_only(lib):
+    needed = subprocess.run(
+        ["readelf", "-d", str(lib.directory / "libavp_replan.so")], capture_output=True, text=True
+    ).stdout
+    libs = {line.split("[")[1].split("]")[0] for line in needed.splitlines() if "NEEDED" in line}
+    assert libs and libs <= {"libc.so.6", "libm.so.6"}, libs
+    makefile = (lib.directory / "Makefile").read_text()
+    assert "-Werror" in makefile and "-pedantic" in makefile
+
+
+CASES = [dict(distance=d, incline_deg=i) for d in (1.5, 3.5, 7.5) for i in (20, 45, 70, 90)] + [
+    dict(distance=3.5, incline_deg=90, lateral=1.0),
+    dict(distance=3.5, incline_deg=90, height=-0.8),
+    dict(distance=2.5, incline_deg=45, azimuth_deg=30),
+    dict(distance=5.0, incline_deg=75, lateral=-2.0, height=1.0),
+]
+
+
+@needs_cc
+def test_c_replan_matches_python_over_scenarios(lib):
+    """16 first plans and their 16 replans 0.3 s later (32 requests) give the same status, the
+    same number of time extensions and FoV passes, and the same coefficients to 1e-6."""
+    compared = 0
+    for flags in CASES:
+        sc = scenario_from_flags(**flags)
+        for previous, t in ((None, 0.0), ("first", 0.3)):
+            req, prev = sc, None
+            if previous:
+                prev = python_replan(sc).result.trajectory
+                req = _replan_request(sc, prev, t)
+            py = python_replan(req, previous=prev, t0=t)
+            c = lib.replan(req, previous=prev, previous_offset=t, t0=t)
+            assert c.status == py.status, (flags, previous, c.reason_text, py.error)
+            if py.status:
+                continue
+            res = py.result
+            assert c.extensions == res.extensions and c.fov_passes == res.fov.passes, flags
+            assert _rel(c.trajectory.coeffs, res.trajectory.coeffs) <= REL_TOL, flags
+            assert np.allclose(c.trajectory.durations, res.trajectory.durations, rtol=1e-12)
+            assert c.cost == pytest.approx(res.solution.objective, rel=1e-6)
+            compared += 1
+    assert compared >= 20
+
+
+@needs_cc
+def test_second_layout_matches_python(lib_other):
+    for flags in CASES[4:8] + CASES[-2:]:
+        sc = _other(scenario_from_flags(**flags))
+        py = python_replan(sc)
+        c = lib_other.replan(sc)
+        assert c.status == py.status == 0, flags
+        assert c.fov_passes == py.result.fov.passes
+        assert _rel(c.trajectory.coeffs, py.result.trajectory.coeffs) <= REL_TOL, flags
+
+
+@needs_cc
+def test_time_extension_happens_in_both(lib):
+    """A short duration and a low thrust limit force time extensions; both paths add the same."""
+    sc = scenario_from_flags(distance=3.5, incline_deg=90)
+    sc = sc.replace(
+        vehicle=dataclasses.replace(sc.vehicle, thrust_max=4.0),
+        planner=dataclasses.replace(sc.planner, duration=1.0),
+    )
+    py = python_replan(sc)
+    c = lib.replan(sc)
+    assert py.status == c.status == 0
+    assert py.result.extensions == c.extensions == 3
+    assert _rel(c.trajectory.coeffs, py.result.trajectory.coeffs) <= REL_TOL
+
+
+@needs_cc
+@pytest.mark.parametrize(
+    "vehicle, reason",
+    [
+        (dict(thrust_max=2.6), "thrust bounds violated after the last time extension"),
+        (dict(thrust_max=2.0), "thrust_max does not exceed the weight"),
+        (dict(thrust_min=1.2), "the touchdown thrust m alpha is outside the limits"),
+    ],
+)
+def test_infeasible_requests_give_python_status(lib, vehicle, reason):
+    sc = scenario_from_flags(distance=3.5, incline_deg=90)
+    sc = sc.replace(vehicle=dataclasses.replace(sc.vehicle, **vehicle))
+    py = python_replan(sc)
+    c = lib.replan(sc)
+    assert py.status == c.status == 2, (py.error, c.reason_text)
+    assert c.reason_text == reason and c.trajectory is None
+
+
+@needs_cc
+def test_bad_inputs_give_the_scenario_error_status(lib):
+    sc = scenario_from_flags(distance=3.5, incline_deg=90)
+    cases = {
+        "nan": lambda r: r.position.__setitem__(0, float("nan")),
+        "inf": lambda r: setattr(r, "thrust_max", float("inf")),
+        "behind": lambda r: r.pad_position.__setitem__(0, -1.0),
+        "incline": lambda r: setattr(r, "pad_inclination", 2.0),
+        "short": lambda r: setattr(r, "duration", 0.05),
+        "mass": lambda r: setattr(r, "mass", 0.0),
+        "previous": lambda r: (
+            setattr(r, "has_previous", 1),
+            r.previous_durations.__setitem__(0, 0.0),
+        ),
+    }
+    for name, change in cases.items():
+        req = lib.request(sc)
+        change(req)
+        out = lib.call(req)
+        assert out.status == 1, name
+    # Python raises ScenarioError for the same requests
+    with pytest.raises(ScenarioError):
+        scenario_from_flags(distance=-1.0, incline_deg=90)
+    with pytest.raises(ScenarioError):
+        sc.replace(planner=PlannerSettings(duration=0.05))
+
+
+# -- the interval bound check -------------------------------------------------------------------
+
+
+def _c_check(lib, coeffs, T):
+    f = lib._lib.avp_check_negative
+    f.restype = ctypes.c_int
+    n = len(coeffs) - 1
+    arr = (ctypes.c_double * (n + 1))(*coeffs)
+    return f(n, arr, arr, ctypes.c_double(T))
+
+
+@needs_cc
+def test_interval_check_never_proves_a_violated_bound(lib):
+    """Against the exact Sturm check: random polynomials of degree 14-16 shifted so that their
+    maximum sits near 0, double roots touching 0, and a tiny margin below."""
+    rng = np.random.default_rng(7)
+    undecided = [0] * 5
+    P = np.polynomial.polynomial
+    for trial in range(500):
+        deg = int(rng.integers(14, 17))
+        T = float(rng.uniform(0.3, 2.0))
+        kind = trial % 5
+        t = np.linspace(0, T, 2001)
+        if kind == 0:  # random scales, shifted to within 1e-3 of its sampled maximum
+            c = rng.normal(size=deg + 1) * 10.0 ** rng.uniform(-3, 3, size=deg + 1)
+            c[0] -= P.polyval(t, c).max() * (1 + rng.normal() * 1e-3)
+        elif kind == 1:  # -(t - r)^2 g(t), g > 0 on the interval: touches 0 at r
+            r = rng.uniform(0.1, 0.9) * T
+            g = P.polyfromroots(rng.uniform(T + 0.5, T + 3, size=deg - 2))
+            g = g * np.sign(P.polyval(0.0, g))
+            c = -P.polymul(P.polyfromroots([r, r]), g)
+        elif kind == 2:  # the same pushed below by 1e-9 of its scale
+            r = rng.uniform(0.1, 0.9) * T
+            c = -P.polyfromroots([r, r] + list(rng.uniform(-3, -1, deg - 2)))
+            c = c * np.sign(P.polyval(T + 10, -c))
+            c[0] -= 1e-9 * np.abs(c).max()
+        elif kind == 3:  # violated by 10 % of the polynomial's range
+            c = rng.normal(size=deg + 1)
+            v = P.polyval(t, c)
+            c[0] -= v.max() - 0.1 * (v.max() - v.min())
+        else:  # satisfied with a margin of 1e-6 of the polynomial's range
+            c = rng.normal(size=deg + 1)
+            v = P.polyval(t, c)
+            c[0] -= v.max() + 1e-6 * (v.max() - v.min()) + 1e-3 * abs(v.max() - v.min())
+        c = [float(x) for x in c]
+        exact = check_upper_bound(c, 0, 0, T).satisfied
+        got = _c_check(lib, c, T)
+        assert not (got == 0 and not exact), (trial, kind)  # never proves a violated bound
+        assert not (got == 1 and exact), (trial, kind)  # a claimed violation is real
+        undecided[kind] += got == 2
+    # near-tangent cases may stay undecided (treated as violated); clear ones never do
+    assert undecided[3] == 0 and undecided[4] == 0, undecided
+
+
+# -- the example program and the CLI ------------------------------------------------------------
+
+
+@needs_cc
+def test_example_program_prints_the_python_plan(lib, tmp_path):
+    sc = scenario_from_flags(distance=2.0, incline_deg=60, lateral=0.3)
+    path = tmp_path / "in.txt"
+    write_input_file(sc, path)
+    run = subprocess.run(
+        [str(lib.directory / "avp_example"), str(path)], capture_output=True, text=True
+    )
+    assert run.returncode == 0, run.stderr
+    rows = [line.split() for line in run.stdout.splitlines() if line.startswith("  ")]
+    coeffs = np.array([[float(v) for v in r[1:]] for r in rows]).reshape(2, 4, 10)
+    py = python_replan(sc)
+    assert _rel(coeffs, py.result.trajectory.coeffs) <= REL_TOL
+    bad = tmp_path / "bad.txt"
+    bad.write_text("position 1 2\n")
+    run = subprocess.run(
+        [str(lib.directory / "avp_example"), str(bad)], capture_output=True, text=True
+    )
+    assert run.returncode == 2 and "too few numbers" in run.stderr
+
+
+@needs_cc
+@pytest.mark.skipif(shutil.which("cmake") is None, reason="no cmake")
+def test_cmake_build(lib, tmp_path):
+    build = tmp_path / "build"
+    for cmd in (
+        ["cmake", "-S", str(lib.directory), "-B", str(build)],
+        ["cmake", "--build", str(build)],
+    ):
+        run = subprocess.run(cmd, capture_output=True, text=True)
+        assert run.returncode == 0, run.stdout + run.stderr
+    run = subprocess.run(
+        [str(build / "avp_example"), str(lib.directory / "example_input.txt")],
+        capture_output=True,
+        text=True,
+    )
+    assert run.stdout.startswith("status 0 ok")
+
+
+def test_cli_export_and_errors(tmp_path, capsys):
+    assert main(["export", "--distance", "3.5", "--out", str(tmp_path / "c")]) == 0
+    assert (tmp_path / "c" / "avp_replan.h").exists()
+    assert main(["export", "--out", str(tmp_path / "d"), "--solver", "qrqp"]) == 5
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "qrqp" in err
+    assert main(["export", "--out", str(tmp_path / "d"), "--formulation", "nlp"]) == 5
+
+
+def test_export_refuses_unsupported_limits(tmp_path):
+    sc = scenario_from_flags(distance=3.5, incline_deg=90)
+    sc = sc.replace(vehicle=Vehicle(body_rate_max=20.0))
+    with pytest.raises(CodegenError, match="body_rate_max"):
+        export_c(sc, tmp_path)
+    assert reference_scenario(sc).planner.fov_fallback == "drop-all"
