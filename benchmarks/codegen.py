@@ -17,7 +17,6 @@ Prints the median and p99 (ms) and the ratio Python / C; ``--json F`` writes the
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import subprocess
 import sys
@@ -27,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from avp_opt.codegen.binding import REFERENCE_OPTIONS, CReplanner
+from avp_opt.codegen.binding import REFERENCE_OPTIONS, CReplanner, replan_request
 from avp_opt.codegen.export import build_c, export_c, write_input_file
 from avp_opt.codegen.layout import reference_scenario
 from avp_opt.planner import plan
@@ -35,24 +34,6 @@ from avp_opt.scenario import Scenario, scenario_from_flags
 
 FULL = {"c_runs": 2000, "py_runs": 60}
 QUICK = {"c_runs": 50, "py_runs": 3}
-
-
-def _replan_request(sc: Scenario, prev, t: float) -> Scenario:
-    pos, vel, acc, jerk, snap = (prev.evaluate(t, k) for k in range(5))
-    start = dataclasses.replace(
-        sc.start,
-        position=tuple(pos[:3]),
-        velocity=tuple(vel[:3]),
-        acceleration=tuple(acc[:3]),
-        jerk=tuple(jerk[:3]),
-        snap=tuple(snap[:3]),
-        yaw_deg=float(np.degrees(pos[3])),
-        yaw_rate_deg=float(np.degrees(vel[3])),
-        yaw_accel_deg=float(np.degrees(acc[3])),
-    )
-    return sc.replace(
-        start=start, planner=dataclasses.replace(sc.planner, duration=prev.t_final - t)
-    )
 
 
 def _c_bench(directory: Path, request: Path, runs: int) -> tuple[float, float]:
@@ -93,7 +74,7 @@ def run(cfg: dict[str, int]) -> dict[str, dict[str, float]]:
             raise RuntimeError(f"the C first plan failed: {first.reason_text}")
         prev = plan(sc, options=REFERENCE_OPTIONS).trajectory
         t = 0.3
-        req2 = _replan_request(sc, prev, t)
+        req2 = replan_request(sc, prev, t)
         write_input_file(sc, d / "first.txt")
         write_input_file(req2, d / "replan.txt", previous=prev, previous_offset=t)
         for name, path, scen, kw in (

@@ -14,7 +14,7 @@ import pytest
 
 from avp_opt.bounds import check_upper_bound
 from avp_opt.cli import main
-from avp_opt.codegen.binding import CReplanner, python_replan
+from avp_opt.codegen.binding import CReplanner, python_replan, replan_request
 from avp_opt.codegen.export import build_c, export_c, write_input_file
 from avp_opt.codegen.layout import reference_scenario
 from avp_opt.codegen.symbolic_qp import qp_data_function, qp_parameter_vector
@@ -28,27 +28,6 @@ HAS_CC = shutil.which("cc") is not None and shutil.which("make") is not None
 needs_cc = pytest.mark.skipif(not HAS_CC, reason="no C compiler or make")
 
 REL_TOL = 1e-6
-
-
-def _start_on(traj, t):
-    """The start state of a replan at ``t`` on ``traj`` (its derivatives there)."""
-    pos, vel, acc, jerk, snap = (traj.evaluate(t, k) for k in range(5))
-    return dict(
-        position=tuple(pos[:3]),
-        velocity=tuple(vel[:3]),
-        acceleration=tuple(acc[:3]),
-        jerk=tuple(jerk[:3]),
-        snap=tuple(snap[:3]),
-        yaw_deg=float(np.degrees(pos[3])),
-        yaw_rate_deg=float(np.degrees(vel[3])),
-        yaw_accel_deg=float(np.degrees(acc[3])),
-    )
-
-
-def _replan_request(sc, prev, t):
-    start = dataclasses.replace(sc.start, **_start_on(prev, t))
-    pl = dataclasses.replace(sc.planner, duration=prev.t_final - t)
-    return sc.replace(start=start, planner=pl)
 
 
 @pytest.fixture(scope="module")
@@ -175,7 +154,7 @@ def test_c_replan_matches_python_over_scenarios(lib):
             req, prev = sc, None
             if previous:
                 prev = python_replan(sc).result.trajectory
-                req = _replan_request(sc, prev, t)
+                req = replan_request(sc, prev, t)
             py = python_replan(req, previous=prev, t0=t)
             c = lib.replan(req, previous=prev, previous_offset=t, t0=t)
             assert c.status == py.status, (flags, previous, c.reason_text, py.error)

@@ -7,6 +7,7 @@ Used by the tests, the benchmark and the notebook to compare the generated code 
 from __future__ import annotations
 
 import ctypes
+import dataclasses
 import math
 import re
 from dataclasses import dataclass
@@ -34,6 +35,7 @@ __all__ = [
     "CResult",
     "PythonResult",
     "python_replan",
+    "replan_request",
 ]
 
 STATUS_OF_ERROR: dict[type[AvpError] | None, int] = {
@@ -199,6 +201,30 @@ class CReplanner:
             qp_iterations=int(out.qp_iterations),
             cost=float(out.cost),
         )
+
+
+def replan_request(scenario: Scenario, previous: Trajectory, t: float) -> Scenario:
+    """The request of a replan at absolute time ``t`` on ``previous``: the start state is
+    ``previous``'s flat state there (position to snap, yaw to its second derivative) and the
+    duration the time left to its touchdown."""
+    pos, vel, acc, jerk, snap = (previous.evaluate(t, k) for k in range(5))
+
+    def vec(v: np.ndarray) -> tuple[float, float, float]:
+        return (float(v[0]), float(v[1]), float(v[2]))
+
+    start = dataclasses.replace(
+        scenario.start,
+        position=vec(pos),
+        velocity=vec(vel),
+        acceleration=vec(acc),
+        jerk=vec(jerk),
+        snap=vec(snap),
+        yaw_deg=float(np.degrees(pos[3])),
+        yaw_rate_deg=float(np.degrees(vel[3])),
+        yaw_accel_deg=float(np.degrees(acc[3])),
+    )
+    planner = dataclasses.replace(scenario.planner, duration=previous.t_final - t)
+    return scenario.replace(start=start, planner=planner)
 
 
 def python_replan(
