@@ -125,7 +125,8 @@ def build_parser() -> argparse.ArgumentParser:
         help="write the replanning step as a self-contained C library (libc and libm only)",
         description="Generate the perching QP of the scenario's fixed part (degree, segments, FoV "
         "points, perching conditions) as C from the same CasADi models, with the dense "
-        "dual active-set QP solver, the interval-arithmetic thrust bound check, a header "
+        "dual active-set QP solver (and, with --formulation sqp, an SQP on the exact FoV cone), "
+        "the interval-arithmetic thrust bound check, a header "
         "(avp_replan.h), an example program, a Makefile and a CMakeLists.txt.",
     )
     _add_scenario_flags(p, backend_flag=False)
@@ -138,7 +139,10 @@ def build_parser() -> argparse.ArgumentParser:
         "CasADi's qrqp)",
     )
     p.add_argument(
-        "--formulation", default="qp", help="formulation of the C library: qp (the only one)"
+        "--formulation",
+        default="qp",
+        help="formulation of the C library: qp (the linearised QP of the replanning step, "
+        "default) or sqp (its first FoV pass, then SQP iterations on the exact cone)",
     )
     p.add_argument(
         "--build",
@@ -371,7 +375,8 @@ def _cmd_export(args: argparse.Namespace) -> int:
     result = export_c(scenario, args.out, solver=args.c_solver, formulation=args.formulation)
     lay = result.layout
     print(
-        f"avp-opt export: degree {lay.degree}, {lay.segments} segments, {lay.coeffs} variables, "
+        f"avp-opt export ({args.formulation}): degree {lay.degree}, {lay.segments} segments, "
+        f"{lay.coeffs} variables, "
         f"{result.rows} rows ({result.equality_rows} equalities), {lay.fov_points} FoV points "
         f"(fallback drop-all), {lay.max_extensions} time extensions"
     )

@@ -5,11 +5,14 @@ machine in the same run:
 
 * **C**: ``avp_replan`` called in a loop inside ``avp_example --bench N`` (clock_gettime per
   call, no Python in the loop), for a first plan and for a replan 0.3 s later around the first
-  plan;
+  plan, in both formulations (``qp``: the linearised QP; ``sqp``: SQP on the exact cone);
 * **Python**: :func:`avp_opt.planner.plan` on the same requests, with ProxSuite (the C library's
-  reference) and OSQP (the planner's default backend).
+  reference) and OSQP (the planner's default backend), and, for ``sqp``, its reference
+  :func:`avp_opt.codegen.sqp_reference.python_sqp_replan` (the coefficient NLP by ipopt, NLP
+  construction included, as a user of the Python path pays it).
 
-Prints the median and p99 (ms) and the ratio Python / C; ``--json F`` writes them.
+Prints the median and p99 (ms) and the ratio to the C library of the same formulation;
+``--json F`` writes them.
 
     python -m benchmarks.codegen [--quick] [--json F]
 """
@@ -17,11 +20,13 @@ Prints the median and p99 (ms) and the ratio Python / C; ``--json F`` writes the
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -29,11 +34,12 @@ import numpy as np
 from avp_opt.codegen.binding import REFERENCE_OPTIONS, CReplanner, replan_request
 from avp_opt.codegen.export import build_c, export_c, write_input_file
 from avp_opt.codegen.layout import reference_scenario
+from avp_opt.codegen.sqp_reference import python_sqp_replan
 from avp_opt.planner import plan
-from avp_opt.scenario import Scenario, scenario_from_flags
+from avp_opt.scenario import scenario_from_flags
 
-FULL = {"c_runs": 2000, "py_runs": 60}
-QUICK = {"c_runs": 50, "py_runs": 3}
+FULL = {"c_runs": 2000, "py_runs": 60, "nlp_runs": 10}
+QUICK = {"c_runs": 20, "py_runs": 2, "nlp_runs": 1}
 
 
 def _c_bench(directory: Path, request: Path, runs: int) -> tuple[float, float]:
@@ -50,43 +56,56 @@ def _c_bench(directory: Path, request: Path, runs: int) -> tuple[float, float]:
     return float(fields["median_us"]) / 1e3, float(fields["p99_us"]) / 1e3
 
 
-def _py_bench(sc: Scenario, runs: int, solver: str, **kw) -> tuple[float, float]:
+def _timed(call: Callable[[], object], runs: int) -> tuple[float, float]:
     times = []
     for _ in range(runs):
         tic = time.perf_counter()
-        plan(sc, solver=solver, **kw)
+        call()
         times.append(time.perf_counter() - tic)
     arr = 1e3 * np.array(times)
     return float(np.median(arr)), float(np.percentile(arr, 99))
 
 
 def run(cfg: dict[str, int]) -> dict[str, dict[str, float]]:
-    """The figures, ms: ``{"<path> <request>": {"median_ms", "p99_ms"}}``."""
+    """The figures, ms: ``{"<path> <request>": {"median_ms", "p99_ms", "vs_c"}}``; ``vs_c`` is the
+    ratio of the median to that of the C library of the same formulation."""
     sc = reference_scenario(scenario_from_flags(distance=3.5, incline_deg=90))
     results: dict[str, dict[str, float]] = {}
     with tempfile.TemporaryDirectory() as tmp:
-        d = Path(tmp)
-        export_c(sc, d)
-        build_c(d)
-        lib = CReplanner(d)
-        first = lib.replan(sc)
-        if first.trajectory is None:
-            raise RuntimeError(f"the C first plan failed: {first.reason_text}")
         prev = plan(sc, options=REFERENCE_OPTIONS).trajectory
         t = 0.3
         req2 = replan_request(sc, prev, t)
-        write_input_file(sc, d / "first.txt")
-        write_input_file(req2, d / "replan.txt", previous=prev, previous_offset=t)
-        for name, path, scen, kw in (
-            ("first plan", d / "first.txt", sc, {}),
-            ("replan", d / "replan.txt", req2, {"previous": prev, "t0": t}),
-        ):
-            med, p99 = _c_bench(d, path, cfg["c_runs"])
-            results[f"c {name}"] = {"median_ms": med, "p99_ms": p99}
-            for solver in ("proxsuite", "osqp"):
-                med, p99 = _py_bench(scen, cfg["py_runs"], solver, **kw)
-                results[f"python-{solver} {name}"] = {"median_ms": med, "p99_ms": p99}
+        requests = (("first plan", sc, {}), ("replan", req2, {"previous": prev, "t0": t}))
+        for formulation in ("qp", "sqp"):
+            d = Path(tmp) / formulation
+            export_c(sc, d, formulation=formulation)
+            build_c(d)
+            first = CReplanner(d).replan(sc)
+            if first.trajectory is None:
+                raise RuntimeError(f"the C first plan failed: {first.reason_text}")
+            write_input_file(sc, d / "first plan.txt")
+            write_input_file(req2, d / "replan.txt", previous=prev, previous_offset=t)
+            for name, scen, kw in requests:
+                med, p99 = _c_bench(d, d / f"{name}.txt", cfg["c_runs"])
+                results[f"c-{formulation} {name}"] = {"median_ms": med, "p99_ms": p99}
+                if formulation == "qp":
+                    paths = {
+                        f"python-{s}": functools.partial(plan, scen, solver=s, **kw)
+                        for s in PY_SOLVERS
+                    }
+                else:
+                    paths = {"python-ipopt-nlp": functools.partial(python_sqp_replan, scen, **kw)}
+                runs = cfg["py_runs"] if formulation == "qp" else cfg["nlp_runs"]
+                for path, call in paths.items():
+                    med, p99 = _timed(call, runs)
+                    results[f"{path} {name}"] = {"median_ms": med, "p99_ms": p99}
+                c_med = results[f"c-{formulation} {name}"]["median_ms"]
+                for key in (f"c-{formulation} {name}", *(f"{p} {name}" for p in paths)):
+                    results[key]["vs_c"] = results[key]["median_ms"] / c_med
     return results
+
+
+PY_SOLVERS = ("proxsuite", "osqp")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -97,8 +116,7 @@ def main(argv: list[str] | None = None) -> int:
     res = run(QUICK if args.quick else FULL)
     print(f"{'path':34s} {'median ms':>10s} {'p99 ms':>10s} {'median / C':>11s}")
     for key, v in res.items():
-        c = res["c " + key.split(" ", 1)[1]]["median_ms"]
-        print(f"{key:34s} {v['median_ms']:10.3f} {v['p99_ms']:10.3f} {v['median_ms'] / c:11.1f}")
+        print(f"{key:34s} {v['median_ms']:10.3f} {v['p99_ms']:10.3f} {v['vs_c']:11.1f}")
     if args.json:
         args.json.write_text(json.dumps(res, indent=2))
     return 0

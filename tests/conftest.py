@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 
 import pytest
@@ -27,6 +28,25 @@ CASES = {
     "incline_30": dict(distance=3.5, incline_deg=30.0),
     "wall_lateral_2m": dict(distance=3.5, incline_deg=90.0, lateral=2.0),
 }
+
+# Requests of the C-export comparisons: 12 distance x inclination pairs and 4 offset starts.
+CODEGEN_CASES = [
+    dict(distance=d, incline_deg=i) for d in (1.5, 3.5, 7.5) for i in (20, 45, 70, 90)
+] + [
+    dict(distance=3.5, incline_deg=90, lateral=1.0),
+    dict(distance=3.5, incline_deg=90, height=-0.8),
+    dict(distance=2.5, incline_deg=45, azimuth_deg=30),
+    dict(distance=5.0, incline_deg=75, lateral=-2.0, height=1.0),
+]
+
+
+def codegen_other_layout(sc: Scenario) -> Scenario:
+    """A second C-export layout: degree 11, 3 segments, 4 FoV points (strict policy, 2 passes),
+    v_slope free."""
+    pl = dataclasses.replace(
+        sc.planner, degree=11, segments=3, fov_points=4, fov_policy="strict", fov_passes=2
+    )
+    return sc.replace(planner=pl, perch=dataclasses.replace(sc.perch, v_slope=None))
 
 
 @functools.cache

@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
-from benchmarks import conditioning
+import shutil
+
+import pytest
+
+from benchmarks import codegen, conditioning
 
 
 def test_conditioning_quick_shows_why_equalities_are_eliminated() -> None:
@@ -15,3 +19,14 @@ def test_conditioning_quick_shows_why_equalities_are_eliminated() -> None:
     for key in ("osqp accurate", "proxsuite accurate"):
         status, iters, err = ours.results[key]
         assert status == "solved" and iters < 1000 and err < 1e-6, key
+
+
+@pytest.mark.skipif(shutil.which("cc") is None or shutil.which("make") is None, reason="no cc")
+def test_codegen_quick_times_every_path_of_both_formulations() -> None:
+    res = codegen.run(codegen.QUICK)
+    paths = ("c-qp", "python-proxsuite", "python-osqp", "c-sqp", "python-ipopt-nlp")
+    assert set(res) == {f"{p} {r}" for p in paths for r in ("first plan", "replan")}
+    for key, v in res.items():
+        assert 0.0 < v["median_ms"] <= v["p99_ms"] < 60_000.0, key
+        c = res[("c-qp " if key.split()[0] in paths[:3] else "c-sqp ") + key.split(" ", 1)[1]]
+        assert v["vs_c"] == pytest.approx(v["median_ms"] / c["median_ms"]), key

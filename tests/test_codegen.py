@@ -21,8 +21,11 @@ from avp_opt.codegen.symbolic_qp import qp_data_function, qp_parameter_vector
 from avp_opt.errors import CodegenError, ScenarioError
 from avp_opt.formulations.fov import fov_times, linearize_fov
 from avp_opt.formulations.qp import build_perching_qp
+from avp_opt.models import fov_linearization_function
 from avp_opt.planner import initial_duration, plan
 from avp_opt.scenario import PlannerSettings, Vehicle, scenario_from_flags
+
+from conftest import CODEGEN_CASES, codegen_other_layout
 
 HAS_CC = shutil.which("cc") is not None and shutil.which("make") is not None
 needs_cc = pytest.mark.skipif(not HAS_CC, reason="no C compiler or make")
@@ -46,16 +49,9 @@ def lib_other(tmp_path_factory):
     if not HAS_CC:
         pytest.skip("no C compiler or make")
     out = tmp_path_factory.mktemp("cexport_other")
-    export_c(_other(scenario_from_flags(distance=3.5, incline_deg=90)), out)
+    export_c(codegen_other_layout(scenario_from_flags(distance=3.5, incline_deg=90)), out)
     build_c(out)
     return CReplanner(out)
-
-
-def _other(sc):
-    pl = dataclasses.replace(
-        sc.planner, degree=11, segments=3, fov_points=4, fov_policy="strict", fov_passes=2
-    )
-    return sc.replace(planner=pl, perch=dataclasses.replace(sc.perch, v_slope=None))
 
 
 def _rel(a, b):
@@ -97,7 +93,10 @@ def test_symbolic_qp_equals_the_numeric_builder(flags, offset, stretch):
             previous_offset=offset,
         )
     )
-    H, _, A, lo, hi = (np.array(ca.DM(x)) for x in f(p, 1))
+    n_p = sc.planner.fov_points
+    H, _, A, lo, hi, margin, target, gradient, curv = (
+        np.array(ca.DM(x)) for x in f(p, 1, np.zeros(n_p), 0)
+    )
     lin = linearize_fov(
         sc,
         prev,
@@ -113,9 +112,41 @@ def test_symbolic_qp_equals_the_numeric_builder(flags, offset, stretch):
         fin = np.isfinite(want)
         assert np.array_equal(np.isfinite(got), fin)
         assert np.allclose(got[fin], want[fin], rtol=1e-12, atol=1e-12)
+    # the SQP's outputs and inputs: h0, the policy's targets, the margin's gradient and Hessian;
+    # fixed targets shift the cone rows' lower bounds by their difference, and nothing else
+    assert np.allclose(margin[:, 0], lin.h0, rtol=1e-12, atol=1e-12)
+    assert np.allclose(target[:, 0], lin.targets, rtol=1e-12, atol=1e-12)
+    assert np.allclose(gradient[:, 0], lin.grad.ravel(), rtol=1e-12, atol=1e-12)
+    cam = sc.camera
+    args = (
+        np.asarray(sc.target.position, float),
+        np.asarray(cam.offset, float),
+        math.radians(cam.tilt_deg),
+        math.tan(math.radians(cam.fov_deg) / 2.0),
+    )
+    grad_fn = fov_linearization_function()
+    for k in range(n_p):  # the curvature is the finite-difference Jacobian of the gradient
+        fd = np.zeros((7, 7))
+        for i in range(7):
+            step = np.zeros(7)
+            step[i] = 1e-6
+            up, dn = lin.xi0[k] + step, lin.xi0[k] - step
+            g_up = np.array(grad_fn(up[:3], up[3], up[4:], *args)[1]).ravel()
+            g_dn = np.array(grad_fn(dn[:3], dn[3], dn[4:], *args)[1]).ravel()
+            fd[:, i] = (g_up - g_dn) / 2e-6
+        got = curv[49 * k : 49 * (k + 1), 0].reshape(7, 7)
+        assert np.allclose(got, got.T)
+        assert np.allclose(got, fd, rtol=1e-5, atol=1e-6 * max(1.0, np.abs(fd).max()))
+    fixed = np.linspace(-0.3, 0.1, n_p)
+    _, _, A2, lo2, hi2, _, _, _, _ = (np.array(ca.DM(x)) for x in f(p, 1, fixed, 1))
+    assert np.array_equal(A2, A)
+    cone = [i for i, lab in enumerate(labels) if lab.endswith(":cone")]
+    assert np.allclose(lo2[cone, 0] - lo[cone, 0], fixed - lin.targets, atol=1e-12)
+    others = [i for i in range(len(labels)) if i not in cone]
+    assert np.array_equal(lo2[others], lo[others]) and np.array_equal(hi2, hi)
     # use_fov = 0: the FoV-free QP's rows, the FoV rows unbounded
     base = build_perching_qp(sc, np.full(S, T / S)).data
-    _, _, A0, lo0, hi0 = (np.array(ca.DM(x)) for x in f(p, 0))
+    _, _, A0, lo0, hi0, _, _, _, _ = (np.array(ca.DM(x)) for x in f(p, 0, np.zeros(n_p), 0))
     assert np.allclose(A0[: base.m], base.A.toarray(), atol=1e-11 * np.abs(A0).max())
     assert np.allclose(lo0[: base.m, 0], base.l) and np.allclose(hi0[: base.m, 0], base.u)
     assert np.all(np.isneginf(lo0[base.m :])) and np.all(np.isposinf(hi0[base.m :]))
@@ -135,20 +166,12 @@ def test_library_depends_on_libc_and_libm_only(lib):
     assert "-Werror" in makefile and "-pedantic" in makefile
 
 
-CASES = [dict(distance=d, incline_deg=i) for d in (1.5, 3.5, 7.5) for i in (20, 45, 70, 90)] + [
-    dict(distance=3.5, incline_deg=90, lateral=1.0),
-    dict(distance=3.5, incline_deg=90, height=-0.8),
-    dict(distance=2.5, incline_deg=45, azimuth_deg=30),
-    dict(distance=5.0, incline_deg=75, lateral=-2.0, height=1.0),
-]
-
-
 @needs_cc
 def test_c_replan_matches_python_over_scenarios(lib):
     """16 first plans and their 16 replans 0.3 s later (32 requests) give the same status, the
     same number of time extensions and FoV passes, and the same coefficients to 1e-6."""
     compared = 0
-    for flags in CASES:
+    for flags in CODEGEN_CASES:
         sc = scenario_from_flags(**flags)
         for previous, t in ((None, 0.0), ("first", 0.3)):
             req, prev = sc, None
@@ -171,8 +194,8 @@ def test_c_replan_matches_python_over_scenarios(lib):
 
 @needs_cc
 def test_second_layout_matches_python(lib_other):
-    for flags in CASES[4:8] + CASES[-2:]:
-        sc = _other(scenario_from_flags(**flags))
+    for flags in CODEGEN_CASES[4:8] + CODEGEN_CASES[-2:]:
+        sc = codegen_other_layout(scenario_from_flags(**flags))
         py = python_replan(sc)
         c = lib_other.replan(sc)
         assert c.status == py.status == 0, flags

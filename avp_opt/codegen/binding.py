@@ -59,6 +59,12 @@ class CResult:
     fov_passes: int
     qp_iterations: int
     cost: float
+    sqp_iterations: int = 0
+    """Formulation sqp: SQP iterations after the first linearisation (0 for qp)."""
+    sqp_converged: bool = False
+    """Formulation sqp: a KKT point of the exact-cone NLP was reached (False for qp)."""
+    fov_violation: float = 0.0
+    """Formulation sqp: sum over the FoV points of ``max(0, target_k - h_k)``, m."""
 
 
 @dataclass(frozen=True)
@@ -85,6 +91,7 @@ class CReplanner:
             raise CodegenError(f"{so} does not exist: build the export first (make)")
         cfg = _config(self.directory)
         self.segments = int(cfg["AVP_SEGMENTS"])
+        self.formulation = "sqp" if int(cfg.get("AVP_SQP", 0)) else "qp"
         self.degree = int(cfg["AVP_DEGREE"])
         n = int(cfg["AVP_COEFFS"])
         S = self.segments
@@ -123,6 +130,9 @@ class CReplanner:
                 ("qp_iterations", ctypes.c_int),
                 ("cost", ctypes.c_double),
                 ("failed_segment", ctypes.c_int),
+                ("sqp_iterations", ctypes.c_int),
+                ("sqp_converged", ctypes.c_int),
+                ("fov_violation", ctypes.c_double),
             ]
 
         self._Input, self._Output = Input, Output
@@ -200,6 +210,9 @@ class CReplanner:
             fov_passes=int(out.fov_passes),
             qp_iterations=int(out.qp_iterations),
             cost=float(out.cost),
+            sqp_iterations=int(out.sqp_iterations),
+            sqp_converged=bool(out.sqp_converged),
+            fov_violation=float(out.fov_violation),
         )
 
 

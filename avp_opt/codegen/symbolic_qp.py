@@ -17,6 +17,16 @@ them entry by entry):
   extrapolation past its end), with the same CasADi margin as the Python path
   (:func:`avp_opt.models.fov_linearization_function`) and the same target policy. A flag
   ``use_fov`` sets their bounds to +-inf, which gives the FoV-free QP of the same pattern.
+
+Two more inputs serve the C library's ``sqp`` formulation (:mod:`avp_opt.codegen.c` file
+``avp_sqp.c``), which re-linearises the exact cone around its own iterates: ``targets`` replace
+the policy's right-hand sides when ``fixed_targets`` is 1 (an NLP needs targets that do not move
+with the linearisation point). Four more outputs give the exact smooth margin ``h(xi0_k)`` at
+the linearisation points (``margin``, m), the policy's targets there (``target``, m), and the
+margin's gradient and Hessian with respect to ``xi`` there (``gradient``, 7 entries per point;
+``curvature``, 49 per point, row-major), which the SQP's Lagrangian and its convexification
+need.
+With ``fixed_targets = 0`` the rows are those of ``build_perching_qp``.
 """
 
 from __future__ import annotations
@@ -107,9 +117,12 @@ def _previous_state(lay: ReplanLayout, d: ca.SX, c: ca.SX, t: ca.SX) -> ca.SX:
 
 
 def qp_data_function(scenario: Scenario) -> tuple[ca.Function, tuple[str, ...]]:
-    """``f(p, use_fov) -> (H, g, A, lba, uba)`` of the perching QP ``min 1/2 z'Hz + g'z,
-    lba <= A z <= uba`` in the normalised coefficients of :mod:`avp_opt.formulations.qp`, and the
-    row labels. ``p`` is :data:`QP_INPUTS` concatenated (:func:`qp_parameter_vector`)."""
+    """``f(p, use_fov, targets, fixed_targets) -> (H, g, A, lba, uba, margin, target, gradient,
+    curvature)``
+    of the perching QP ``min 1/2 z'Hz + g'z, lba <= A z <= uba`` in the normalised coefficients
+    of :mod:`avp_opt.formulations.qp`, and the row labels. ``p`` is :data:`QP_INPUTS`
+    concatenated (:func:`qp_parameter_vector`); ``targets`` has one entry per FoV point (m);
+    the last two inputs and four outputs are those of the module docstring's SQP."""
     lay = layout_of(scenario)
     pl, perch = scenario.planner, scenario.perch
     N, S, w = lay.degree, lay.segments, lay.degree + 1
@@ -117,6 +130,8 @@ def qp_data_function(scenario: Scenario) -> tuple[ca.Function, tuple[str, ...]]:
     sizes = [3, 3, 3, 3, 3, 3, 3, 1, 1, 1, S, n, 1]
     p = ca.SX.sym("p", sum(sizes))
     use_fov = ca.SX.sym("use_fov")
+    targets = ca.SX.sym("targets", lay.fov_points)
+    fixed = ca.SX.sym("fixed_targets")
     parts = ca.vertsplit(p, list(np.cumsum([0, *sizes])))
     pos, vel, acc, jerk, snap, yaw, pad_s, incl, azim, T, prev_d, prev_c, offset = parts
     D = T / S
@@ -189,8 +204,13 @@ def qp_data_function(scenario: Scenario) -> tuple[ca.Function, tuple[str, ...]]:
                 )
             rows.add(r, lo[axis], hi[axis], f"attitude_window:{j}.{names[axis]}")
 
+    margins: list[ca.SX] = []
+    policy: list[ca.SX] = []
+    gradient: list[ca.SX] = []
+    curvature: list[ca.SX] = []
     if lay.fov:
-        _fov_rows(rows, scenario, lay, row_of, T, prev_d, prev_c, offset, pad_s, use_fov)
+        sqp = (targets, fixed, margins, policy, gradient, curvature)
+        _fov_rows(rows, scenario, lay, row_of, T, prev_d, prev_c, offset, pad_s, use_fov, sqp)
 
     A = ca.vertcat(*rows.rows)
     lba = ca.vertcat(*rows.lo)
@@ -198,10 +218,10 @@ def qp_data_function(scenario: Scenario) -> tuple[ca.Function, tuple[str, ...]]:
     g = ca.SX(n, 1)
     f = ca.Function(
         "avp_qp_data",
-        [p, use_fov],
-        [H, g, A, lba, uba],
-        ["p", "use_fov"],
-        ["h", "g", "a", "lba", "uba"],
+        [p, use_fov, targets, fixed],
+        [H, g, A, lba, uba] + [ca.vertcat(*x) for x in (margins, policy, gradient, curvature)],
+        ["p", "use_fov", "targets", "fixed_targets"],
+        ["h", "g", "a", "lba", "uba", "margin", "target", "gradient", "curvature"],
     )
     return f, tuple(rows.labels)
 
@@ -239,13 +259,19 @@ def _window_box(scenario: Scenario, a_td: ca.SX) -> tuple[list[ca.SX], list[ca.S
     return lo, hi
 
 
-def _fov_rows(rows, scenario, lay, row_of, T, prev_d, prev_c, offset, pad_s, use_fov) -> None:
-    """Rows ``fov[k]:cone`` and ``trust_region[k]:*`` of :func:`build_perching_qp`."""
+def _fov_rows(rows, scenario, lay, row_of, T, prev_d, prev_c, offset, pad_s, use_fov, sqp) -> None:
+    """Rows ``fov[k]:cone`` and ``trust_region[k]:*`` of :func:`build_perching_qp` (``sqp``:
+    the fixed targets, their flag, and the lists that receive ``h0``, the policy's targets and
+    the margin's gradient and Hessian)."""
+    targets, fixed, margins, policy, gradient, curvature = sqp
     cam = scenario.camera
     half = trust_half_widths()
     lin = fov_linearization_function()
     ratio = math.tan(math.radians(cam.fov_deg) / 2.0)
     big = ca.inf
+    xs, ps = ca.SX.sym("xi", 7), ca.SX.sym("s", 3)
+    h_xs, _ = lin(xs[0:3], xs[3], xs[4:7], ps, ca.DM(cam.offset), math.radians(cam.tilt_deg), ratio)
+    hess = ca.Function("fov_hessian", [xs, ps], [ca.vec(ca.hessian(h_xs, xs)[0].T)])
     state_names = ("x", "y", "z", "yaw", "ax", "ay", "az")
     S, n_p = lay.segments, lay.fov_points
     for k in range(1, n_p + 1):
@@ -262,6 +288,11 @@ def _fov_rows(rows, scenario, lay, row_of, T, prev_d, prev_c, offset, pad_s, use
         else:
             best = sum(ca.fabs(grad[i]) * half[i] for i in range(7))
             target = ca.fmin(0, h0 + PROGRESS_SHARE * best)
+        margins.append(h0)
+        policy.append(target)
+        gradient.append(ca.vec(grad))
+        curvature.append(hess(xi0, pad_s))
+        target = ca.if_else(fixed > 0.5, targets[k - 1], target)
         Srows = [row_of(seg, axis, 0, tau) for axis in range(4)]
         Srows += [row_of(seg, axis, 2, tau) for axis in range(3)]
         cone = sum(grad[i] * Srows[i] for i in range(7))

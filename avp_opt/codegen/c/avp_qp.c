@@ -21,7 +21,7 @@
 long avp_qp_workspace(int n, int meq, int min) {
     long nr = n - meq;
     return (long)n * n + (long)n * meq + 3L * n + 4L * nr * nr + 6L * nr + (long)min * nr +
-           3L * min + 4L * (nr + 1) + 4L * min + 16;
+           7L * min + 4L * (nr + 1) + 4L * min + 16;
 }
 
 /* Householder QR of the n x m matrix M (column-major, overwritten by R in its top m rows);
@@ -60,6 +60,22 @@ static int householder_qr(int n, int m, double *M, double *Q, double *v) {
     for (k = 0; k < m; ++k)
         if (fabs(M[(long)k * n + k]) <= 1e-12 * rmax) return 1;
     return 0;
+}
+
+int avp_qp_null_space(int n, int m, const double *A, double *Z, double *work) {
+    double *M = work, *Q = M + (long)n * m, *v = Q + (long)n * n;
+    int i, j;
+    if (m > n) return -1;
+    for (i = 0; i < m; ++i)
+        for (j = 0; j < n; ++j) M[(long)i * n + j] = A[(long)i * n + j]; /* column i = row i */
+    if (m > 0 && householder_qr(n, m, M, Q, v)) return -1;
+    if (m == 0) {
+        for (i = 0; i < n * n; ++i) Q[i] = 0.0;
+        for (i = 0; i < n; ++i) Q[i * n + i] = 1.0;
+    }
+    for (i = 0; i < n; ++i)
+        for (j = 0; j < n - m; ++j) Z[(long)i * (n - m) + j] = Q[(long)i * n + m + j];
+    return n - m;
 }
 
 /* ---- Goldfarb-Idnani ------------------------------------------------------------------- */
@@ -154,7 +170,7 @@ static double gi_slack(int n, const double *C, const int *row, const double *sgn
 
 static int goldfarb_idnani(int n, double *Hr, const double *gr, int mc, const double *C,
                            const int *row, const double *sgn, const double *b, double *y,
-                           int *iterations, double *work, int *iwork) {
+                           double *u_out, int *iterations, double *work, int *iwork) {
     gi_state s;
     int i, j, k, p, iter = 0, max_iter = 20 * (mc + n) + 100;
     double *L = Hr; /* Cholesky in place: lower triangle */
@@ -281,12 +297,14 @@ static int goldfarb_idnani(int n, double *Hr, const double *gr, int mc, const do
         }
     }
     *iterations = iter;
+    for (k = 0; k < mc; ++k) u_out[k] = 0.0; /* multiplier of each one-sided constraint */
+    for (i = 0; i < s.q; ++i) u_out[s.active[i]] = s.u[i];
     return AVP_QP_SOLVED;
 }
 
 int avp_qp_solve(int n, int meq, int min, const double *H, const double *g, const double *A_eq,
                  const double *b_eq, const double *A_in, const double *lo, const double *hi,
-                 double *z, int *iterations, double *work) {
+                 double *z, double *lambda, int *iterations, double *work) {
     int nr = n - meq, i, j, k, mc = 0, status;
     double *Q = work;                        /* n x n */
     double *M = Q + (long)n * n;             /* n x meq: E' then R */
@@ -298,7 +316,9 @@ int avp_qp_solve(int n, int meq, int min, const double *H, const double *g, cons
     double *C = gr + nr;                     /* min x nr */
     double *bb = C + (long)min * nr;         /* 2 min */
     double *sgn = bb + 2L * min;             /* 2 min */
-    double *y = sgn + 2L * min;              /* nr */
+    double *cn_of = sgn + 2L * min;          /* 2 min: norm of each one-sided row in y */
+    double *u = cn_of + 2L * min;            /* 2 min: its multiplier */
+    double *y = u + 2L * min;                /* nr */
     double *giw = y + nr;                    /* 2 nr^2 + 5 nr + 2 */
     int *rowi = (int *)(giw + 2L * nr * nr + 6L * nr + 4); /* 2 min ints */
     int *iw = rowi + 2L * min;                              /* nr ints */
@@ -380,18 +400,24 @@ int avp_qp_solve(int n, int meq, int min, const double *H, const double *g, cons
             rowi[mc] = i;
             sgn[mc] = 1.0;
             bb[mc] = (lo[i] - az0) / cn;
+            cn_of[mc] = cn;
             ++mc;
         }
         if (hi[i] < HUGE_VAL) {
             rowi[mc] = i;
             sgn[mc] = -1.0;
             bb[mc] = -(hi[i] - az0) / cn;
+            cn_of[mc] = cn;
             ++mc;
         }
     }
     /* 3. dual active set */
-    status = goldfarb_idnani(nr, Hr, gr, mc, C, rowi, sgn, bb, y, iterations, giw, iw);
+    status = goldfarb_idnani(nr, Hr, gr, mc, C, rowi, sgn, bb, y, u, iterations, giw, iw);
     if (status != AVP_QP_SOLVED) return status;
+    if (lambda) {
+        for (i = 0; i < min; ++i) lambda[i] = 0.0;
+        for (k = 0; k < mc; ++k) lambda[rowi[k]] += sgn[k] * u[k] / cn_of[k];
+    }
     for (j = 0; j < n; ++j) {
         double s = z0[j];
         for (k = 0; k < nr; ++k) s += Q[(long)j * n + meq + k] * y[k];

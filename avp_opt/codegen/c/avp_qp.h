@@ -13,11 +13,19 @@
 
 /* min 1/2 z'Hz + g'z  s.t.  A_eq z = b_eq,  lo <= A_in z <= hi (dense, row-major).
  * n variables, meq equality rows, min inequality rows (bounds may be +-HUGE_VAL).
- * work must hold avp_qp_workspace(n, meq, min) doubles. On AVP_QP_SOLVED, z holds the minimiser.
- * *iterations receives the number of active-set changes. */
+ * work must hold avp_qp_workspace(n, meq, min) doubles. On AVP_QP_SOLVED, z holds the minimiser
+ * and, unless lambda is NULL, lambda (min entries) the multipliers of the inequality rows:
+ * > 0 where the lower bound binds, < 0 where the upper does, so that H z + g - A_in' lambda lies
+ * in the range of A_eq' (a row the equalities fix gets 0). *iterations receives the number of
+ * active-set changes. */
 int avp_qp_solve(int n, int meq, int min, const double *H, const double *g, const double *A_eq,
                  const double *b_eq, const double *A_in, const double *lo, const double *hi,
-                 double *z, int *iterations, double *work);
+                 double *z, double *lambda, int *iterations, double *work);
 long avp_qp_workspace(int n, int meq, int min);
+
+/* Orthonormal basis of the null space of the m x n row-major matrix A (m <= n), from the same
+ * Householder QR as the elimination: Z is n x (n - m), row-major. work: n*n + n*m + n doubles.
+ * Returns n - m, or -1 when the rows of A are dependent. */
+int avp_qp_null_space(int n, int m, const double *A, double *Z, double *work);
 
 #endif

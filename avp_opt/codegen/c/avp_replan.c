@@ -3,9 +3,10 @@
  * 1. validate the inputs and pre-check the thrust limits (planner._precheck);
  * 2. for each time allocation T, T + S ext, ... (Algorithm "GBC", time extension):
  *    a. the FoV-free QP (CasADi-generated avp_qp_data with use_fov = 0), solved by avp_qp_solve;
- *    b. fov_passes FoV passes linearised around the previous plan (or the FoV-free answer for a
- *       first plan), then around the last pass; an unsolved pass drops the FoV rows and keeps the
- *       last solved plan (planner.fov_fallback = "drop-all");
+ *    b. formulation qp: fov_passes FoV passes linearised around the previous plan (or the
+ *       FoV-free answer for a first plan), then around the last pass; an unsolved pass drops the
+ *       FoV rows and keeps the last solved plan (planner.fov_fallback = "drop-all");
+ *       formulation sqp: the first such pass, then SQP iterations on the exact cone (avp_sqp.c);
  *    c. every answer re-checked against every row (planner.ROW_TOL);
  *    d. thrust bounds proved on every segment (avp_bounds.c); done when all hold.
  */
@@ -15,11 +16,11 @@
 #include <string.h>
 
 #include "avp_bounds.h"
+#include "avp_internal.h"
 #include "avp_qp.h"
 #include "avp_qp_data.h"
 
-#define W (AVP_DEGREE + 1)
-#define ROW_TOL 1e-6
+#define W AVP_W
 #define AVP_PI 3.14159265358979323846
 
 size_t avp_workspace_size(void) { return sizeof(avp_workspace); }
@@ -84,15 +85,17 @@ static void densify(int i, const double *nz, double *dense) {
         for (k = colind[c]; k < colind[c + 1]; ++k) dense[(long)row[k] * ncol + c] = nz[k];
 }
 
-static int qp_data(avp_workspace *ws, double use_fov) {
-    const double *arg[2];
-    double *res[5];
+int avp_i_qp_data(avp_workspace *ws, double use_fov, double fixed_targets) {
+    const double *arg[4];
+    double *res[9];
     double *buf = ws->cas_res;
     int i, off = 0;
-    double fov = use_fov;
+    double fov = use_fov, fixed = fixed_targets;
     arg[0] = ws->arg_p;
     arg[1] = &fov;
-    for (i = 0; i < 5; ++i) {
+    arg[2] = ws->fixed_targets;
+    arg[3] = &fixed;
+    for (i = 0; i < 9; ++i) {
         res[i] = buf + off;
         off += nnz_out(i);
     }
@@ -101,17 +104,20 @@ static int qp_data(avp_workspace *ws, double use_fov) {
     densify(2, res[2], ws->a);
     densify(3, res[3], ws->lba);
     densify(4, res[4], ws->uba);
+    densify(5, res[5], ws->margin);
+    densify(6, res[6], ws->target);
+    densify(7, res[7], ws->grad);
+    densify(8, res[8], ws->curv);
     return 0;
 }
 
-/* Solve the QP now in ws (its first AVP_EQ_ROWS rows are the equalities); 0 when solved and
- * every row holds to ROW_TOL, else an AVP_QP_* code or -1 for a row violation. */
-static int solve(avp_workspace *ws, int *iterations) {
+int avp_i_solve(avp_workspace *ws, const double *H, const double *g, int *iterations) {
     static const double zero[AVP_COEFFS] = {0};
     int st, i, k;
-    st = avp_qp_solve(AVP_COEFFS, AVP_EQ_ROWS, AVP_ROWS - AVP_EQ_ROWS, ws->h, zero, ws->a, ws->lba,
+    st = avp_qp_solve(AVP_COEFFS, AVP_EQ_ROWS, AVP_ROWS - AVP_EQ_ROWS, H ? H : ws->h, g ? g : zero,
+                      ws->a, ws->lba,
                       ws->a + (long)AVP_EQ_ROWS * AVP_COEFFS, ws->lba + AVP_EQ_ROWS,
-                      ws->uba + AVP_EQ_ROWS, ws->z, iterations, ws->qp_work);
+                      ws->uba + AVP_EQ_ROWS, ws->z, ws->lam, iterations, ws->qp_work);
     if (st != AVP_QP_SOLVED) return st;
     if (!finite_all(ws->z, AVP_COEFFS)) return AVP_QP_NUMERICAL;
     for (i = 0; i < AVP_ROWS; ++i) { /* planner._solve_checked */
@@ -120,12 +126,12 @@ static int solve(avp_workspace *ws, int *iterations) {
         if (az < ws->lba[i]) excess = ws->lba[i] - az;
         if (az > ws->uba[i]) excess = az - ws->uba[i];
         scale = 1.0 + fmin(fabs(ws->lba[i]), fabs(ws->uba[i]));
-        if (excess / scale > ROW_TOL) return -1;
+        if (excess / scale > AVP_ROW_TOL) return -1;
     }
     return 0;
 }
 
-static void to_seconds(const double *z, double D, double *coeffs) {
+void avp_i_to_seconds(const double *z, double D, double *coeffs) {
     int s, a, k;
     for (s = 0; s < AVP_SEGMENTS; ++s)
         for (a = 0; a < 4; ++a) {
@@ -137,7 +143,7 @@ static void to_seconds(const double *z, double D, double *coeffs) {
         }
 }
 
-static double cost_of(const avp_workspace *ws, const double *z) {
+double avp_i_cost(const avp_workspace *ws, const double *z) {
     double c = 0.0;
     int i, k;
     for (i = 0; i < AVP_COEFFS; ++i)
@@ -145,9 +151,8 @@ static double cost_of(const avp_workspace *ws, const double *z) {
     return 0.5 * c;
 }
 
-/* p = (start, pad, T, previous) in the order of avp_opt.codegen.symbolic_qp.QP_INPUTS */
-static void set_params(avp_workspace *ws, const avp_replan_input *in, double T,
-                       const double *prev_d, const double *prev_c, double offset) {
+void avp_i_set_params(avp_workspace *ws, const avp_replan_input *in, double T,
+                      const double *prev_d, const double *prev_c, double offset) {
     double *p = ws->arg_p;
     int i;
     for (i = 0; i < 3; ++i) {
@@ -211,9 +216,39 @@ static int validate(const avp_replan_input *in, avp_replan_output *out) {
     return AVP_OK;
 }
 
+/* Formulation qp: AVP_FOV_PASSES passes around the previous plan, then around the last pass;
+ * an unsolved pass keeps the last solved plan (drop-all). ws->base: FoV-free plan in, kept out. */
+static void fov_passes(avp_workspace *ws, const avp_replan_input *in, double T, avp_fov_result *r) {
+    double D = T / AVP_SEGMENTS, offset = 0.0;
+    double *prev_d = ws->lin_d, *prev_c = ws->lin_c;
+    int pass, i;
+    if (in->has_previous) {
+        memcpy(prev_d, in->previous_durations, sizeof(ws->lin_d));
+        memcpy(prev_c, in->previous_coeffs, sizeof(ws->lin_c));
+        offset = in->previous_offset;
+    } else {
+        for (i = 0; i < AVP_SEGMENTS; ++i) prev_d[i] = D;
+        avp_i_to_seconds(ws->base, D, prev_c);
+    }
+    for (pass = 0; pass < AVP_FOV_PASSES; ++pass) {
+        int pit = 0, st;
+        avp_i_set_params(ws, in, T, prev_d, prev_c, offset);
+        if (avp_i_qp_data(ws, 1.0, 0.0)) { r->failed = 1; return; }
+        st = avp_i_solve(ws, NULL, NULL, &pit);
+        if (st == -1) { r->failed = 1; return; }
+        if (st != 0) return; /* drop-all: keep the last solved plan */
+        memcpy(ws->base, ws->z, sizeof(ws->base));
+        r->qp_iterations = pit;
+        r->passes += 1;
+        for (i = 0; i < AVP_SEGMENTS; ++i) prev_d[i] = D;
+        avp_i_to_seconds(ws->base, D, prev_c);
+        offset = 0.0;
+    }
+}
+
 int avp_replan(const avp_replan_input *in, avp_replan_output *out, avp_workspace *ws) {
-    double T, prev_d[AVP_SEGMENTS], prev_c[AVP_COEFFS];
-    int attempt, i, it = 0;
+    double T, prev_d[AVP_SEGMENTS];
+    int attempt, i;
     memset(out, 0, sizeof(*out));
     out->failed_segment = -1;
     if (validate(in, out) != AVP_OK) return out->status;
@@ -224,45 +259,29 @@ int avp_replan(const avp_replan_input *in, avp_replan_output *out, avp_workspace
         T = 2.0 * sqrt(sqrt(dist) / AVP_A_REF);
         if (T < 4.0 * AVP_T_K) T = 4.0 * AVP_T_K;
     }
+    memset(ws->fixed_targets, 0, sizeof(ws->fixed_targets));
     for (attempt = 0; attempt <= AVP_MAX_EXTENSIONS; ++attempt) {
         double D = T / AVP_SEGMENTS;
-        int st, pass, passes = 0, upper, lower, ok = 1;
+        avp_fov_result fr;
+        int st, it = 0, upper, lower, ok = 1;
+        memset(&fr, 0, sizeof(fr));
         for (i = 0; i < AVP_SEGMENTS; ++i) prev_d[i] = D;
-        memset(prev_c, 0, sizeof(prev_c));
-        set_params(ws, in, T, prev_d, prev_c, 0.0);
-        if (qp_data(ws, 0.0)) return fail(out, AVP_SOLVER_FAILED, AVP_REASON_QP_FAILED);
-        st = solve(ws, &it);
+        memset(ws->lin_c, 0, sizeof(ws->lin_c));
+        avp_i_set_params(ws, in, T, prev_d, ws->lin_c, 0.0);
+        if (avp_i_qp_data(ws, 0.0, 0.0)) return fail(out, AVP_SOLVER_FAILED, AVP_REASON_QP_FAILED);
+        st = avp_i_solve(ws, NULL, NULL, &it);
         if (st == AVP_QP_INFEASIBLE || st == AVP_QP_EQUALITIES)
             return fail(out, AVP_INFEASIBLE, AVP_REASON_QP_INFEASIBLE);
         if (st != 0) return fail(out, AVP_SOLVER_FAILED, AVP_REASON_QP_FAILED);
         memcpy(ws->base, ws->z, sizeof(ws->base));
-        out->cost = cost_of(ws, ws->z);
+        fr.qp_iterations = it;
         if (AVP_FOV) {
-            double offset = 0.0;
-            if (in->has_previous) {
-                memcpy(prev_d, in->previous_durations, sizeof(prev_d));
-                memcpy(prev_c, in->previous_coeffs, sizeof(prev_c));
-                offset = in->previous_offset;
-            } else {
-                to_seconds(ws->base, D, prev_c);
-            }
-            for (pass = 0; pass < AVP_FOV_PASSES; ++pass) {
-                int pit = 0;
-                set_params(ws, in, T, prev_d, prev_c, offset);
-                if (qp_data(ws, 1.0)) return fail(out, AVP_SOLVER_FAILED, AVP_REASON_QP_FAILED);
-                st = solve(ws, &pit);
-                if (st == -1) return fail(out, AVP_SOLVER_FAILED, AVP_REASON_QP_FAILED);
-                if (st != 0) break; /* drop-all: keep the last solved plan */
-                memcpy(ws->base, ws->z, sizeof(ws->base));
-                out->cost = cost_of(ws, ws->z);
-                it = pit;
-                passes += 1;
-                for (i = 0; i < AVP_SEGMENTS; ++i) prev_d[i] = D;
-                to_seconds(ws->base, D, prev_c);
-                offset = 0.0;
-            }
+            if (AVP_SQP) avp_i_fov_sqp(ws, in, T, &fr);
+            else fov_passes(ws, in, T, &fr);
+            if (fr.failed) return fail(out, AVP_SOLVER_FAILED, AVP_REASON_QP_FAILED);
         }
-        to_seconds(ws->base, D, out->coeffs);
+        out->cost = avp_i_cost(ws, ws->base);
+        avp_i_to_seconds(ws->base, D, out->coeffs);
         for (i = 0; i < AVP_SEGMENTS; ++i) {
             const double *c = out->coeffs + i * 4 * W;
             avp_check_thrust(AVP_DEGREE, c, c + W, c + 2 * W, D, in->mass, in->thrust_min,
@@ -272,8 +291,11 @@ int avp_replan(const avp_replan_input *in, avp_replan_output *out, avp_workspace
                 if (out->failed_segment < 0) out->failed_segment = i;
             }
         }
-        out->qp_iterations = it;
-        out->fov_passes = passes;
+        out->qp_iterations = fr.qp_iterations;
+        out->fov_passes = fr.passes;
+        out->sqp_iterations = fr.sqp_iterations;
+        out->sqp_converged = fr.converged;
+        out->fov_violation = fr.violation;
         out->extensions = attempt;
         for (i = 0; i < AVP_SEGMENTS; ++i) out->durations[i] = D;
         out->duration = T;

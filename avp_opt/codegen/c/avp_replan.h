@@ -1,9 +1,11 @@
 /* avp-opt replanning step, exported from the toolkit (see README.md next to this file).
  *
  * One call plans a perching trajectory from a start state to a pad pose, with the field-of-view
- * constraint linearised around the previous plan, and proves its thrust bounds; all sizes and
- * the perching conditions are fixed at export time (avp_config.h). No allocation, no globals
- * written: a caller-owned avp_workspace holds every buffer, so calls are reentrant.
+ * constraint linearised around the previous plan (formulation qp, AVP_SQP 0) or solved on the
+ * exact cone by SQP from that linearisation (formulation sqp, AVP_SQP 1), and proves its thrust
+ * bounds; all sizes and the perching conditions are fixed at export time (avp_config.h). No
+ * allocation, no globals written: a caller-owned avp_workspace holds every buffer, so calls are
+ * reentrant.
  */
 #ifndef AVP_REPLAN_H
 #define AVP_REPLAN_H
@@ -60,6 +62,11 @@ typedef struct {
     int qp_iterations;               /* active-set changes of the last QP */
     double cost;                     /* 1/2 z'Pz of eq. "cost integral" */
     int failed_segment;              /* AVP_REASON_BOUNDS: first segment that failed */
+    int sqp_iterations;              /* sqp: iterations after the first linearisation; qp: 0 */
+    int sqp_converged;               /* sqp: 1 when the step and fov_violation fell below
+                                        tolerance (a KKT point of the exact-cone NLP); qp: 0 */
+    double fov_violation;            /* sqp: sum of max(0, target_k - h_k) over the FoV points
+                                        on the returned plan, m (h: exact smooth margin) */
 } avp_replan_output;
 
 typedef struct {
@@ -67,7 +74,17 @@ typedef struct {
     double h[AVP_COEFFS * AVP_COEFFS];
     double a[AVP_ROWS * AVP_COEFFS];
     double lba[AVP_ROWS], uba[AVP_ROWS];
-    double z[AVP_COEFFS], base[AVP_COEFFS];
+    double z[AVP_COEFFS], base[AVP_COEFFS], trial[AVP_COEFFS], dir[AVP_COEFFS];
+    double trial_lam[AVP_ROWS - AVP_EQ_ROWS + 1], soc_shift[AVP_FOV_POINTS + 1];
+    double lam[AVP_ROWS - AVP_EQ_ROWS + 1];      /* multipliers of the inequality rows */
+    double margin[AVP_FOV_POINTS + 1], target[AVP_FOV_POINTS + 1];
+    double fixed_targets[AVP_FOV_POINTS + 1];
+    double grad[7 * AVP_FOV_POINTS + 1];           /* gradient of h in xi per FoV point */
+    double curv[49 * AVP_FOV_POINTS + 1];          /* Hessian of h in xi per FoV point */
+    double mult[AVP_FOV_POINTS + 1];               /* cone multipliers at the SQP iterate */
+    double b[AVP_COEFFS * AVP_COEFFS], gq[AVP_COEFFS]; /* the SQP's QP Hessian and gradient */
+    double nsp[6 * AVP_COEFFS * AVP_COEFFS + 2 * AVP_COEFFS]; /* the SQP's saddle test */
+    double lin_d[AVP_SEGMENTS], lin_c[AVP_COEFFS]; /* plan the FoV rows are linearised around */
     double qp_work[AVP_QP_WORK];
     double cas_w[AVP_CASADI_W + 1];
     double cas_res[AVP_CASADI_NNZ + 1];

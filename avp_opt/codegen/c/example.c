@@ -115,6 +115,9 @@ int main(int argc, char **argv) {
     if (out.status != AVP_OK) return 1;
     printf("duration %.17g\nextensions %d\nfov_passes %d\ncost %.17g\n", out.duration,
            out.extensions, out.fov_passes, out.cost);
+    if (AVP_SQP)
+        printf("sqp_iterations %d\nsqp_converged %d\nfov_violation %.3g\n", out.sqp_iterations,
+               out.sqp_converged, out.fov_violation);
     for (i = 0; i < AVP_SEGMENTS; ++i) {
         printf("segment %d %.17g\n", i, out.durations[i]);
         for (k = 0; k < 4; ++k) {

@@ -1,0 +1,130 @@
+"""The Python counterpart of the C library's ``sqp`` formulation (``avp_sqp.c``), for comparisons.
+
+For each time allocation of Algorithm "GBC" (the planner's initial duration, then extensions):
+
+1. the planner's FoV step with one pass (:func:`avp_opt.fov_planning.plan_with_fov`, ProxSuite at
+   :data:`~avp_opt.codegen.binding.REFERENCE_OPTIONS`, drop-all): the FoV-free QP, then the QP
+   linearised around the previous plan (or the FoV-free plan), whose policy targets ``target_k``
+   the C library holds fixed;
+2. when that pass is imposed, the coefficient NLP of
+   :func:`~avp_opt.formulations.nlp.build_coefficient_nlp` at the same fixed time with those
+   targets and no thrust samples, ``h_k >= target_k`` on the exact smooth cone, solved by ipopt
+   (an interior-point method, independent of the C library's active-set SQP) from the pass's
+   answer;
+3. the exact Sturm thrust check (:func:`avp_opt.thrust_bounds.check_thrust`); a violated bound
+   extends the duration.
+
+The C library and this path must agree on the status, the extensions, whether the FoV rows were
+imposed, and the coefficients (``tests/test_codegen.py``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import AvpError, InfeasibleError, ScenarioError, SolverError
+from ..formulations.nlp import FEAS_TOL, NLPResult, build_coefficient_nlp, solve_nlp
+from ..fov_planning import plan_with_fov
+from ..planner import _failure, _precheck, _solve_checked, initial_duration
+from ..scenario import Scenario
+from ..solvers import SolveStatus
+from ..thrust_bounds import check_thrust
+from ..trajectory import Trajectory
+from .binding import REFERENCE_OPTIONS, STATUS_OF_ERROR
+from .layout import reference_scenario
+
+__all__ = ["KKT_TOL", "SqpReference", "python_sqp_replan"]
+
+KKT_TOL = 1e-6
+"""Largest KKT residual (scaled objective) of an ipopt answer accepted at "acceptable level"."""
+
+
+@dataclass(frozen=True)
+class SqpReference:
+    """The Python path's outcome: C status code, plan (starting at ``t0``), extensions used,
+    whether the FoV rows were imposed, their targets ``target_k`` (m) and the NLP solve (``None``
+    when they were not), or the error."""
+
+    status: int
+    trajectory: Trajectory | None
+    extensions: int
+    imposed: bool
+    targets: np.ndarray | None
+    nlp: NLPResult | None
+    error: AvpError | None
+
+
+def python_sqp_replan(
+    scenario: Scenario,
+    previous: Trajectory | None = None,
+    t0: float = 0.0,
+    tol: float = 1e-10,
+) -> SqpReference:
+    """Plan ``scenario`` as the C ``sqp`` formulation does (module docstring); ``previous`` and
+    ``t0`` as in :func:`avp_opt.planner.plan`; ``tol`` is ipopt's tolerance."""
+    sc = reference_scenario(scenario)
+    sc = sc.replace(planner=dataclasses.replace(sc.planner, fov_passes=1))
+    try:
+        return _plan(sc, previous, t0, tol)
+    except AvpError as e:
+        for kind in (ScenarioError, InfeasibleError, SolverError):
+            if isinstance(e, kind):
+                return SqpReference(STATUS_OF_ERROR[kind], None, 0, False, None, None, e)
+        raise
+
+
+def _solved(res: NLPResult) -> bool:
+    """Solved, or ipopt's "acceptable level" with the KKT conditions met to 1e-6 anyway (its
+    tolerance here is 1e-10, which the largest multipliers, ~1e6, keep it from reaching)."""
+    if res.trajectory is None:
+        return False
+    if res.status is SolveStatus.SOLVED:
+        return True
+    k = res.kkt
+    return (
+        res.status is SolveStatus.SOLVED_INACCURATE
+        and res.max_violation <= FEAS_TOL
+        and max(k.stationarity, k.primal, k.dual, k.complementarity) <= KKT_TOL
+    )
+
+
+def _plan(sc: Scenario, previous: Trajectory | None, t0: float, tol: float) -> SqpReference:
+    _precheck(sc)
+    pl = sc.planner
+    chain = ("proxsuite",)
+    durations = np.full(pl.segments, initial_duration(sc) / pl.segments)
+    for attempt in range(pl.max_extensions + 1):
+        pqp, sol, report = plan_with_fov(
+            sc,
+            durations,
+            lambda q: _solve_checked(q, chain, REFERENCE_OPTIONS),
+            previous,
+            t_start=t0 if previous is not None else None,
+        )
+        if not sol.status.ok:
+            raise _failure(pqp, chain, sol)
+        traj = pqp.trajectory(sol.x)
+        nlp_result = None
+        if report.imposed:
+            nlp = build_coefficient_nlp(sc, durations, fov_targets=report.targets, thrust_samples=0)
+            nlp_result = solve_nlp(
+                nlp, "ipopt", x0=nlp.x_from_trajectory(traj), tol=tol, max_iter=500
+            )
+            if not _solved(nlp_result):
+                raise SolverError(
+                    f"ipopt did not solve the coefficient NLP: {nlp_result.native_status}"
+                )
+            traj = nlp_result.trajectory
+        if all(c.satisfied for c in check_thrust(traj, sc.vehicle)):
+            if t0:
+                traj = dataclasses.replace(traj, t0=float(t0))
+            targets = report.targets if report.imposed else None
+            return SqpReference(0, traj, attempt, report.imposed, targets, nlp_result, None)
+        durations = durations + pl.extension_s
+    raise InfeasibleError(
+        f"thrust bounds still violated after {pl.max_extensions} time extensions",
+        {"extensions": pl.max_extensions},
+    )
