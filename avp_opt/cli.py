@@ -1,7 +1,8 @@
 """The ``avp-opt`` command line.
 
 Exit codes: 0 success, 2 bad input (one line on stderr), 3 no trajectory can meet the request,
-4 solver failure, 5 code generation failure (:data:`avp_opt.errors.EXIT_CODES`).
+4 solver failure, 5 code generation failure (:data:`avp_opt.errors.EXIT_CODES`), 1 an
+experiment's executor failed (Dask missing or its scheduler unreachable).
 """
 
 from __future__ import annotations
@@ -150,7 +151,45 @@ def build_parser() -> argparse.ArgumentParser:
         help="also build it with make and run the example on the scenario",
     )
     p.set_defaults(func=_cmd_export)
+
+    from .experiments import EXPERIMENT_NAMES
+
+    p = sub.add_parser(
+        "experiment",
+        help="reproduce one of the paper's experiments (table, plot, comparison)",
+        description="Run a reproduction of the paper's experiments and write NAME.csv (the "
+        "table), NAME.md (our numbers beside the paper's, with trial counts and confidence "
+        "intervals) and NAME.png into --out. Results depend only on --seed, whatever the "
+        "executor.",
+    )
+    p.add_argument(
+        "name", choices=EXPERIMENT_NAMES, metavar="NAME", help=", ".join(EXPERIMENT_NAMES)
+    )
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--quick", action="store_true", help="a small grid and few trials (seconds)")
+    p.add_argument("--trials", type=_positive_int, help="trials per cell (default per experiment)")
+    p.add_argument("--seed", type=int, default=0, help="seed all randomness derives from")
+    p.add_argument(
+        "--workers", type=_positive_int, help="local processes (default: the CPUs available)"
+    )
+    p.add_argument(
+        "--scheduler",
+        help="run on a Dask cluster instead: its scheduler address, e.g. tcp://host:8786 "
+        "(needs pip install 'avp-opt[dask]')",
+    )
+    p.set_defaults(func=_cmd_experiment)
     return parser
+
+
+def _cmd_experiment(args: argparse.Namespace) -> int:
+    from .experiments import RunConfig, make_executor, run_experiment, write_outputs
+
+    executor = make_executor(scheduler=args.scheduler, workers=args.workers)
+    config = RunConfig(quick=args.quick, trials=args.trials, seed=args.seed, executor=executor)
+    out = run_experiment(args.name, config)
+    for kind, path in write_outputs(out, args.out).items():
+        print(f"wrote {kind:4s} {path}")
+    return 0
 
 
 def _positive_int(text: str) -> int:
