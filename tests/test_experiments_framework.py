@@ -53,6 +53,25 @@ def test_every_executor_gives_the_same_results_in_order():
         assert isinstance(ex, DaskExecutor) and ex.map(_draw, seeds) == want
 
 
+def test_a_seeded_experiment_gives_the_same_rows_on_a_dask_cluster():
+    """The rendered-camera localisation study (random poses and image noise per frame) run on a
+    Dask LocalCluster of two processes reproduces the in-process run row for row."""
+    from dask.distributed import Client, LocalCluster
+
+    from avp_opt.experiments import RunConfig, run_experiment
+
+    local = run_experiment("localization", RunConfig(quick=True, seed=5))
+    with (
+        LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+        ) as cluster,
+        Client(cluster) as client,
+    ):
+        config = RunConfig(quick=True, seed=5, executor=make_executor(client=client))
+        remote = run_experiment("localization", config)
+    assert len(local.rows) > 3 and remote.rows == local.rows
+
+
 def test_executor_errors_are_typed():
     with pytest.raises(ExecutorError, match="at least 1"):
         LocalExecutor(0)

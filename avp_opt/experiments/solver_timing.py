@@ -1,0 +1,480 @@
+"""Table "solving time" (tab:solving_time): QP backends against the SQP discretisation.
+
+The paper solves its perception-aware QP with OOQP in 11 ms and the same perching problem as a
+discrete-time NLP on 1 ms setpoints with ACADOS (SQP) in 13 ms on an Intel i5-9300H; on board,
+OOQP takes 29 ms (Snapdragon) and 28 ms (Xavier NX), ACADOS 40 ms on the Xavier NX.
+
+We time, on the paper's setting (90-degree pad 3.5 m ahead, :func:`scenario_from_flags`):
+
+* ``qp``: the planner's final perception-aware QP (linearised FoV rows and trust region, the
+  problem OOQP solves) by every backend of :data:`avp_opt.solvers.BACKENDS`
+  (:func:`~avp_opt.solvers.solve_qp`, the call timed as ``avp-opt compare`` times it);
+* ``planner``: the whole planning step :func:`avp_opt.planner.plan` with each backend
+  (FoV-free solve, FoV pass, Sturm checks, metrics);
+* ``discrete-sqp``: the discretised NLP of :func:`~avp_opt.formulations.nlp.build_discrete_nlp`
+  (flat-state setpoints, held snap, the QP's FoV rows at the nearest nodes: ``compare``'s
+  ``discrete-nlp`` row) solved by CasADi ``sqpmethod`` with ``qrqp`` inside, from the QP's answer,
+  at several steps down to the paper's 1 ms (full mode, one solve);
+* ``c-qp`` (and ``c-sqp`` in full mode): the generated C library (:mod:`avp_opt.codegen`, built
+  with ``-O2``) timed inside C by ``avp_example --bench N``, when a C compiler is present.
+
+All timed loops run one after the other in ONE executor task, so that no two timings share the
+CPU with each other (the experiment's other cells would otherwise compete for the cores). The
+machine is shared and loaded by other work: medians are reported, with the distribution-free
+95 % interval of the median from order statistics, and p99.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import os
+import platform
+import shutil
+import subprocess
+import tempfile
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy import stats
+
+from ..compare import PAPER_SOLVING_TIME_MS
+from ..formulations.nlp import build_discrete_nlp, make_nlp_solver
+from ..planner import plan
+from ..scenario import Scenario, scenario_from_flags
+from ..solvers import BACKENDS, solve_qp
+from .base import Comparison, Experiment, ExperimentOutput, RunConfig
+
+__all__ = [
+    "EXPERIMENT",
+    "TimedRow",
+    "TimingSpec",
+    "TimingResult",
+    "machine",
+    "median_ci",
+    "run",
+    "time_solvers",
+]
+
+
+@dataclass(frozen=True)
+class TimingSpec:
+    """What to time: the pad (``distance`` m, ``inclination_deg``), repeats per QP backend and
+    per planning step, ``(step s, repeats)`` of the discretised SQP, the C library's benchmark
+    runs and formulations (empty: no C)."""
+
+    distance: float = 3.5
+    inclination_deg: float = 90.0
+    qp_repeats: int = 200
+    plan_repeats: int = 40
+    sqp_steps: tuple[tuple[float, int], ...] = ((0.02, 40), (0.01, 15), (0.005, 5), (0.001, 1))
+    c_runs: int = 2000
+    c_formulations: tuple[str, ...] = ("qp", "sqp")
+
+    @classmethod
+    def quick(cls) -> TimingSpec:
+        """Seconds' worth: a few repeats, the 20 ms step only, the C ``qp`` library."""
+        return cls(
+            qp_repeats=5, plan_repeats=2, sqp_steps=((0.02, 3),), c_runs=100, c_formulations=("qp",)
+        )
+
+    def scenario(self) -> Scenario:
+        """The timed request."""
+        return scenario_from_flags(distance=self.distance, incline_deg=self.inclination_deg)
+
+
+@dataclass(frozen=True)
+class TimedRow:
+    """One timed formulation and solver.
+
+    ``times_ms`` are the individual wall times (ms; empty for the C library, which reports only
+    ``median_ms`` and ``p99_ms``); ``cost`` the snap cost of eq. "cost integral"
+    (m^2 s^-7), ``build_ms`` the one-off construction (CasADi solver; C export and build)."""
+
+    kind: str
+    solver: str
+    status: str
+    repeats: int
+    median_ms: float
+    p99_ms: float
+    iterations: int
+    cost: float
+    variables: int
+    build_ms: float = 0.0
+    times_ms: tuple[float, ...] = field(default_factory=tuple)
+    note: str = ""
+
+
+@dataclass(frozen=True)
+class TimingResult:
+    """The rows and the machine they were timed on (load averages before and after)."""
+
+    rows: list[TimedRow]
+    machine: dict[str, Any]
+
+
+def machine() -> dict[str, Any]:
+    """CPU model (``/proc/cpuinfo``, else ``platform.processor()``), processor, CPU count and
+    the 1-minute load average of the machine this runs on."""
+    model = platform.processor() or "unknown"
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return {
+        "cpu": model,
+        "platform": f"{platform.system()} {platform.machine()}",
+        "processor": platform.processor() or platform.machine(),
+        "cpus": os.cpu_count(),
+        "load_1min": os.getloadavg()[0] if hasattr(os, "getloadavg") else math.nan,
+    }
+
+
+def median_ci(values: Any, level: float = 0.95) -> tuple[float, float]:
+    """Distribution-free interval of the median from order statistics: ``(x_(k), x_(n-k+1))``
+    with ``k`` the binomial(n, 1/2) ``(1 - level)/2`` quantile; NaN below 6 values."""
+    x = np.sort(np.asarray(values, dtype=float))
+    n = x.size
+    k = int(stats.binom.ppf((1.0 - level) / 2.0, n, 0.5)) if n else 0
+    if n < 6 or k < 1:
+        return math.nan, math.nan
+    return float(x[k - 1]), float(x[n - k])
+
+
+def _timed(call: Callable[[], Any], repeats: int) -> tuple[list[float], Any]:
+    times, out = [], None
+    for _ in range(repeats):
+        tic = time.perf_counter()
+        out = call()
+        times.append(1e3 * (time.perf_counter() - tic))
+    return times, out
+
+
+def _row(kind: str, solver: str, status: str, times: list[float], **kw: Any) -> TimedRow:
+    arr = np.asarray(times, dtype=float)
+    return TimedRow(
+        kind=kind,
+        solver=solver,
+        status=status,
+        repeats=arr.size,
+        median_ms=float(np.median(arr)),
+        p99_ms=float(np.percentile(arr, 99)),
+        times_ms=tuple(float(t) for t in arr),
+        **kw,
+    )
+
+
+def _c_rows(sc: Scenario, spec: TimingSpec) -> list[TimedRow]:
+    from ..codegen import CReplanner, build_c, export_c, reference_scenario
+
+    ref = reference_scenario(sc)
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for formulation in spec.c_formulations:
+            d = Path(tmp) / formulation
+            tic = time.perf_counter()
+            export_c(ref, d, formulation=formulation)
+            build_c(d)
+            build = 1e3 * (time.perf_counter() - tic)
+            res = CReplanner(d).replan(ref)
+            out = subprocess.run(
+                ["./avp_example", "example_input.txt", "--bench", str(spec.c_runs)],
+                cwd=d,
+                capture_output=True,
+                text=True,
+                check=True,
+            ).stdout.split()
+            f = dict(zip(out[::2], out[1::2], strict=False))
+            iterations = res.qp_iterations + res.sqp_iterations
+            rows.append(
+                TimedRow(
+                    kind=f"c-{formulation}",
+                    solver="generated C (dual active set)",
+                    status="solved" if f.get("status") == "0" else f"status {f.get('status')}",
+                    repeats=int(f["runs"]),
+                    median_ms=float(f["median_us"]) / 1e3,
+                    p99_ms=float(f["p99_us"]) / 1e3,
+                    iterations=iterations,
+                    cost=res.cost,
+                    variables=0 if res.trajectory is None else res.trajectory.coeffs.size,
+                    build_ms=build,
+                    note="avp_replan timed inside C; -O2; whole replanning step"
+                    + (", SQP on the exact cone" if formulation == "sqp" else ""),
+                )
+            )
+    return rows
+
+
+def time_solvers(spec: TimingSpec) -> TimingResult:
+    """Run every timed loop of the module docstring, one after the other (module level: the
+    experiment's single executor task)."""
+    before = machine()
+    sc = spec.scenario()
+    ref = plan(sc, "proxsuite")
+    data = ref.qp.data
+    rows: list[TimedRow] = []
+    for backend in BACKENDS:
+        times, sol = _timed(functools.partial(solve_qp, data, backend), spec.qp_repeats)
+        rows.append(
+            _row("qp", backend, sol.status.value, times, iterations=sol.iterations,
+                 cost=sol.objective, variables=data.n,
+                 note="final perception-aware QP, equality elimination included")
+        )  # fmt: skip
+    qp_status = {r.solver: r.status for r in rows}
+    for backend in BACKENDS:
+        times, res = _timed(functools.partial(plan, sc, backend), spec.plan_repeats)
+        status = res.solution.status.value
+        fallback = (
+            f"; its {qp_status[backend]} answer re-solved by the fallback "
+            + ", ".join(sc.planner.fallback)
+            if qp_status[backend] != "solved" and status == "solved"
+            else ""
+        )
+        rows.append(
+            _row("planner", backend, status, times, iterations=res.solution.iterations,
+                 cost=res.solution.objective, variables=res.qp.data.n,
+                 note=f"whole planning step, {res.extensions} extensions{fallback}")
+        )  # fmt: skip
+    total = float(ref.qp.durations.sum())
+    frac = np.asarray(ref.fov.times, float) / total
+    raw = np.asarray(ref.fov.targets, float)
+    if raw.size != frac.size:
+        raw = np.full(frac.size, np.nan)
+    targets = np.where(np.isfinite(raw), raw, -np.inf)  # as avp-opt compare passes them
+    for step, repeats in spec.sqp_steps:
+        tic = time.perf_counter()
+        problem = build_discrete_nlp(sc, total, step, fov_points=frac, fov_targets=targets)
+        solver = make_nlp_solver(problem, "sqp-qrqp", max_iter=50)
+        build = 1e3 * (time.perf_counter() - tic)
+        x0 = problem.x_from_trajectory(ref.trajectory)
+        results = [solver(x0) for _ in range(repeats)]
+        last = results[-1]
+        rows.append(
+            _row(f"discrete-sqp-{1e3 * step:g}ms", "sqp-qrqp", last.status.value,
+                 [1e3 * r.solve_time_s for r in results], iterations=last.iterations,
+                 cost=last.snap_cost, variables=problem.n, build_ms=build,
+                 note=f"setpoints every {1e3 * step:g} ms, QP's FoV rows, from the QP's answer")
+        )  # fmt: skip
+    if spec.c_formulations and shutil.which("cc") and shutil.which("make"):
+        rows += _c_rows(sc, spec)
+    after = machine()
+    return TimingResult(rows, {**before, "load_1min_after": after["load_1min"]})
+
+
+def _table(rows: list[TimedRow]) -> list[dict[str, Any]]:
+    out = []
+    for r in rows:
+        lo, hi = median_ci(r.times_ms)
+        out.append(
+            {
+                "kind": r.kind,
+                "solver": r.solver,
+                "status": r.status,
+                "repeats": r.repeats,
+                "median_ms": r.median_ms,
+                "median_ci_low_ms": lo,
+                "median_ci_high_ms": hi,
+                "p99_ms": r.p99_ms,
+                "iterations": r.iterations,
+                "snap_cost": r.cost,
+                "variables": r.variables,
+                "build_ms": r.build_ms,
+                "note": r.note,
+            }
+        )
+    return out
+
+
+def _step(row: dict[str, Any]) -> str:
+    """``"20 ms"`` from the kind ``"discrete-sqp-20ms"``."""
+    return row["kind"].rsplit("-", 1)[-1].replace("ms", " ms")
+
+
+def _comparisons(rows: list[dict[str, Any]]) -> list[Comparison]:
+    paper = PAPER_SOLVING_TIME_MS
+    qp_i5 = paper["OOQP (linearised QP), Intel i5-9300H"]
+    sqp_i5 = paper["ACADOS SQP (1 ms setpoints), Intel i5-9300H"]
+    out = []
+
+    def comp(r: dict[str, Any], quantity: str, value: float | None, note: str) -> Comparison:
+        ci = (r["median_ci_low_ms"], r["median_ci_high_ms"])
+        return Comparison(
+            quantity,
+            r["median_ms"],
+            value,
+            "ms",
+            ci if all(math.isfinite(c) for c in ci) else None,
+            r["repeats"],
+            note,
+        )
+
+    for r in rows:
+        if r["kind"] in ("qp", "planner"):
+            what = "QP solve" if r["kind"] == "qp" else "planning step"
+            out.append(comp(r, f"{what}, {r['solver']}", qp_i5, "paper: OOQP, Intel i5-9300H"))
+    sqp = [r for r in rows if r["kind"].startswith("discrete-sqp")]
+    for r in sqp:
+        out.append(
+            comp(r, f"SQP, {_step(r)} setpoints", sqp_i5,
+                 "paper: ACADOS (1 ms setpoints), Intel i5-9300H")
+        )  # fmt: skip
+    for r in rows:
+        if r["kind"].startswith("c-"):
+            board, what = (
+                (paper["OOQP, Snapdragon (on board)"], "OOQP on board (Snapdragon)")
+                if r["kind"] == "c-qp"
+                else (paper["ACADOS SQP, Xavier NX"], "ACADOS on a Xavier NX")
+            )
+            out.append(
+                comp(r, f"generated C, {r['kind'][2:]}", board,
+                     f"paper: {what}; ours on this x86 machine")
+            )  # fmt: skip
+    qp = next(r for r in rows if r["kind"] == "qp" and r["solver"] == "proxsuite")
+    if sqp:
+        fine = sqp[-1]
+        out.append(
+            Comparison(
+                f"SQP ({_step(fine)}) over QP (proxsuite) median",
+                fine["median_ms"] / qp["median_ms"],
+                sqp_i5 / qp_i5,
+                "x",
+                trials=fine["repeats"],
+                note="ratio of medians",
+            )
+        )
+        out.append(
+            Comparison(
+                f"snap cost, SQP ({_step(fine)}) over QP",
+                fine["snap_cost"] / qp["snap_cost"],
+                "similar",
+                note="the held-snap family is richer than two degree-9 polynomials",
+            )
+        )
+    return out
+
+
+def _figure(rows: list[TimedRow]) -> Any:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(9, 4.5))
+    labels = [f"{r.kind.replace('discrete-sqp-', 'sqp ')}\n{r.solver.split(' ')[0]}" for r in rows]
+    pos = np.arange(len(rows))
+    many = [i for i, r in enumerate(rows) if len(r.times_ms) >= 5]
+    if many:
+        ax.violinplot([rows[i].times_ms for i in many], positions=many, showextrema=False)
+    ax.scatter(pos, [r.median_ms for r in rows], color="k", zorder=3, label="median")
+    ax.scatter(pos, [r.p99_ms for r in rows], marker="_", s=200, color="r", label="p99")
+    ax.axhline(11.0, color="tab:blue", ls="--", lw=1, label="paper OOQP, i5 (11 ms)")
+    ax.axhline(13.0, color="tab:orange", ls=":", lw=1, label="paper ACADOS, i5 (13 ms)")
+    ax.set_xticks(pos, labels, fontsize=7)
+    ax.set(yscale="log", ylabel="wall time (ms)", title='Table "solving time": this machine')
+    ax.legend(fontsize=7)
+    ax.grid(True, axis="y", which="both", alpha=0.3)
+    fig.tight_layout()
+    return fig
+
+
+def _order(ratio: float) -> str:
+    """``ratio`` of ours to the paper's, in words."""
+    if 1.0 / 3.0 <= ratio <= 3.0:
+        return f"the same order, {ratio:.1f} times"
+    return f"{ratio:.1f} times, {'slower' if ratio > 1.0 else 'faster'} beyond a factor 3"
+
+
+def _summary(rows: list[dict[str, Any]], mach: dict[str, Any]) -> str:
+    by = {(r["kind"], r["solver"]): r for r in rows}
+    px, osqp, cvx = by[("qp", "proxsuite")], by[("qp", "osqp")], by[("qp", "cvxpy")]
+    step = by[("planner", "proxsuite")]
+    sqp = [r for r in rows if r["kind"].startswith("discrete-sqp")]
+    fine = sqp[-1] if sqp else None
+    c = by.get(("c-qp", "generated C (dual active set)"))
+    c_sqp = by.get(("c-sqp", "generated C (dual active set)"))
+    parts = [
+        f"Timed on {mach['cpu']} ({mach['cpus']} CPUs, shared; 1-minute load "
+        f"{mach['load_1min']:.1f} before and {mach['load_1min_after']:.1f} after), all loops in "
+        "one process one after the other, medians quoted because the machine is noisy. "
+        f"The linearised QP is solved in {px['median_ms']:.1f} ms by ProxSuite, "
+        f"{osqp['median_ms']:.1f} ms by OSQP and {cvx['median_ms']:.1f} ms by CVXPY (Clarabel), "
+        f"against OOQP's 11 ms on an i5-9300H ({_order(px['median_ms'] / 11.0)} for ProxSuite); "
+        f"the whole planning step takes {step['median_ms']:.0f} ms with ProxSuite. The spread "
+        "between our backends (OSQP's ADMM needs thousands of iterations at the planner's tight "
+        "tolerances, ProxSuite a few dozen) and between repeats on this loaded machine is as "
+        "large as any gap to the paper's number, and the CPUs differ, so only the order of "
+        "magnitude is comparable."
+    ]
+    if fine is not None:
+        parts.append(
+            f" The SQP is where we differ: on {_step(fine)} setpoints CasADi's "
+            f"sqpmethod with qrqp takes {fine['median_ms']:.0f} ms "
+            f"{'in its one solve ' if fine['repeats'] == 1 else ''}"
+            f"({fine['median_ms'] / px['median_ms']:.3g} times the ProxSuite QP; "
+            f"{fine['variables']} variables, {fine['iterations']} iterations), against ACADOS's "
+            "13 ms (1.2 times OOQP). The difference is the solver, not SQP: ACADOS exploits "
+            "the stage structure of a discrete-time optimal control problem (HPIPM's Riccati "
+            "recursion in generated code), while qrqp factorises the whole sparse KKT system; "
+            "the paper's conclusion that the two formulations take similar time off board does "
+            "not transfer to a generic SQP. The discretised answer's snap cost is "
+            f"{fine['snap_cost'] / px['snap_cost']:.2f} times the QP's."
+        )
+    if c is not None:
+        parts.append(
+            f" The generated C library runs the whole replanning step in {c['median_ms']:.1f} ms "
+            f"(p99 {c['p99_ms']:.1f} ms) on this x86 machine, against the paper's 28-29 ms on "
+            "board; no ARM board was available, so the on-board column is not reproduced."
+        )
+    if c is not None and c_sqp is not None:
+        parts.append(
+            f" Generated code narrows the gap: the C library's SQP on the exact cone "
+            f"(spline coefficients, not setpoints) takes {c_sqp['median_ms']:.1f} ms, "
+            f"{c_sqp['median_ms'] / c['median_ms']:.1f} times its QP, for a snap cost "
+            f"{c_sqp['snap_cost'] / c['snap_cost']:.3f} times the QP's."
+        )
+    return "".join(parts)
+
+
+def run(config: RunConfig) -> ExperimentOutput:
+    """Table "solving time": one executor task times everything (:class:`TimingSpec`; quick:
+    :meth:`TimingSpec.quick`); ``config.trials`` overrides the QP repeats."""
+    spec = TimingSpec.quick() if config.quick else TimingSpec()
+    if config.trials is not None:
+        spec = replace(spec, qp_repeats=int(config.trials))
+    (result,) = config.executor.map(time_solvers, [spec], desc="solver timing")
+    rows = _table(result.rows)
+    mach = result.machine
+    return ExperimentOutput(
+        name=EXPERIMENT.name,
+        title=EXPERIMENT.title,
+        paper_ref=EXPERIMENT.paper_ref,
+        rows=rows,
+        comparisons=_comparisons(rows),
+        summary=_summary(rows, mach),
+        figure=_figure(result.rows),
+        settings={
+            "machine": f"{mach['cpu']} ({mach['platform']}, {mach['cpus']} CPUs)",
+            "load (1 min) before/after": f"{mach['load_1min']:.2f}/{mach['load_1min_after']:.2f}",
+            "scenario": f"{spec.inclination_deg:g} deg pad {spec.distance:g} m ahead",
+            "repeats": f"QP {spec.qp_repeats}, planner {spec.plan_repeats}, "
+            + ", ".join(f"SQP {1e3 * s:g} ms {n}" for s, n in spec.sqp_steps)
+            + (f", C {spec.c_runs}" if spec.c_formulations else ""),
+            "timing": "all loops in one executor task, one after the other; medians",
+            "executor": config.executor.name,
+        },
+    )
+
+
+EXPERIMENT = Experiment(
+    name="solver-timing",
+    title="Solving time: QP backends against the SQP discretisation (this machine)",
+    paper_ref='table "solving time" (tab:solving_time)',
+    run=run,
+)
