@@ -22,7 +22,6 @@ from __future__ import annotations
 import argparse
 import functools
 import json
-import subprocess
 import sys
 import tempfile
 import time
@@ -32,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from avp_opt.codegen.binding import REFERENCE_OPTIONS, CReplanner, replan_request
-from avp_opt.codegen.export import build_c, export_c, write_input_file
+from avp_opt.codegen.export import bench_example, build_c, export_c, write_input_file
 from avp_opt.codegen.layout import reference_scenario
 from avp_opt.codegen.sqp_reference import python_sqp_replan
 from avp_opt.planner import plan
@@ -43,17 +42,10 @@ QUICK = {"c_runs": 20, "py_runs": 2, "nlp_runs": 1}
 
 
 def _c_bench(directory: Path, request: Path, runs: int) -> tuple[float, float]:
-    out = subprocess.run(
-        ["./avp_example", str(request), "--bench", str(runs)],
-        cwd=directory,
-        capture_output=True,
-        text=True,
-        check=True,
-    ).stdout.split()
-    fields = dict(zip(out[::2], out[1::2], strict=False))
-    if fields.get("status") != "0":
-        raise RuntimeError(f"the C replan did not succeed: {' '.join(out)}")
-    return float(fields["median_us"]) / 1e3, float(fields["p99_us"]) / 1e3
+    bench = bench_example(directory, request, runs)
+    if bench.status != 0:
+        raise RuntimeError(f"the C replan of {request.name} returned status {bench.status}")
+    return bench.median_ms, bench.p99_ms
 
 
 def _timed(call: Callable[[], object], runs: int) -> tuple[float, float]:

@@ -374,3 +374,15 @@ def test_export_refuses_unsupported_limits(tmp_path):
     with pytest.raises(CodegenError, match="body_rate_max"):
         export_c(sc, tmp_path)
     assert reference_scenario(sc).planner.fov_fallback == "drop-all"
+
+
+@needs_cc
+def test_bench_example_times_the_request_and_reports_failures_as_codegen_errors(lib, tmp_path):
+    from avp_opt.codegen.export import bench_example
+
+    bench = bench_example(lib.directory, "example_input.txt", 5)
+    assert bench.status == 0 and bench.runs == 5 and 0.0 < bench.median_ms <= bench.p99_ms
+    with pytest.raises(CodegenError, match="cannot open"):
+        bench_example(lib.directory, tmp_path / "missing.txt", 5)
+    with pytest.raises(CodegenError, match="cannot run"):
+        bench_example(tmp_path, "example_input.txt", 5)

@@ -37,7 +37,16 @@ from ..scenario import G, Scenario
 from .layout import INPUTS, ReplanLayout, layout_of, reference_scenario
 from .symbolic_qp import qp_data_function
 
-__all__ = ["ExportResult", "export_c", "build_c", "write_input_file", "SOLVERS", "FORMULATIONS"]
+__all__ = [
+    "ExampleBench",
+    "ExportResult",
+    "bench_example",
+    "build_c",
+    "export_c",
+    "write_input_file",
+    "SOLVERS",
+    "FORMULATIONS",
+]
 
 SOLVERS = ("dual-active-set",)
 """QP solvers of the C library (see the module docstring for CasADi's qrqp and ipqp)."""
@@ -356,3 +365,49 @@ def build_c(directory: str | Path, cc: str | None = None) -> Path:
     if proc.returncode != 0:
         raise CodegenError(f"building {directory} failed:\n{proc.stderr.strip()[-2000:]}")
     return directory / "libavp_replan.so"
+
+
+@dataclass(frozen=True)
+class ExampleBench:
+    """``avp_example INPUT --bench N``: ``avp_replan`` timed inside C (clock_gettime per call, no
+    Python in the loop). Status of the request (``avp_replan.h``), calls, median and p99 in ms."""
+
+    status: int
+    runs: int
+    median_ms: float
+    p99_ms: float
+
+
+def bench_example(directory: str | Path, request: str | Path, runs: int) -> ExampleBench:
+    """Time the built export in ``directory`` on the request file ``request`` (relative to it,
+    or absolute) over ``runs`` calls.
+
+    Raises
+    ------
+    CodegenError
+        The example program is missing, fails, or prints something else than its bench line.
+    """
+    directory = Path(directory)
+    try:
+        proc = subprocess.run(
+            ["./avp_example", str(request), "--bench", str(int(runs))],
+            cwd=directory,
+            capture_output=True,
+            text=True,
+        )
+    except OSError as e:
+        raise CodegenError(f"cannot run {directory / 'avp_example'}: {e}") from e
+    out = proc.stdout.split()
+    fields = dict(zip(out[::2], out[1::2], strict=False))
+    try:
+        return ExampleBench(
+            status=int(fields["status"]),
+            runs=int(fields["runs"]),
+            median_ms=float(fields["median_us"]) / 1e3,
+            p99_ms=float(fields["p99_us"]) / 1e3,
+        )
+    except (KeyError, ValueError) as e:
+        raise CodegenError(
+            f"avp_example --bench failed (exit {proc.returncode}): "
+            f"{(proc.stderr or proc.stdout).strip()[-300:]}"
+        ) from e

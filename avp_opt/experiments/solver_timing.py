@@ -31,7 +31,6 @@ import math
 import os
 import platform
 import shutil
-import subprocess
 import tempfile
 import time
 from collections.abc import Callable
@@ -173,6 +172,7 @@ def _row(kind: str, solver: str, status: str, times: list[float], **kw: Any) -> 
 
 def _c_rows(sc: Scenario, spec: TimingSpec) -> list[TimedRow]:
     from ..codegen import CReplanner, build_c, export_c, reference_scenario
+    from ..codegen.export import bench_example
 
     ref = reference_scenario(sc)
     rows = []
@@ -184,23 +184,16 @@ def _c_rows(sc: Scenario, spec: TimingSpec) -> list[TimedRow]:
             build_c(d)
             build = 1e3 * (time.perf_counter() - tic)
             res = CReplanner(d).replan(ref)
-            out = subprocess.run(
-                ["./avp_example", "example_input.txt", "--bench", str(spec.c_runs)],
-                cwd=d,
-                capture_output=True,
-                text=True,
-                check=True,
-            ).stdout.split()
-            f = dict(zip(out[::2], out[1::2], strict=False))
+            bench = bench_example(d, "example_input.txt", spec.c_runs)
             iterations = res.qp_iterations + res.sqp_iterations
             rows.append(
                 TimedRow(
                     kind=f"c-{formulation}",
                     solver="generated C (dual active set)",
-                    status="solved" if f.get("status") == "0" else f"status {f.get('status')}",
-                    repeats=int(f["runs"]),
-                    median_ms=float(f["median_us"]) / 1e3,
-                    p99_ms=float(f["p99_us"]) / 1e3,
+                    status="solved" if bench.status == 0 else f"status {bench.status}",
+                    repeats=bench.runs,
+                    median_ms=bench.median_ms,
+                    p99_ms=bench.p99_ms,
                     iterations=iterations,
                     cost=res.cost,
                     variables=0 if res.trajectory is None else res.trajectory.coeffs.size,
