@@ -156,9 +156,9 @@ def run(config: RunConfig) -> ExperimentOutput:
     rows = config.executor.map(run_task, tasks, desc="anticipation")
     by = _cells(rows)
     return ExperimentOutput(
-        name="anticipation",
-        title='Anticipation error at the trajectory switch (table "anti error")',
-        paper_ref='table "anti error" (tab:anti_error), eq. "anti"',
+        name=EXPERIMENT.name,
+        title=EXPERIMENT.title,
+        paper_ref=EXPERIMENT.paper_ref,
         rows=rows,
         comparisons=_comparisons(by),
         summary=_summary(by, trials),
@@ -179,6 +179,6 @@ def run(config: RunConfig) -> ExperimentOutput:
 EXPERIMENT = Experiment(
     name="anticipation",
     title='Anticipation error at the trajectory switch (table "anti error")',
-    paper_ref='table "anti error" (tab:anti_error)',
+    paper_ref='table "anti error" (tab:anti_error), eq. "anti"',
     run=run,
 )

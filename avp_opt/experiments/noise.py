@@ -194,9 +194,9 @@ def run(config: RunConfig) -> ExperimentOutput:
     rows = config.executor.map(run_task, tasks, desc="noise")
     by = _cells(rows)
     return ExperimentOutput(
-        name="noise",
-        title='Tracking RMSE against the state-estimate noise (figure "Sensor noise")',
-        paper_ref='figure "Sensor noise" (fig:Sensor_noise)',
+        name=EXPERIMENT.name,
+        title=EXPERIMENT.title,
+        paper_ref=EXPERIMENT.paper_ref,
         rows=rows,
         comparisons=_comparisons(by),
         summary=_summary(by, trials),

@@ -245,9 +245,9 @@ def run(config: RunConfig) -> ExperimentOutput:
     rows = config.executor.map(run_task, tasks, desc="oneshot-vs-avp")
     by = _cells(rows)
     return ExperimentOutput(
-        name="oneshot-vs-avp",
-        title='Interception error and success, one-shot vs AVP (table "sim center error")',
-        paper_ref='table "sim center error" (tab:sim_center_error); table "avp oneshot"',
+        name=EXPERIMENT.name,
+        title=EXPERIMENT.title,
+        paper_ref=EXPERIMENT.paper_ref,
         rows=rows,
         comparisons=_comparisons(by),
         summary=_summary(by, trials),
@@ -268,6 +268,6 @@ def run(config: RunConfig) -> ExperimentOutput:
 EXPERIMENT = Experiment(
     name="oneshot-vs-avp",
     title='Interception error and success, one-shot vs AVP (table "sim center error")',
-    paper_ref='table "sim center error" (tab:sim_center_error)',
+    paper_ref='table "sim center error" (tab:sim_center_error); table "avp oneshot"',
     run=run,
 )
