@@ -36,6 +36,7 @@ __all__ = [
     "PythonResult",
     "python_replan",
     "replan_request",
+    "status_of",
 ]
 
 STATUS_OF_ERROR: dict[type[AvpError] | None, int] = {
@@ -250,8 +251,17 @@ def python_replan(
             reference_scenario(scenario), options=REFERENCE_OPTIONS, previous=previous, t0=t0
         )
     except AvpError as e:
-        for kind in (ScenarioError, InfeasibleError, SolverError):
-            if isinstance(e, kind):
-                return PythonResult(STATUS_OF_ERROR[kind], None, e)
-        raise
+        code = status_of(e)
+        if code is None:
+            raise
+        return PythonResult(code, None, e)
     return PythonResult(0, result, None)
+
+
+def status_of(error: AvpError) -> int | None:
+    """The C status code of a Python error (:data:`STATUS_OF_ERROR`; a subclass maps like its
+    base), ``None`` for an error the C library has no code for."""
+    for kind in (ScenarioError, InfeasibleError, SolverError):
+        if isinstance(error, kind):
+            return STATUS_OF_ERROR[kind]
+    return None

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import AvpError, InfeasibleError, ScenarioError, SolverError
+from ..errors import AvpError, InfeasibleError, SolverError
 from ..formulations.nlp import FEAS_TOL, NLPResult, build_coefficient_nlp, solve_nlp
 from ..fov_planning import plan_with_fov
 from ..planner import _failure, _precheck, _solve_checked, initial_duration
@@ -33,7 +33,7 @@ from ..scenario import Scenario
 from ..solvers import SolveStatus
 from ..thrust_bounds import check_thrust
 from ..trajectory import Trajectory
-from .binding import REFERENCE_OPTIONS, STATUS_OF_ERROR
+from .binding import REFERENCE_OPTIONS, status_of
 from .layout import reference_scenario
 
 __all__ = ["KKT_TOL", "SqpReference", "python_sqp_replan"]
@@ -70,10 +70,10 @@ def python_sqp_replan(
     try:
         return _plan(sc, previous, t0, tol)
     except AvpError as e:
-        for kind in (ScenarioError, InfeasibleError, SolverError):
-            if isinstance(e, kind):
-                return SqpReference(STATUS_OF_ERROR[kind], None, 0, False, None, None, e)
-        raise
+        code = status_of(e)
+        if code is None:
+            raise
+        return SqpReference(code, None, 0, False, None, None, e)
 
 
 def _solved(res: NLPResult) -> bool:
