@@ -20,6 +20,9 @@ void avp_i_set_params(avp_workspace *ws, const avp_replan_input *in, double T,
                       const double *prev_d, const double *prev_c, double offset);
 /* Normalised coefficients z (segment length D) to the seconds basis. */
 void avp_i_to_seconds(const double *z, double D, double *coeffs);
+/* The first FoV linearisation point into ws->lin_d, ws->lin_c: the previous plan (returns its
+ * offset, s), or for a first plan the FoV-free plan in ws->base (returns 0). */
+double avp_i_first_linearisation(avp_workspace *ws, const avp_replan_input *in, double T);
 /* 1/2 z'Hz with the H now in ws. */
 double avp_i_cost(const avp_workspace *ws, const double *z);
 

@@ -216,20 +216,25 @@ static int validate(const avp_replan_input *in, avp_replan_output *out) {
     return AVP_OK;
 }
 
+double avp_i_first_linearisation(avp_workspace *ws, const avp_replan_input *in, double T) {
+    double D = T / AVP_SEGMENTS;
+    int i;
+    if (in->has_previous) {
+        memcpy(ws->lin_d, in->previous_durations, sizeof(ws->lin_d));
+        memcpy(ws->lin_c, in->previous_coeffs, sizeof(ws->lin_c));
+        return in->previous_offset;
+    }
+    for (i = 0; i < AVP_SEGMENTS; ++i) ws->lin_d[i] = D;
+    avp_i_to_seconds(ws->base, D, ws->lin_c);
+    return 0.0;
+}
+
 /* Formulation qp: AVP_FOV_PASSES passes around the previous plan, then around the last pass;
  * an unsolved pass keeps the last solved plan (drop-all). ws->base: FoV-free plan in, kept out. */
 static void fov_passes(avp_workspace *ws, const avp_replan_input *in, double T, avp_fov_result *r) {
-    double D = T / AVP_SEGMENTS, offset = 0.0;
+    double D = T / AVP_SEGMENTS, offset = avp_i_first_linearisation(ws, in, T);
     double *prev_d = ws->lin_d, *prev_c = ws->lin_c;
     int pass, i;
-    if (in->has_previous) {
-        memcpy(prev_d, in->previous_durations, sizeof(ws->lin_d));
-        memcpy(prev_c, in->previous_coeffs, sizeof(ws->lin_c));
-        offset = in->previous_offset;
-    } else {
-        for (i = 0; i < AVP_SEGMENTS; ++i) prev_d[i] = D;
-        avp_i_to_seconds(ws->base, D, prev_c);
-    }
     for (pass = 0; pass < AVP_FOV_PASSES; ++pass) {
         int pit = 0, st;
         avp_i_set_params(ws, in, T, prev_d, prev_c, offset);

@@ -339,17 +339,10 @@ static int try_point(avp_workspace *ws, const avp_replan_input *in, double T, do
 
 void avp_i_fov_sqp(avp_workspace *ws, const avp_replan_input *in, double T, avp_fov_result *res) {
     const int n = AVP_COEFFS;
-    double D = T / AVP_SEGMENTS, offset = 0.0, rho = 0.0, cost, viol;
+    double rho = 0.0, cost, viol, offset;
     int i, k, st, it = 0, iter, escapes = 0, level = 0;
     /* 0. the first linearisation: around the previous plan, with the policy's targets */
-    if (in->has_previous) {
-        memcpy(ws->lin_d, in->previous_durations, sizeof(ws->lin_d));
-        memcpy(ws->lin_c, in->previous_coeffs, sizeof(ws->lin_c));
-        offset = in->previous_offset;
-    } else {
-        for (i = 0; i < AVP_SEGMENTS; ++i) ws->lin_d[i] = D;
-        avp_i_to_seconds(ws->base, D, ws->lin_c);
-    }
+    offset = avp_i_first_linearisation(ws, in, T);
     avp_i_set_params(ws, in, T, ws->lin_d, ws->lin_c, offset);
     if (avp_i_qp_data(ws, 1.0, 0.0)) { res->failed = 1; return; }
     memcpy(ws->fixed_targets, ws->target, sizeof(ws->fixed_targets));
