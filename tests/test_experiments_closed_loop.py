@@ -17,6 +17,7 @@ from avp_opt.cli import main
 from avp_opt.experiments import LocalExecutor, RunConfig, get_experiment, write_outputs
 from avp_opt.experiments.closed_loop import (
     EpisodeTask,
+    episode_row,
     episode_settings,
     rms_ci,
     run_task,
@@ -56,7 +57,14 @@ def test_anticipation_rmse_recomputed_from_the_episode_log(anticipation_quick):
     (row,) = anticipation_quick.rows
     task = EpisodeTask(row["distance_m"], "avp", row["detection"], row["seed"])
     assert row["seed"] == task_seeds(3, 1)[0] and row["switches"] > 10
-    res = run_episode(scenario_for(task), episode_settings(task), seed=task.seed)
+    scenario = scenario_for(task)
+    res = run_episode(scenario, episode_settings(task), seed=task.seed)
+    mine = episode_row(task, scenario, res)
+    # the experiment flew this episode: equal up to the solvers' round-off, which depends on
+    # memory alignment (ProxSuite and BLAS sums), so a rerun may differ in the 9th digit
+    assert mine["switches"] == row["switches"] and mine["exit_status"] == row["exit_status"]
+    for key in [f"{p}_{a}_m" for p in ("anti", "noanti") for a in "xyz"]:
+        assert mine[key] == pytest.approx(row[key], rel=1e-6), key
     lg = res.log
     t, x, x_est = np.asarray(lg.t), np.asarray(lg.x), np.asarray(lg.x_est)
     lat = episode_settings(task).latency_floor_s
@@ -70,12 +78,12 @@ def test_anticipation_rmse_recomputed_from_the_episode_log(anticipation_quick):
         x0 = x_est[k_rp] + plan.evaluate(t_ex)[:3] - plan.evaluate(t_rp)[:3]
         anti.append(x0 - x[k_ex])
         noanti.append(x_est[k_rp] - x[k_ex])
-    assert len(anti) == row["switches"]
+    assert len(anti) == mine["switches"]
     want = np.sqrt(np.mean(np.square(anti), axis=0))
     want_no = np.sqrt(np.mean(np.square(noanti), axis=0))
     for i, a in enumerate("xyz"):
-        assert row[f"anti_{a}_m"] == pytest.approx(want[i], rel=1e-9)
-        assert row[f"noanti_{a}_m"] == pytest.approx(want_no[i], rel=1e-9)
+        assert mine[f"anti_{a}_m"] == pytest.approx(want[i], rel=1e-9)
+        assert mine[f"noanti_{a}_m"] == pytest.approx(want_no[i], rel=1e-9)
     # anticipating beats planning from the 33-ms-old estimate along the flight direction
     assert row["anti_x_m"] < row["noanti_x_m"]
 

@@ -30,6 +30,7 @@ __all__ = [
     "AXES",
     "EpisodeTask",
     "ci_or_none",
+    "episode_row",
     "episode_settings",
     "first_detection_error",
     "no_anticipation_errors",
@@ -105,9 +106,11 @@ def first_detection_error(result: EpisodeResult, scenario: Scenario) -> dict[str
     return {f"first_det_{k}_m": float(e @ axes[k]) for k in _PAD_AXES}
 
 
-def _row(
-    task: EpisodeTask, scenario: Scenario, result: EpisodeResult | None, error: str
+def episode_row(
+    task: EpisodeTask, scenario: Scenario, result: EpisodeResult | None, error: str = ""
 ) -> dict[str, Any]:
+    """The row of :func:`run_task` for the episode ``result`` of ``task`` flown on ``scenario``,
+    or, when ``result`` is None, the failure row that reports ``error``."""
     row: dict[str, Any] = {
         "distance_m": task.distance,
         "mode": task.mode,
@@ -159,8 +162,8 @@ def run_task(task: EpisodeTask) -> dict[str, Any]:
     try:
         result = run_episode(scenario, episode_settings(task), seed=task.seed)
     except AvpError as e:
-        return _row(task, scenario, None, f"{type(e).__name__}: {e}")
-    return _row(task, scenario, result, "")
+        return episode_row(task, scenario, None, f"{type(e).__name__}: {e}")
+    return episode_row(task, scenario, result)
 
 
 def rms_ci(values: Iterable[float], level: float = 0.95) -> tuple[float, float, float]:
