@@ -2,12 +2,14 @@
 
 >>> from avp_opt.solvers import solve_qp, available_backends
 >>> sorted(available_backends())  # doctest: +SKIP
-['cvxpy', 'osqp', 'proxsuite']
+['cvxpy', 'daqp', 'osqp', 'piqp', 'proxsuite']
 
 A backend is imported only when first used; an unknown name or a missing package raises
-:class:`~avp_opt.errors.SolverNotFound` saying what to install. OSQP and ProxSuite receive the
-equality-eliminated, whitened problem (:mod:`avp_opt.formulations.reduce`); CVXPY, the reference,
-receives the full problem.
+:class:`~avp_opt.errors.SolverNotFound` saying what to install. OSQP, ProxSuite and PIQP receive
+the equality-eliminated, whitened problem (:mod:`avp_opt.formulations.reduce`); DAQP (dual active
+set) receives the full problem, its equality rows flagged as such (it eliminates them itself and
+is then about ten times faster than through the reduction, equally accurate); CVXPY, the
+reference, receives the full problem.
 
 On a primal infeasible problem :attr:`Solution.certificate` carries the backend's Farkas
 certificate, mapped to the rows of the full problem
@@ -53,7 +55,9 @@ class Backend:
     description: str
     accurate: SolverOptions
     """Options the planner uses by default: tighter than the backend's own defaults (OSQP's
-    1e-3 leaves ~1e-3 relative error in the coefficients), so that backends agree to 1e-4."""
+    1e-3 leaves ~1e-3 relative error in the coefficients), so that backends agree to 1e-4
+    (DAQP, PIQP and ProxSuite to 1e-6 on the perching QPs; PIQP needs 1e-11 for that, at 1e-9
+    it stops up to 5e-5 away on some FoV QPs)."""
 
 
 BACKENDS: dict[str, Backend] = {
@@ -74,6 +78,22 @@ BACKENDS: dict[str, Backend] = {
             True,
             "ProxQP, dense proximal augmented Lagrangian",
             SolverOptions(eps_abs=1e-9, max_iter=100, max_inner_iter=300, check_duality_gap=True),
+        ),
+        Backend(
+            "daqp",
+            "daqp_backend",
+            "daqp",
+            False,
+            "DAQP, dense dual active set",
+            SolverOptions(eps_abs=1e-9, max_iter=1000),
+        ),
+        Backend(
+            "piqp",
+            "piqp_backend",
+            "piqp",
+            True,
+            "PIQP, dense proximal interior point",
+            SolverOptions(eps_abs=1e-11, eps_rel=1e-11, max_iter=250),
         ),
         Backend(
             "cvxpy",

@@ -10,12 +10,14 @@ import pytest
 from avp_opt.planner import PlanResult, plan
 from avp_opt.scenario import PlannerSettings, Scenario, scenario_from_flags
 
-BACKENDS = ("osqp", "proxsuite", "cvxpy")
+BACKENDS = ("osqp", "proxsuite", "daqp", "piqp", "cvxpy")
 
 # Per-backend tolerances of the checks in tests (with the planner's accurate options).
 TOL = {
     "osqp": {"equality": 1e-7, "window": 1e-6},
     "proxsuite": {"equality": 1e-7, "window": 1e-6},
+    "daqp": {"equality": 1e-7, "window": 1e-6},
+    "piqp": {"equality": 1e-7, "window": 1e-6},
     "cvxpy": {"equality": 1e-7, "window": 1e-6},
 }
 

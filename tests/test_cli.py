@@ -37,7 +37,7 @@ def test_plan_from_flags_writes_json_and_png(
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20_000
 
 
-@pytest.mark.parametrize("solver", ["proxsuite", "cvxpy"])
+@pytest.mark.parametrize("solver", ["proxsuite", "daqp", "piqp", "cvxpy"])
 def test_plan_from_example_file_with_other_solvers(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], solver: str
 ) -> None:

@@ -214,7 +214,7 @@ def test_perching_conflict_with_every_base_group_hard() -> None:
     )
 
 
-@pytest.mark.parametrize("backend", ["osqp", "proxsuite"])
+@pytest.mark.parametrize("backend", ["osqp", "proxsuite", "daqp", "piqp"])
 @pytest.mark.parametrize("case", sorted(CASES))
 def test_perching_backends_on_the_infeasible_qp(backend: str, case: str) -> None:
     """At the planner's options and, for OSQP, at its own defaults (where it once answered
@@ -226,7 +226,7 @@ def test_perching_backends_on_the_infeasible_qp(backend: str, case: str) -> None
     for options in (None, SolverOptions()) if backend == "osqp" else (None,):
         sol = solve_qp(qp, backend, options)
         assert not sol.status.ok, sol.native_status
-        if backend == "proxsuite":
+        if backend in ("proxsuite", "daqp"):  # no certificate to give
             assert sol.certificate is None
             continue
         assert sol.status is SolveStatus.PRIMAL_INFEASIBLE

@@ -85,7 +85,7 @@ def test_fov_times_exclude_both_ends() -> None:
     assert np.allclose(np.diff(t), 0.2)
 
 
-@pytest.mark.parametrize("backend", ["osqp", "proxsuite"])
+@pytest.mark.parametrize("backend", ["osqp", "proxsuite", "daqp", "piqp"])
 def test_fov_rows_hold_and_linearisation_error_is_small(backend: str) -> None:
     s = scenario_from_flags(distance=3.5, incline_deg=90.0)
     T = initial_duration(s)

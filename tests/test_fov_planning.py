@@ -21,7 +21,7 @@ from avp_opt.scenario import PlannerSettings, Scenario, Start, scenario_from_fla
 from conftest import planned
 
 
-@pytest.mark.parametrize("backend", ["osqp", "proxsuite"])
+@pytest.mark.parametrize("backend", ["osqp", "proxsuite", "daqp", "piqp"])
 @pytest.mark.parametrize("case", ["wall_3.5m", "wall_7.5m"])
 def test_fov_plan_sees_the_tag_longer(case: str, backend: str) -> None:
     with_fov, without = planned(case, backend, True), planned(case, backend, False)
@@ -38,7 +38,7 @@ def _incompatible(fallback: str) -> Scenario:
     )
 
 
-@pytest.mark.parametrize("backend", ["osqp", "proxsuite"])
+@pytest.mark.parametrize("backend", ["osqp", "proxsuite", "daqp", "piqp"])
 def test_incompatible_fov_is_reported_and_dropped(backend: str) -> None:
     s = _incompatible("drop-all")
     r = plan(s, backend)

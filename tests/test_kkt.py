@@ -111,8 +111,8 @@ def test_backend_certificate_in_full_rows(backend: str) -> None:
     for options in (None, SolverOptions()):
         sol = solve_qp(qp, backend, options)
         assert not sol.status.ok
-        if backend == "proxsuite":
-            # ProxQP has no certificate to give (and stops at its iteration limit here).
+        if backend in ("proxsuite", "daqp"):
+            # ProxQP and DAQP have no certificate to give (ProxQP stops at its iteration limit).
             assert sol.certificate is None
             continue
         assert sol.status is SolveStatus.PRIMAL_INFEASIBLE, sol.native_status
@@ -199,7 +199,7 @@ def test_a_row_fixed_by_the_equalities() -> None:
         red = eliminate_equalities(qp)
         assert list(red.fixed_rows) == [qp.m - 1]
         assert red.reduced.A.toarray()[-1].tolist() == [0.0] * red.reduced.n
-        for backend in ("osqp", "proxsuite"):
+        for backend in ("osqp", "proxsuite", "daqp", "piqp"):
             sol = solve_qp(qp, backend, SolverOptions())
             if feasible:
                 assert sol.status.ok, (backend, sol.native_status)

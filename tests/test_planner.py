@@ -17,13 +17,18 @@ from avp_opt.solvers import SolverOptions, solve_qp
 
 from conftest import BACKENDS, TOL, case_scenario, planned
 
-# CVXPY is the reference of the FoV-free QP; the FoV QPs are checked with OSQP and ProxSuite.
+# CVXPY is the reference of the FoV-free QP; the FoV QPs are checked with OSQP, ProxSuite, DAQP
+# and PIQP.
 VARIANTS = [
     ("osqp", False),
     ("proxsuite", False),
+    ("daqp", False),
+    ("piqp", False),
     ("cvxpy", False),
     ("osqp", True),
     ("proxsuite", True),
+    ("daqp", True),
+    ("piqp", True),
 ]
 
 
@@ -106,7 +111,7 @@ def test_thrust_limits_hold_on_a_dense_grid(case: str, backend: str, fov: bool) 
 
 def test_backends_agree(case: str) -> None:
     ref = planned(case, "cvxpy")
-    for backend in ("osqp", "proxsuite"):
+    for backend in ("osqp", "proxsuite", "daqp", "piqp"):
         r = planned(case, backend)
         assert np.array_equal(r.qp.durations, ref.qp.durations)
         rel = np.linalg.norm(r.solution.x - ref.solution.x) / np.linalg.norm(ref.solution.x)
@@ -254,7 +259,7 @@ def test_dynamic_limits_join_the_time_extension_loop() -> None:
         assert np.max(np.abs(rate2["thrust_rate"])) < 0.8 * peak
 
 
-@pytest.mark.parametrize("backend", ["osqp", "proxsuite", "cvxpy"])
+@pytest.mark.parametrize("backend", ["osqp", "proxsuite", "daqp", "piqp", "cvxpy"])
 def test_infeasible_qp_names_the_conflicting_groups(backend: str) -> None:
     # one segment of degree 7: the equalities leave x and z no freedom, and the attitude window
     # cannot hold together with the start and touchdown rows
@@ -265,7 +270,7 @@ def test_infeasible_qp_names_the_conflicting_groups(backend: str) -> None:
         plan(s, backend)
     assert set(e.value.details["groups"]) == {"start", "touchdown", "attitude_window"}
     cert = e.value.details["certificate"]
-    if cert is not None:  # OSQP and CVXPY give one; it was verified independently
+    if cert is not None:  # OSQP, PIQP and CVXPY give one; it was verified independently
         from avp_opt.formulations.kkt import check_farkas
         from avp_opt.formulations.qp import build_perching_qp
 
