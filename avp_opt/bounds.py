@@ -39,6 +39,16 @@ Algorithm of :func:`check_upper_bound` with :math:`F = H - b`
    exactly with Sturm's theorem. As :math:`F(t_0) < 0`, the bound holds iff there is none
    (intermediate value theorem); any root, including a tangential touch, is a violation.
 
+Float prefilter (``float_prefilter=True``, and always in :func:`avp_opt.thrust_bounds.check_thrust`)
+-------------------------------------------------------------------------------------------------------
+Before step 1, :mod:`avp_opt.bounds_float` may compute the Bernstein coefficients of :math:`F`
+in binary64 together with a rigorous a-priori bound :math:`e_i` of their rounding error (its
+module docstring holds the error analysis) and, if :math:`\max_i (\hat\beta_i + e_i) < 0`
+(possibly after up to three float de Casteljau halvings with their own error bound), report
+the bound proved with method ``"bernstein-float"``. Since then the exact :math:`\beta_i` are
+all negative, this is step 2's conclusion reached without exact arithmetic; the prefilter never
+refutes, and everything it does not prove goes through steps 1-4 unchanged.
+
 Implementation note (primitive Sturm chain)
 -------------------------------------------
 Sturm chains over :math:`\mathbb{Q}` suffer from coefficient growth. Internally the chain is
@@ -63,7 +73,10 @@ from typing import Any, TypeAlias
 import numpy as np
 import numpy.typing as npt
 
+from .bounds_float import as_exact_float, as_exact_floats, poly_float_proof
+
 __all__ = [
+    "FLOAT_METHOD",
     "BoundCheck",
     "bernstein_coefficients",
     "check_lower_bound",
@@ -79,6 +92,9 @@ Real: TypeAlias = "int | float | Fraction | np.integer[Any] | np.floating[Any]"
 
 CoeffsLike: TypeAlias = "Sequence[Real] | npt.NDArray[Any]"
 """Ascending polynomial coefficients: a 1-D sequence or numpy array of real scalars."""
+
+FLOAT_METHOD = "bernstein-float"
+"""``BoundCheck.method`` of a bound proved by the float prefilter (:mod:`avp_opt.bounds_float`)."""
 
 _IntPoly: TypeAlias = list[int]  # ascending integer coefficients, no trailing zeros; [] is zero
 
@@ -556,7 +572,9 @@ class BoundCheck:
     method : str
         Which step decided: ``"endpoint"`` (exact value at ``lo`` or ``hi`` violates),
         ``"bernstein"`` (exact Bernstein coefficients prove the bound), ``"sample"`` (exact
-        value at the worst float sample point violates) or ``"sturm"`` (exact root count).
+        value at the worst float sample point violates), ``"sturm"`` (exact root count) or
+        ``"bernstein-float"`` (float Bernstein coefficients with a rigorous rounding-error
+        bound prove the bound, :mod:`avp_opt.bounds_float`; only with ``float_prefilter``).
     max_value : float
         Largest value of :math:`H` found on the float sample grid (end points included); for
         :func:`check_lower_bound` the *smallest* value. For messages only, never decides.
@@ -580,19 +598,47 @@ def _to_float(x: Fraction) -> float:
         return math.inf if x > 0 else -math.inf
 
 
+def _sample_report(hf: npt.NDArray[Any], lo: float, hi: float, samples: int) -> tuple[float, float]:
+    """Largest float sample of ``H`` on ``linspace(lo, hi, samples)`` and where (never decides)."""
+    ts = np.linspace(lo, hi, samples)
+    with np.errstate(all="ignore"):
+        vals = np.polynomial.polynomial.polyval(ts, hf)
+    if np.all(np.isnan(vals)):
+        return math.nan, math.nan
+    idx = int(np.nanargmax(vals))
+    return float(vals[idx]), float(ts[idx])
+
+
+def _float_proof(
+    coeffs: CoeffsLike, bound: Real, lo: Real, hi: Real, samples: int, sign: float
+) -> BoundCheck | None:
+    """``"bernstein-float"`` result if the float prefilter proves the bound, else None.
+
+    Only float input is accepted (every coefficient, the bound and the interval exactly binary64
+    values, ``samples`` a valid integer); anything else, and anything not proved, returns None
+    so that the exact path decides (and raises on bad input)."""
+    if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 2:
+        return None
+    hf = as_exact_floats(coeffs)
+    bf, lof, hif = as_exact_float(bound), as_exact_float(lo), as_exact_float(hi)
+    if hf is None or bf is None or lof is None or hif is None:
+        return None
+    if not poly_float_proof(hf, bf, lof, hif, sign):
+        return None
+    if sign > 0:
+        max_value, t_at_max = _sample_report(hf, lof, hif, int(samples))
+    else:
+        max_value, t_at_max = _sample_report(-hf, lof, hif, int(samples))
+        max_value = -max_value
+    return BoundCheck(True, FLOAT_METHOD, max_value, t_at_max, -1)
+
+
 def _check_upper(
     h: list[Fraction], b: Fraction, lo: Fraction, hi: Fraction, samples: int
 ) -> BoundCheck:
     # float report (never decides)
     hf = np.array([_to_float(c) for c in h], dtype=float)
-    ts = np.linspace(_to_float(lo), _to_float(hi), samples)
-    with np.errstate(all="ignore"):
-        vals = np.polynomial.polynomial.polyval(ts, hf)
-    if np.all(np.isnan(vals)):
-        max_value, t_at_max = math.nan, math.nan
-    else:
-        idx = int(np.nanargmax(vals))
-        max_value, t_at_max = float(vals[idx]), float(ts[idx])
+    max_value, t_at_max = _sample_report(hf, _to_float(lo), _to_float(hi), samples)
 
     def result(ok: bool, method: str, roots: int = -1) -> BoundCheck:
         return BoundCheck(ok, method, max_value, t_at_max, roots)
@@ -635,7 +681,13 @@ def _check_args(
 
 
 def check_upper_bound(
-    coeffs: CoeffsLike, bound: Real, lo: Real, hi: Real, samples: int = 64
+    coeffs: CoeffsLike,
+    bound: Real,
+    lo: Real,
+    hi: Real,
+    samples: int = 64,
+    *,
+    float_prefilter: bool = False,
 ) -> BoundCheck:
     r"""Prove (or refute) :math:`H(t) < b` for every :math:`t \in [lo, hi]`, exactly.
 
@@ -662,6 +714,11 @@ def check_upper_bound(
     samples : int, default 64
         Number of equally spaced float sample points, end points included, used for
         ``max_value`` / ``t_at_max`` (messages) and to pick the point of step 3.
+    float_prefilter : bool, default False
+        First try the float proof of :mod:`avp_opt.bounds_float` (method
+        ``"bernstein-float"``, about 30 us) when every coefficient, the bound and the interval
+        are exactly binary64 values. It can only prove the bound; whatever it does not prove
+        is decided by steps 1-4 as without it, so the decision is the same either way.
 
     Returns
     -------
@@ -675,12 +732,22 @@ def check_upper_bound(
         For NaN / infinite / missing coefficients, a non-finite bound, ``lo >= hi`` or
         ``samples < 2``.
     """
+    if float_prefilter:
+        fast = _float_proof(coeffs, bound, lo, hi, samples, 1.0)
+        if fast is not None:
+            return fast
     h, b, lo_q, hi_q = _check_args(coeffs, bound, lo, hi, samples)
     return _check_upper(h, b, lo_q, hi_q, int(samples))
 
 
 def check_lower_bound(
-    coeffs: CoeffsLike, bound: Real, lo: Real, hi: Real, samples: int = 64
+    coeffs: CoeffsLike,
+    bound: Real,
+    lo: Real,
+    hi: Real,
+    samples: int = 64,
+    *,
+    float_prefilter: bool = False,
 ) -> BoundCheck:
     r"""Prove (or refute) :math:`H(t) > b` for every :math:`t \in [lo, hi]`, exactly.
 
@@ -699,11 +766,17 @@ def check_lower_bound(
         Closed interval, ``lo < hi``.
     samples : int, default 64
         Number of float sample points (end points included).
+    float_prefilter : bool, default False
+        First try the float proof (see :func:`check_upper_bound`).
 
     Returns
     -------
     BoundCheck
     """
+    if float_prefilter:
+        fast = _float_proof(coeffs, bound, lo, hi, samples, -1.0)
+        if fast is not None:
+            return fast
     h, b, lo_q, hi_q = _check_args(coeffs, bound, lo, hi, samples)
     r = _check_upper([-c for c in h], -b, lo_q, hi_q, int(samples))
     return BoundCheck(r.satisfied, r.method, -r.max_value, r.t_at_max, r.roots_in_interval)

@@ -582,3 +582,100 @@ def test_other_bad_input_raises() -> None:
         to_fractions([1j])  # type: ignore[list-item]
     with pytest.raises(TypeError):
         to_fractions("12")  # type: ignore[arg-type]
+
+
+# --------------------------------------------------------------------------------------------
+# float prefilter (avp_opt.bounds_float): rigorous enclosure, guards, same decisions
+# --------------------------------------------------------------------------------------------
+
+
+def test_float_bernstein_enclosure_contains_the_exact_coefficients() -> None:
+    from avp_opt.bounds_float import bernstein_enclosure, poly_s_coefficients
+
+    rng = np.random.default_rng(2024)
+    widths = []
+    for _ in range(200):
+        n = int(rng.integers(1, 17))
+        h = rng.normal(size=n + 1) * 10.0 ** rng.uniform(-8, 8, size=n + 1)
+        lo = float(rng.choice([0.0, rng.uniform(-3, 3)]))
+        hi = lo + float(rng.uniform(1e-3, 5.0))
+        b = float(rng.normal()) * float(np.abs(h).max())
+        sc = poly_s_coefficients(h, lo, hi)
+        assert sc is not None
+        p, p_abs, k_p = sc
+        for sign in (1.0, -1.0):
+            f, err = bernstein_enclosure(p[None], p_abs[None], k_p, np.array([b]), np.array([sign]))
+            fq = [Fraction(x) for x in h]
+            fq[0] -= Fraction(b)
+            exact = bernstein_coefficients([sign * x for x in fq], lo, hi)
+            for fi, ei, bi in zip(f[0], err[0], exact, strict=True):
+                assert abs(Fraction(float(fi)) - bi) <= Fraction(float(ei))  # rigorous
+            widths.append(float(err[0].max()) / (float(np.abs(f[0]).max()) + 1e-300))
+    # not absurdly loose either: typically ~1e-13 of the largest |beta| (more with cancellation)
+    assert float(np.median(widths)) < 1e-11
+
+
+def test_float_prefilter_refuses_what_is_not_strictly_proved() -> None:
+    # F = H - b with a tight hull touching 0 exactly at an end point: never proved in float
+    for scale in (1e-8, 1.0, 1e8):
+        h = [scale * c for c in (0.0, 1.0, 0.5, 0.25)]  # increasing on [0, 1], max at t = 1
+        exact_top = poly_eval_exact(h, 1)
+        top = float(exact_top)
+        for b in (top, top * (1 + 2**-52), top * (1 - 2**-52), math.nextafter(top, math.inf)):
+            ok = Fraction(b) > exact_top
+            res = check_upper_bound(h, b, 0.0, 1.0, float_prefilter=True)
+            assert res.satisfied is ok
+            assert res.method != "bernstein-float"  # a margin of an ulp is never proved in float
+        # a comfortable margin is proved in float, with the same float report as the exact path
+        fast = check_upper_bound(h, top * 1.01, 0.0, 1.0, float_prefilter=True)
+        exact = check_upper_bound(h, top * 1.01, 0.0, 1.0)
+        assert fast.method == "bernstein-float" and exact.method == "bernstein"
+        assert (fast.max_value, fast.t_at_max) == (exact.max_value, exact.t_at_max)
+        low = check_lower_bound(h, -0.01 * scale, 0.0, 1.0, float_prefilter=True)
+        low_exact = check_lower_bound(h, -0.01 * scale, 0.0, 1.0)
+        assert low.satisfied and low.method == "bernstein-float"
+        assert (low.max_value, low.t_at_max) == (low_exact.max_value, low_exact.t_at_max)
+
+
+@pytest.mark.parametrize(
+    "coeffs,bound",
+    [
+        ([1e-300, 0.0, -1.0], 1.0),  # a (nonzero) coefficient below the guard: exact path
+        ([1.0, 5e-324], 3.0),  # subnormal coefficient
+        ([1e200, -1e200], 1e201),  # could overflow in the products
+        ([Fraction(1, 3), 0.0], 1.0),  # not a float: exact path
+    ],
+)
+def test_float_prefilter_guards_fall_back_to_the_exact_path(coeffs: list, bound: float) -> None:
+    res = check_upper_bound(coeffs, bound, 0.0, 1.0, float_prefilter=True)
+    assert res.method != "bernstein-float"
+    assert res == check_upper_bound(coeffs, bound, 0.0, 1.0)
+
+
+def test_float_prefilter_bad_input_still_raises() -> None:
+    for kw in ({}, {"float_prefilter": True}):
+        with pytest.raises(ValueError):
+            check_upper_bound([1.0, math.nan], 1.0, 0.0, 1.0, **kw)
+        with pytest.raises(ValueError):
+            check_upper_bound([1.0], 2.0, 1.0, 1.0, **kw)
+        with pytest.raises(ValueError):
+            check_lower_bound([1.0], 0.0, 0.0, 1.0, samples=1, **kw)
+
+
+def test_float_subdivision_proves_beyond_the_hull_and_agrees_with_exact() -> None:
+    # 4t^2 - 4t^4 peaks at 1 (t = 1/sqrt 2); its hull on [0, 1] is not tight
+    h = [0.0, 0.0, 4.0, 0.0, -4.0]
+    hull = max(bernstein_coefficients(h, 0, 1))
+    assert hull > Fraction(11, 10)
+    res = check_upper_bound(h, 1.1, 0.0, 1.0, float_prefilter=True)
+    assert res.satisfied and res.method == "bernstein-float"
+    assert check_upper_bound(h, 1.1, 0.0, 1.0).method == "sturm"
+    rng = np.random.default_rng(9)
+    for _ in range(300):
+        deg = int(rng.integers(2, 17))
+        c = rng.normal(size=deg + 1)
+        v = npp.polyval(np.linspace(0, 1, 2001), c)
+        for rel in (1e-2, 1e-6, 0.0, -1e-6):
+            b = float(v.max()) + rel * float(v.max() - v.min())
+            fast = check_upper_bound(c, b, 0.0, 1.0, float_prefilter=True)
+            assert fast.satisfied == check_upper_bound(c, b, 0.0, 1.0).satisfied
