@@ -15,7 +15,7 @@ import pytest
 from avp_opt.bounds import check_upper_bound
 from avp_opt.cli import main
 from avp_opt.codegen.binding import CReplanner, python_replan, replan_request
-from avp_opt.codegen.export import build_c, export_c, write_input_file
+from avp_opt.codegen.export import _qp_workspace, build_c, export_c, write_input_file
 from avp_opt.codegen.layout import reference_scenario
 from avp_opt.codegen.symbolic_qp import qp_data_function, qp_parameter_vector
 from avp_opt.errors import CodegenError, ScenarioError
@@ -190,6 +190,21 @@ def test_c_replan_matches_python_over_scenarios(lib):
             assert c.cost == pytest.approx(res.solution.objective, rel=1e-6)
             compared += 1
     assert compared >= 20
+
+
+@needs_cc
+def test_a_reused_workspace_gives_the_fresh_answer(lib):
+    """avp_qp.c keeps the equality elimination and the reduced cost of a step in the workspace;
+    a call on a workspace that served other requests (other durations, a time extension, a
+    failed request) returns bitwise what a fresh workspace returns."""
+    cases = [scenario_from_flags(**flags) for flags in CODEGEN_CASES[:6]]
+    fresh = [CReplanner(lib.directory).replan(sc) for sc in cases]
+    for sc, want in zip(reversed(cases), reversed(fresh), strict=True):
+        got = lib.replan(sc)
+        assert got.status == want.status and got.extensions == want.extensions
+        if want.trajectory is not None:
+            assert np.array_equal(got.trajectory.coeffs, want.trajectory.coeffs)
+            assert got.cost == want.cost
 
 
 @needs_cc
@@ -386,3 +401,14 @@ def test_bench_example_times_the_request_and_reports_failures_as_codegen_errors(
         bench_example(lib.directory, tmp_path / "missing.txt", 5)
     with pytest.raises(CodegenError, match="cannot run"):
         bench_example(tmp_path, "example_input.txt", 5)
+
+
+@needs_cc
+def test_workspace_formula_matches_the_c_layout(lib):
+    """export._qp_workspace (AVP_QP_WORK) is avp_qp_workspace of avp_qp.c, for this export's sizes
+    and others."""
+    f = lib._lib.avp_qp_workspace
+    f.restype = ctypes.c_long
+    f.argtypes = (ctypes.c_int, ctypes.c_int, ctypes.c_int)
+    for n, meq, m_in in ((80, 49, 109), (120, 70, 200), (40, 0, 10), (30, 29, 1)):
+        assert f(n, meq, m_in) == _qp_workspace(n, meq, m_in), (n, meq, m_in)

@@ -60,8 +60,8 @@ linearisation's)."""
 _NOT_OFFERED = {
     "qrqp": " (CasADi's qrqp cycles until its iteration limit on the perching FoV QP)",
     "ipqp": " (CasADi's ipqp stops on a singular KKT matrix on the perching QP)",
-    "osqp": " (not exported: OSQP's embedded code would need the per-call equality elimination "
-    "that the dual active-set solver already does)",
+    "osqp": " (not exported: OSQP's embedded code would need the equality elimination, once per "
+    "replanning step, that the dual active-set solver already does)",
 }
 
 _STATIC = (
@@ -90,10 +90,38 @@ class ExportResult:
 
 
 def _qp_workspace(n: int, meq: int, m_in: int) -> int:
-    """Doubles of ``avp_qp_workspace(n, meq, min)`` (avp_qp.c), with room for its int arrays."""
+    """Doubles of ``avp_qp_workspace(n, meq, min)`` (avp_qp.c ``layout``: its int arrays take one
+    double per int)."""
     nr = n - meq
-    doubles = n * n + n * meq + 3 * n + 4 * nr * nr + 6 * nr + m_in * nr + 7 * m_in
-    return doubles + 4 * (nr + 1) + 4 * m_in + 16
+    doubles = (
+        4  # header
+        + meq * n
+        + meq
+        + n * n
+        + n  # cache keys A_eq, b_eq, H, g
+        + 2 * n * meq
+        + meq  # E' then R, Householder vectors, beta
+        + 2 * n * nr
+        + n  # N, H N, z0
+        + nr * nr
+        + 2 * nr  # J0, gr, y0
+        + 2 * n  # hz, t
+        + m_in * nr
+        + 8 * m_in
+        + nr  # C, bb, sgn, cn_of, u, y
+        + 2 * nr * nr
+        + 5 * nr
+        + 2
+        + 4 * m_in  # Goldfarb-Idnani
+        + m_in * nr
+        + nr * nr
+        + 2 * nr
+        + 6 * m_in  # one block: Cb, Jb, y0b, yb, sgnb, bbb, ub
+        + n * nr
+        + nr  # the nonzeros of N, of one row of H N
+    )
+    ints = 2 * meq + meq * n + n + 2 * nr + 4 * m_in + 3 * nr + 6 * m_in + n * nr + n + 1 + 2 * nr
+    return doubles + ints
 
 
 def export_c(

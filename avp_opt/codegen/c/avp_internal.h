@@ -11,6 +11,8 @@
 /* Evaluate the generated QP data at ws->arg_p into ws (dense H, A, bounds; h0 and the policy's
  * targets per FoV point). fixed_targets 1: the FoV rows use ws->fixed_targets. Returns 0. */
 int avp_i_qp_data(avp_workspace *ws, double use_fov, double fixed_targets);
+/* Zero ws->h and ws->a, of which avp_i_qp_data writes the nonzeros only: once per step. */
+void avp_i_clear_dense(avp_workspace *ws);
 /* Solve the QP now in ws, with Hessian H and linear term g (NULL: ws->h and 0), into ws->z
  * (multipliers of the inequality rows in ws->lam); 0 when solved and every row holds to
  * AVP_ROW_TOL, else an AVP_QP_* code, or -1 for a row violation. */

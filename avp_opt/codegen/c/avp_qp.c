@@ -1,14 +1,27 @@
 /* Dense QP of the replanning step: equality elimination, then Goldfarb-Idnani dual active set.
  *
  * 1. E' = Q R (Householder); z = z0 + N y with z0 = Q1 R^-T b and N = Q2 (orthonormal basis of
- *    ker E), as avp_opt.formulations.reduce does in Python.
+ *    ker E), as avp_opt.formulations.reduce does in Python. The reflections are sparse: each
+ *    one is pivoted on the free row where its column is largest and acts only on the rows where
+ *    that column is nonzero, so equality rows that do not couple flat outputs (x, y, z, yaw) or
+ *    segments give reflections, and an N, that do not either; a dense E falls back to ordinary
+ *    (row-permuted) Householder QR. Any orthonormal basis of ker E gives the same QP.
  * 2. min 1/2 y'(N'HN)y + (N'(H z0 + g))'y  s.t.  lo - A z0 <= (A N) y <= hi - A z0, every row
  *    divided by its norm. A row that the equalities fix (|a N| <= 1e-8 |a|) is checked and
- *    dropped, as in Python.
+ *    dropped, as in Python. Products skip the zeros of H, N and A.
  * 3. Goldfarb-Idnani: start from the unconstrained minimiser and add the most violated row until
  *    none is violated; a row that cannot be added proves infeasibility. Implementation after
  *    Goldfarb and Idnani (1983) and QuadProg++ (L. Di Gaspero), with the factorisation
- *    J = L^-T and the active-set QR of J'C kept up to date by Givens rotations.
+ *    J = L^-T and the active-set QR of J'C kept up to date by Givens rotations. It runs on each
+ *    block of the reduced QP that exact zeros decouple (solve_blocks: the flat outputs, when the
+ *    rows do not couple them), and the scan for the most violated row skips the rows whose last
+ *    slack exceeds the path length y has gone since (unit rows: they cannot be violated).
+ *
+ * Steps 1 and 2 (up to the inequality rows) are kept in the workspace with a copy of their
+ * inputs: a later call with bitwise the same A_eq, b_eq reuses the elimination, and one that also
+ * has the same H, g reuses the reduced Hessian, its factor and the unconstrained minimiser (the
+ * QPs of one replanning step share the equalities, and in formulation qp the Hessian too). The
+ * result is the same as recomputing.
  */
 #include "avp_qp.h"
 
@@ -18,10 +31,209 @@
 #define FIXED_ROW_TOL 1e-8
 #define FEAS_TOL 1e-10
 
-long avp_qp_workspace(int n, int meq, int min) {
-    long nr = n - meq;
-    return (long)n * n + (long)n * meq + 3L * n + 4L * nr * nr + 6L * nr + (long)min * nr +
-           7L * min + 4L * (nr + 1) + 4L * min + 16;
+/* Header of the workspace: which cached steps are valid. */
+#define HDR 4
+#define EQ_VALID 0  /* 1: the elimination of the stored A_eq, b_eq is valid */
+#define EQ_STATUS 1 /* its result: AVP_QP_SOLVED or AVP_QP_EQUALITIES */
+#define H_VALID 2   /* 1: the reduced cost of the stored H, g is valid */
+#define H_STATUS 3  /* its result: AVP_QP_SOLVED or AVP_QP_NOT_CONVEX */
+
+/* Layout of work (doubles; the int arrays take one double per int). */
+typedef struct {
+    double *hdr;
+    double *key_e, *key_b, *key_h, *key_g; /* copies of the cached inputs */
+    double *M;                             /* n x meq column-major: E', then R (pivot rows) */
+    double *V;                             /* n x meq column-major: Householder vectors */
+    double *beta;                          /* meq */
+    double *N;                             /* n x nr row-major */
+    double *z0;                            /* n */
+    double *HN;                            /* n x nr row-major */
+    double *J0;                            /* nr x nr: L^-T of N'HN */
+    double *gr;                            /* nr */
+    double *y0;                            /* nr: unconstrained minimiser */
+    double *hz, *t;                        /* n each */
+    double *C;                             /* min x nr */
+    double *bb, *sgn, *cn_of, *u;          /* 2 min each */
+    double *y;                             /* nr */
+    double *giw;                           /* 2 nr^2 + 5 nr + 2 + 4 min */
+    double *Nv;                            /* n x nr: the nonzeros of N, row by row */
+    double *hnv;                           /* nr: the nonzeros of one row of H N */
+    double *Cb, *Jb, *y0b, *yb;            /* one block: min x nr, nr x nr, nr, nr */
+    double *sgnb, *bbb, *ub;               /* 2 min each */
+    int *nsup;                             /* meq: support size of each reflection */
+    int *sup;                              /* meq x n: its rows */
+    int *piv;                              /* meq: pivot row of each reflection */
+    int *isfree;                           /* n */
+    int *freerow;                          /* nr */
+    int *rowi;                             /* 2 min */
+    int *active;                           /* nr */
+    int *inact;                            /* 2 min */
+    int *blk, *lab, *vb;                   /* nr each: block of a variable, labels, a block's */
+    int *rb, *rowb, *kmap;                 /* 2 min each */
+    int *Nc, *Np;                          /* n x nr, n + 1: columns and row starts of Nv */
+    int *hnc;                              /* nr: columns of hnv */
+    int *par0;                             /* nr: the union-find forest of J0's coupling */
+} qp_ws;
+
+static long layout(int n, int meq, int min, double *work, qp_ws *w) {
+    long nr = n - meq, o = 0, ints;
+    double *b = work;
+#define TAKE(ptr, count) \
+    do { \
+        if (w) w->ptr = b + o; \
+        o += (long)(count); \
+    } while (0)
+    TAKE(hdr, HDR);
+    TAKE(key_e, (long)meq * n);
+    TAKE(key_b, meq);
+    TAKE(key_h, (long)n * n);
+    TAKE(key_g, n);
+    TAKE(M, (long)n * meq);
+    TAKE(V, (long)n * meq);
+    TAKE(beta, meq);
+    TAKE(N, (long)n * nr);
+    TAKE(z0, n);
+    TAKE(HN, (long)n * nr);
+    TAKE(J0, nr * nr);
+    TAKE(gr, nr);
+    TAKE(y0, nr);
+    TAKE(hz, n);
+    TAKE(t, n);
+    TAKE(C, (long)min * nr);
+    TAKE(bb, 2L * min);
+    TAKE(sgn, 2L * min);
+    TAKE(cn_of, 2L * min);
+    TAKE(u, 2L * min);
+    TAKE(y, nr);
+    TAKE(giw, 2 * nr * nr + 5 * nr + 2 + 4L * min);
+    TAKE(Nv, (long)n * nr);
+    TAKE(hnv, nr);
+    TAKE(Cb, (long)min * nr);
+    TAKE(Jb, nr * nr);
+    TAKE(y0b, nr);
+    TAKE(yb, nr);
+    TAKE(sgnb, 2L * min);
+    TAKE(bbb, 2L * min);
+    TAKE(ub, 2L * min);
+#undef TAKE
+    ints = meq + (long)meq * n + meq + n + nr + 2L * min + nr + 2L * min + 3 * nr + 6L * min + (long)n * nr +
+           n + 1 + 2 * nr;
+    if (w) {
+        int *ip = (int *)(b + o);
+        w->nsup = ip;
+        w->sup = w->nsup + meq;
+        w->piv = w->sup + (long)meq * n;
+        w->isfree = w->piv + meq;
+        w->freerow = w->isfree + n;
+        w->rowi = w->freerow + nr;
+        w->active = w->rowi + 2L * min;
+        w->inact = w->active + nr;
+        w->blk = w->inact + 2L * min;
+        w->lab = w->blk + nr;
+        w->vb = w->lab + nr;
+        w->rb = w->vb + nr;
+        w->rowb = w->rb + 2L * min;
+        w->kmap = w->rowb + 2L * min;
+        w->Nc = w->kmap + 2L * min;
+        w->Np = w->Nc + (long)n * nr;
+        w->hnc = w->Np + n + 1;
+        w->par0 = w->hnc + nr;
+    }
+    return o + ints; /* one double per int: room for any int up to the size of a double */
+}
+
+long avp_qp_workspace(int n, int meq, int min) { return layout(n, meq, min, NULL, NULL); }
+
+void avp_qp_forget(int n, int meq, int min, double *work) {
+    qp_ws w;
+    layout(n, meq, min, work, &w);
+    w.hdr[EQ_VALID] = 0.0;
+    w.hdr[H_VALID] = 0.0;
+}
+
+/* Sparse row-pivoted Householder QR of the n x m column-major M (E'), in place: reflection k
+ * acts on the free rows (not yet a pivot) where column k is nonzero, sup[k * n ..], and maps
+ * that part of the column to alpha e_piv[k]. On return M holds R in the pivot rows (R[i][j] =
+ * M[j * n + piv[i]], i <= j) and zeros in the free rows; V, beta the reflections
+ * H_k = I - beta_k v_k v_k', so that E' = H_0 ... H_{m-1} M. Returns 0, or 1 when a column is
+ * dependent. */
+static int sparse_qr(int n, int m, double *M, double *V, double *beta, int *nsup, int *sup,
+                     int *piv, int *isfree) {
+    int i, j, k, s;
+    double rmax = 0.0;
+    for (i = 0; i < n; ++i) isfree[i] = 1;
+    for (i = 0; i < n * m; ++i) V[i] = 0.0;
+    for (k = 0; k < m; ++k) {
+        double *col = M + (long)k * n, *v = V + (long)k * n, norm = 0.0, vnorm2 = 0.0, big = 0.0;
+        double alpha, bk;
+        int *sk = sup + (long)k * n, cnt = 0, p = -1;
+        for (i = 0; i < n; ++i) {
+            if (!isfree[i] || col[i] == 0.0) continue;
+            sk[cnt++] = i;
+            norm += col[i] * col[i];
+            if (fabs(col[i]) > big) {
+                big = fabs(col[i]);
+                p = i;
+            }
+        }
+        if (cnt == 0) return 1;
+        norm = sqrt(norm);
+        alpha = col[p] > 0.0 ? -norm : norm;
+        for (s = 0; s < cnt; ++s) v[sk[s]] = col[sk[s]];
+        v[p] -= alpha;
+        for (s = 0; s < cnt; ++s) vnorm2 += v[sk[s]] * v[sk[s]];
+        bk = vnorm2 > 0.0 ? 2.0 / vnorm2 : 0.0;
+        for (j = k + 1; j < m; ++j) { /* M <- (I - beta v v') M */
+            double *cj = M + (long)j * n, dot = 0.0;
+            for (s = 0; s < cnt; ++s) dot += v[sk[s]] * cj[sk[s]];
+            if (dot == 0.0) continue;
+            dot *= bk;
+            for (s = 0; s < cnt; ++s) cj[sk[s]] -= dot * v[sk[s]];
+        }
+        for (s = 0; s < cnt; ++s) col[sk[s]] = 0.0; /* the reflected column: alpha e_p */
+        col[p] = alpha;
+        nsup[k] = cnt;
+        piv[k] = p;
+        beta[k] = bk;
+        isfree[p] = 0;
+        if (fabs(alpha) > rmax) rmax = fabs(alpha);
+    }
+    for (k = 0; k < m; ++k)
+        if (fabs(M[(long)k * n + piv[k]]) <= 1e-12 * rmax) return 1;
+    return 0;
+}
+
+/* x <- H_k x for the n x cols row-major x (rows of the support only), d: cols doubles. */
+static void reflect_rows(int cols, const double *v, double bk, const int *sk, int cnt, double *x,
+                         double *d) {
+    int s, c;
+    for (c = 0; c < cols; ++c) d[c] = 0.0;
+    for (s = 0; s < cnt; ++s) {
+        const double vi = v[sk[s]], *xi = x + (long)sk[s] * cols;
+        for (c = 0; c < cols; ++c) d[c] += vi * xi[c];
+    }
+    for (c = 0; c < cols; ++c) d[c] *= bk;
+    for (s = 0; s < cnt; ++s) {
+        const double vi = v[sk[s]];
+        double *xi = x + (long)sk[s] * cols;
+        for (c = 0; c < cols; ++c) xi[c] -= vi * d[c];
+    }
+}
+
+/* N = H_0 ... H_{m-1} [e_r] (r: the free rows, increasing) into the n x (n - m) row-major N;
+ * freerow receives r. d: n - m doubles. */
+static void null_basis(int n, int m, const double *V, const double *beta, const int *nsup,
+                       const int *sup, const int *isfree, int *freerow, double *N, double *d) {
+    int nr = n - m, i, k, c = 0;
+    for (i = 0; i < n * nr; ++i) N[i] = 0.0;
+    for (i = 0; i < n; ++i)
+        if (isfree[i]) {
+            freerow[c] = i;
+            N[(long)i * nr + c] = 1.0;
+            ++c;
+        }
+    for (k = m - 1; k >= 0; --k)
+        reflect_rows(nr, V + (long)k * n, beta[k], sup + (long)k * n, nsup[k], N, d);
 }
 
 /* Householder QR of the n x m matrix M (column-major, overwritten by R in its top m rows);
@@ -168,12 +380,16 @@ static double gi_slack(int n, const double *C, const int *row, const double *sgn
     return sgn[k] * v - b[k];
 }
 
-static int goldfarb_idnani(int n, double *Hr, const double *gr, int mc, const double *C,
+
+/* Goldfarb-Idnani from the unconstrained minimiser y0 of the cost with factor J0 = L^-T (H =
+ * L L'). isact: mc flags (work). */
+static int goldfarb_idnani(int n, const double *J0, const double *y0, int mc, const double *C,
                            const int *row, const double *sgn, const double *b, double *y,
-                           double *u_out, int *iterations, double *work, int *iwork) {
+                           double *u_out, int *iterations, double *work, int *active,
+                           int *isact) {
     gi_state s;
-    int i, j, k, p, iter = 0, max_iter = 20 * (mc + n) + 100;
-    double *L = Hr; /* Cholesky in place: lower triangle */
+    int i, k, p, iter = 0, max_iter = 20 * (mc + n) + 100;
+    double *sl, *sl_at, path = 0.0;
     s.n = n;
     s.J = work;
     s.R = s.J + (long)n * n;
@@ -182,77 +398,70 @@ static int goldfarb_idnani(int n, double *Hr, const double *gr, int mc, const do
     s.r = s.zd + n;
     s.u = s.r + n + 1;
     s.np = s.u + n + 1;
-    s.active = iwork;
+    sl = s.np + n;
+    sl_at = sl + mc;
+    s.active = active;
     s.q = 0;
     s.rnorm = 1.0;
     *iterations = 0;
-    for (j = 0; j < n; ++j) { /* Cholesky H = L L' */
-        double v = L[j * n + j];
-        for (k = 0; k < j; ++k) v -= L[j * n + k] * L[j * n + k];
-        if (!(v > 0.0)) return AVP_QP_NOT_CONVEX;
-        L[j * n + j] = sqrt(v);
-        for (i = j + 1; i < n; ++i) {
-            double w = L[i * n + j];
-            for (k = 0; k < j; ++k) w -= L[i * n + k] * L[j * n + k];
-            L[i * n + j] = w / L[j * n + j];
-        }
-    }
-    /* J = L^-T: solve L' J = I column by column (J upper triangular). */
-    for (i = 0; i < n * n; ++i) s.J[i] = 0.0;
-    for (j = 0; j < n; ++j) {
-        for (i = j; i >= 0; --i) {
-            double v = (i == j) ? 1.0 : 0.0;
-            for (k = i + 1; k <= j; ++k) v -= L[k * n + i] * s.J[k * n + j];
-            s.J[i * n + j] = v / L[i * n + i];
-        }
-    }
+    memcpy(s.J, J0, sizeof(double) * (size_t)n * (size_t)n);
+    memcpy(y, y0, sizeof(double) * (size_t)n);
     for (i = 0; i < n * n; ++i) s.R[i] = 0.0;
     for (i = 0; i < n; ++i) s.active[i] = -1;
-    /* unconstrained minimiser y = -J J' g */
-    for (i = 0; i < n; ++i) {
-        double v = 0.0;
-        for (k = 0; k < n; ++k) v += s.J[k * n + i] * gr[k];
-        s.d[i] = v;
-    }
-    for (i = 0; i < n; ++i) {
-        double v = 0.0;
-        for (k = 0; k < n; ++k) v += s.J[i * n + k] * s.d[k];
-        y[i] = -v;
+    for (k = 0; k < mc; ++k) {
+        isact[k] = 0;
+        sl[k] = -HUGE_VAL;
+        sl_at[k] = 0.0;
     }
     for (;;) {
-        double smin = 0.0, sp;
+        double smin = 0.0, sp, dot = 0.0;
+        int dot_row = -1;
         p = -1;
         for (k = 0; k < mc; ++k) {
             double sk;
-            int inactive = 1;
-            for (i = 0; i < s.q; ++i)
-                if (s.active[i] == k) inactive = 0;
-            if (!inactive) continue;
-            sk = gi_slack(n, C, row, sgn, b, k, y);
+            if (isact[k]) continue;
+            /* Lazy slack: the rows have unit norm, so a slack moves by at most the distance y
+             * went, at most the path length since it was computed; one that stays >= 0 cannot
+             * be selected below (that needs sk < smin - tol <= 0) and is not recomputed. */
+            if (sl[k] - (path - sl_at[k]) >= 0.0) continue;
+            if (row[k] != dot_row) { /* the two sides of a row share C[row] y */
+                const double *c = C + (long)row[k] * n;
+                dot = 0.0;
+                for (i = 0; i < n; ++i) dot += c[i] * y[i];
+                dot_row = row[k];
+            }
+            sk = sgn[k] * dot - b[k]; /* = gi_slack(k) */
+            sl[k] = sk;
+            sl_at[k] = path;
             if (sk < smin - FEAS_TOL * (1.0 + fabs(b[k]))) {
                 smin = sk;
                 p = k;
             }
         }
         if (p < 0) break; /* optimal */
-        for (i = 0; i < n; ++i) s.np[i] = sgn[p] * C[(long)row[p] * n + i];
+        {
+            const double *cp = C + (long)row[p] * n;
+            for (i = 0; i < n; ++i) s.np[i] = sgn[p] * cp[i];
+        }
         s.u[s.q] = 0.0;
         sp = smin;
         for (;;) { /* step 2 */
             double t1 = HUGE_VAL, t2 = HUGE_VAL, t, znp = 0.0;
             int l = -1, ok;
             if (++iter > max_iter) return AVP_QP_MAX_ITER;
-            for (i = 0; i < n; ++i) {
-                double v = 0.0;
-                for (k = 0; k < n; ++k) v += s.J[k * n + i] * s.np[k];
-                s.d[i] = v;
+            for (i = 0; i < n; ++i) s.d[i] = 0.0; /* d = J' np */
+            for (k = 0; k < n; ++k) {
+                const double *jk = s.J + (long)k * n, npk = s.np[k];
+                if (npk == 0.0) continue;
+                for (i = 0; i < n; ++i) s.d[i] += jk[i] * npk;
             }
-            for (i = 0; i < n; ++i) {
+            for (i = 0; i < n; ++i) { /* zd = J2 d2 */
+                const double *ji = s.J + (long)i * n;
                 double v = 0.0;
-                for (k = s.q; k < n; ++k) v += s.J[i * n + k] * s.d[k];
+                for (k = s.q; k < n; ++k) v += ji[k] * s.d[k];
                 s.zd[i] = v;
             }
-            for (i = s.q - 1; i >= 0; --i) {
+            for (i = s.q - 1; i >= 0; --i) { /* r = R^-1 d1 */
                 double v = s.d[i];
                 for (k = i + 1; k < s.q; ++k) v -= s.R[i * n + k] * s.r[k];
                 s.r[i] = v / s.R[i * n + i];
@@ -271,11 +480,20 @@ static int goldfarb_idnani(int n, double *Hr, const double *gr, int mc, const do
                 double up;
                 for (k = 0; k < s.q; ++k) s.u[k] -= t * s.r[k];
                 up = s.u[s.q] + t;
+                isact[s.active[l]] = 0;
                 gi_delete(&s, l);
                 s.u[s.q] = up;
                 continue;
             }
-            for (i = 0; i < n; ++i) y[i] += t * s.zd[i];
+            {
+                double zn = 0.0;
+                for (i = 0; i < n; ++i) {
+                    y[i] += t * s.zd[i];
+                    zn += s.zd[i] * s.zd[i];
+                }
+                /* the path length, rounded up enough: a relative 1e-12 on top of t |zd| */
+                path += (1.0 + 1e-12) * t * sqrt(zn) + 1e-300;
+            }
             for (k = 0; k < s.q; ++k) s.u[k] -= t * s.r[k];
             s.u[s.q] += t;
             if (t == t2) { /* full step: p joins the active set */
@@ -283,12 +501,15 @@ static int goldfarb_idnani(int n, double *Hr, const double *gr, int mc, const do
                 gi_add(&s, &ok);
                 if (!ok) return AVP_QP_NUMERICAL; /* a full step on a dependent row */
                 s.active[s.q - 1] = p;
+                isact[p] = 1;
+                sl[p] = -HUGE_VAL; /* recomputed when p leaves the active set */
                 s.u[s.q - 1] = up;
                 break;
             }
             /* partial step: drop the blocking constraint l and retry with p */
             {
                 double up = s.u[s.q];
+                isact[s.active[l]] = 0;
                 gi_delete(&s, l);
                 s.u[s.q] = up;
             }
@@ -302,92 +523,269 @@ static int goldfarb_idnani(int n, double *Hr, const double *gr, int mc, const do
     return AVP_QP_SOLVED;
 }
 
+/* Root of j in the union-find forest parent (path halving). */
+static int uf_find(int *parent, int j) {
+    while (parent[j] != j) {
+        parent[j] = parent[parent[j]];
+        j = parent[j];
+    }
+    return j;
+}
+
+static void uf_union(int *parent, int a, int b) {
+    a = uf_find(parent, a);
+    b = uf_find(parent, b);
+    if (a < b) parent[b] = a;
+    else if (b < a) parent[a] = b;
+}
+
+/* Step 3 on the blocks of the reduced QP: variables j and k are coupled when J0 (upper
+ * triangular, J0 J0' = (N'HN)^-1) has a nonzero at (j, k) or a constraint row has both; the
+ * blocks are the connected components. An exact zero decouples exactly: the cost is then a sum
+ * over the blocks (N'HN is block diagonal, and so are J0, its Cholesky factor's inverse, and
+ * y0) and every row lies in one block, so the QP is a set of independent strictly convex QPs
+ * whose minimisers and multipliers, put together, are the unique ones of the whole. With the
+ * equalities of the perching QP, the flat outputs decouple (x, y, z, yaw, or x-z, y, yaw for a
+ * pad facing along x): each block runs Goldfarb-Idnani at its own size, and a block that its
+ * unconstrained minimiser already satisfies (the y axis of a symmetric request) costs one scan.
+ * *iterations receives the sum of the blocks' active-set changes. */
+static int solve_blocks(int nr, int mc, qp_ws *w, int *iterations) {
+    int *parent = w->blk, j, k, b, nb = 0, status = AVP_QP_SOLVED;
+    *iterations = 0;
+    memcpy(parent, w->par0, sizeof(int) * (size_t)nr); /* J0's coupling (reduce_cost) */
+    for (k = 0; k < mc; ++k) {
+        const double *c = w->C + (long)w->rowi[k] * nr;
+        int f = -1;
+        if (k > 0 && w->rowi[k] == w->rowi[k - 1]) { /* the other side of the same row */
+            w->rb[k] = w->rb[k - 1];
+            continue;
+        }
+        for (j = 0; j < nr; ++j) {
+            if (c[j] == 0.0) continue;
+            if (f < 0) f = j;
+            else if (w->par0[j] != w->par0[f]) uf_union(parent, f, j); /* else joined already */
+        }
+        w->rb[k] = f < 0 ? 0 : f; /* a kept row is nonzero (|c| > 0) */
+    }
+    for (j = 0; j < nr; ++j) w->lab[j] = -1;
+    for (j = 0; j < nr; ++j) { /* blocks numbered in the order of their first variable */
+        int r = uf_find(parent, j);
+        w->vb[j] = r; /* (vb is free until the blocks are gathered) */
+        if (w->lab[r] < 0) w->lab[r] = nb++;
+    }
+    for (j = 0; j < nr; ++j) w->blk[j] = w->lab[w->vb[j]]; /* overwrites parent, done */
+    if (nb == 1)
+        return goldfarb_idnani(nr, w->J0, w->y0, mc, w->C, w->rowi, w->sgn, w->bb, w->y, w->u,
+                               iterations, w->giw, w->active, w->inact);
+    for (k = 0; k < mc; ++k) w->u[k] = 0.0;
+    for (b = 0; b < nb && status == AVP_QP_SOLVED; ++b) {
+        int nv = 0, mcb = 0, rows = 0, last = -1, it = 0, a, c;
+        for (j = 0; j < nr; ++j)
+            if (w->blk[j] == b) w->vb[nv++] = j;
+        for (a = 0; a < nv; ++a) {
+            const double *ja = w->J0 + (long)w->vb[a] * nr;
+            for (c = 0; c < nv; ++c) w->Jb[a * nv + c] = ja[w->vb[c]];
+            w->y0b[a] = w->y0[w->vb[a]];
+        }
+        for (k = 0; k < mc; ++k) {
+            if (w->blk[w->rb[k]] != b) continue;
+            if (w->rowi[k] != last) { /* gather the row's block columns */
+                const double *src = w->C + (long)w->rowi[k] * nr;
+                double *dst = w->Cb + (long)rows * nv;
+                for (a = 0; a < nv; ++a) dst[a] = src[w->vb[a]];
+                last = w->rowi[k];
+                ++rows;
+            }
+            w->rowb[mcb] = rows - 1;
+            w->sgnb[mcb] = w->sgn[k];
+            w->bbb[mcb] = w->bb[k];
+            w->kmap[mcb] = k;
+            ++mcb;
+        }
+        if (mcb == 0) {
+            for (a = 0; a < nv; ++a) w->yb[a] = w->y0b[a];
+        } else {
+            status = goldfarb_idnani(nv, w->Jb, w->y0b, mcb, w->Cb, w->rowb, w->sgnb, w->bbb,
+                                     w->yb, w->ub, &it, w->giw, w->active, w->inact);
+            *iterations += it;
+            for (c = 0; c < mcb; ++c) w->u[w->kmap[c]] = w->ub[c];
+        }
+        for (a = 0; a < nv; ++a) w->y[w->vb[a]] = w->yb[a];
+    }
+    return status;
+}
+
+/* Step 1 for the stored A_eq, b_eq (w->key_e, w->key_b): N, z0. Returns AVP_QP_SOLVED or
+ * AVP_QP_EQUALITIES. */
+static int eliminate(int n, int meq, qp_ws *w) {
+    int i, j, k;
+    const double *A_eq = w->key_e, *b_eq = w->key_b;
+    double *M = w->M, *x = w->t;
+    for (i = 0; i < meq; ++i)
+        for (j = 0; j < n; ++j) M[(long)i * n + j] = A_eq[(long)i * n + j]; /* column i = row i */
+    if (sparse_qr(n, meq, M, w->V, w->beta, w->nsup, w->sup, w->piv, w->isfree))
+        return AVP_QP_EQUALITIES;
+    null_basis(n, meq, w->V, w->beta, w->nsup, w->sup, w->isfree, w->freerow, w->N, w->hz);
+    {
+        int nr = n - meq, p = 0;
+        for (i = 0; i < n; ++i) { /* the nonzeros of N by rows, columns increasing */
+            w->Np[i] = p;
+            for (j = 0; j < nr; ++j)
+                if (w->N[(long)i * nr + j] != 0.0) {
+                    w->Nc[p] = j;
+                    w->Nv[p++] = w->N[(long)i * nr + j];
+                }
+        }
+        w->Np[n] = p;
+    }
+    /* z0 = Q1 x: R' x = b in the pivot rows, then the reflections in reverse */
+    for (i = 0; i < n; ++i) x[i] = 0.0;
+    for (i = 0; i < meq; ++i) {
+        const double *ci = M + (long)i * n; /* column i of R: R[k][i] = ci[piv[k]] */
+        double s = b_eq[i];
+        for (k = 0; k < i; ++k) s -= ci[w->piv[k]] * x[w->piv[k]];
+        x[w->piv[i]] = s / ci[w->piv[i]];
+    }
+    for (k = meq - 1; k >= 0; --k) {
+        double d = 0.0;
+        reflect_rows(1, w->V + (long)k * n, w->beta[k], w->sup + (long)k * n, w->nsup[k], x, &d);
+    }
+    memcpy(w->z0, x, sizeof(double) * (size_t)n);
+    for (i = 0; i < meq; ++i) { /* consistency of the equalities */
+        double s = -b_eq[i];
+        for (j = 0; j < n; ++j) s += A_eq[(long)i * n + j] * w->z0[j];
+        if (fabs(s) > 1e-8 * (1.0 + fabs(b_eq[i]))) return AVP_QP_EQUALITIES;
+    }
+    return AVP_QP_SOLVED;
+}
+
+/* Step 2 for the stored H, g (w->key_h, w->key_g): J0 = L^-T with L L' = N'HN, gr = N'(H z0 +
+ * g), y0 = -J0 J0' gr. Returns AVP_QP_SOLVED or AVP_QP_NOT_CONVEX. */
+static int reduce_cost(int n, int meq, qp_ws *w) {
+    int nr = n - meq, i, j, k;
+    const double *H = w->key_h, *g = w->key_g;
+    double *HN = w->HN, *L = w->giw, *J = w->J0, *hz = w->hz;
+    for (i = 0; i < n * nr; ++i) HN[i] = 0.0;
+    for (i = 0; i < n; ++i) { /* hz = H z0 + g, HN = H N (zeros of H and N skipped) */
+        const double *hi = H + (long)i * n;
+        double s = g[i], *out = HN + (long)i * nr;
+        for (k = 0; k < n; ++k) {
+            const double hik = hi[k];
+            int p;
+            if (hik == 0.0) continue;
+            s += hik * w->z0[k];
+            for (p = w->Np[k]; p < w->Np[k + 1]; ++p) out[w->Nc[p]] += hik * w->Nv[p];
+        }
+        hz[i] = s;
+    }
+    for (j = 0; j < nr; ++j) w->gr[j] = 0.0;
+    for (i = 0; i < nr * nr; ++i) L[i] = 0.0;
+    for (i = 0; i < n; ++i) { /* gr = N' hz; upper triangle of N'HN (zeros of N, HN skipped) */
+        const double *hni = HN + (long)i * nr;
+        int p, q, cnt = 0;
+        if (w->Np[i] == w->Np[i + 1]) continue;
+        for (j = 0; j < nr; ++j)
+            if (hni[j] != 0.0) {
+                w->hnc[cnt] = j;
+                w->hnv[cnt++] = hni[j];
+            }
+        for (p = w->Np[i], q = 0; p < w->Np[i + 1]; ++p) {
+            const double nik = w->Nv[p];
+            double *lk;
+            int e;
+            k = w->Nc[p];
+            lk = L + (long)k * nr;
+            w->gr[k] += nik * hz[i];
+            while (q < cnt && w->hnc[q] < k) ++q; /* k increases: the entries j >= k */
+            for (e = q; e < cnt; ++e) lk[w->hnc[e]] += nik * w->hnv[e];
+        }
+    }
+    for (j = 0; j < nr; ++j) /* symmetric: the lower triangle mirrors the upper */
+        for (k = 0; k < j; ++k) L[j * nr + k] = L[k * nr + j];
+    for (j = 0; j < nr; ++j) { /* Cholesky N'HN = L L' (lower triangle, in place) */
+        double v = L[j * nr + j];
+        for (k = 0; k < j; ++k) v -= L[j * nr + k] * L[j * nr + k];
+        if (!(v > 0.0)) return AVP_QP_NOT_CONVEX;
+        L[j * nr + j] = sqrt(v);
+        for (i = j + 1; i < nr; ++i) {
+            double s = L[i * nr + j];
+            for (k = 0; k < j; ++k) s -= L[i * nr + k] * L[j * nr + k];
+            L[i * nr + j] = s / L[j * nr + j];
+        }
+    }
+    /* J = L^-T: solve L' J = I column by column (J upper triangular). */
+    for (i = 0; i < nr * nr; ++i) J[i] = 0.0;
+    for (j = 0; j < nr; ++j) {
+        for (i = j; i >= 0; --i) {
+            double v = (i == j) ? 1.0 : 0.0;
+            for (k = i + 1; k <= j; ++k) v -= L[k * nr + i] * J[k * nr + j];
+            J[i * nr + j] = v / L[i * nr + i];
+        }
+    }
+    /* unconstrained minimiser y0 = -J J' gr (J upper triangular) */
+    for (i = 0; i < nr; ++i) {
+        double v = 0.0;
+        for (k = 0; k <= i; ++k) v += J[k * nr + i] * w->gr[k];
+        hz[i] = v; /* J' gr, in hz (free again) */
+    }
+    for (i = 0; i < nr; ++i) {
+        double v = 0.0;
+        for (k = i; k < nr; ++k) v += J[i * nr + k] * hz[k];
+        w->y0[i] = -v;
+    }
+    for (j = 0; j < nr; ++j) w->par0[j] = j; /* the blocks of J0 (see solve_blocks) */
+    for (i = 0; i < nr; ++i)
+        for (j = i + 1; j < nr; ++j)
+            if (J[(long)i * nr + j] != 0.0) uf_union(w->par0, i, j);
+    for (j = 0; j < nr; ++j) w->par0[j] = uf_find(w->par0, j); /* each variable to its root */
+    return AVP_QP_SOLVED;
+}
+
 int avp_qp_solve(int n, int meq, int min, const double *H, const double *g, const double *A_eq,
                  const double *b_eq, const double *A_in, const double *lo, const double *hi,
                  double *z, double *lambda, int *iterations, double *work) {
-    int nr = n - meq, i, j, k, mc = 0, status;
-    double *Q = work;                        /* n x n */
-    double *M = Q + (long)n * n;             /* n x meq: E' then R */
-    double *z0 = M + (long)n * meq;          /* n */
-    double *hz = z0 + n;                     /* n */
-    double *v = hz + n;                      /* n */
-    double *Hr = v + n;                      /* nr x nr */
-    double *gr = Hr + (long)nr * nr;         /* nr */
-    double *C = gr + nr;                     /* min x nr */
-    double *bb = C + (long)min * nr;         /* 2 min */
-    double *sgn = bb + 2L * min;             /* 2 min */
-    double *cn_of = sgn + 2L * min;          /* 2 min: norm of each one-sided row in y */
-    double *u = cn_of + 2L * min;            /* 2 min: its multiplier */
-    double *y = u + 2L * min;                /* nr */
-    double *giw = y + nr;                    /* 2 nr^2 + 5 nr + 2 */
-    int *rowi = (int *)(giw + 2L * nr * nr + 6L * nr + 4); /* 2 min ints */
-    int *iw = rowi + 2L * min;                              /* nr ints */
+    int nr = n - meq, i, j, k, mc = 0, status, hstatus;
+    size_t eq_bytes = sizeof(double) * (size_t)meq * (size_t)n;
+    qp_ws w;
     double zmax = 0.0;
+    layout(n, meq, min, work, &w);
     *iterations = 0;
-    /* 1. equality elimination */
-    for (i = 0; i < meq; ++i)
-        for (j = 0; j < n; ++j) M[(long)i * n + j] = A_eq[(long)i * n + j]; /* column i = row i */
-    if (meq > 0 && householder_qr(n, meq, M, Q, v)) return AVP_QP_EQUALITIES;
-    if (meq == 0) {
-        for (i = 0; i < n * n; ++i) Q[i] = 0.0;
-        for (i = 0; i < n; ++i) Q[i * n + i] = 1.0;
+    /* 1. equality elimination (cached) */
+    if (!(w.hdr[EQ_VALID] == 1.0 && memcmp(w.key_e, A_eq, eq_bytes) == 0 &&
+          memcmp(w.key_b, b_eq, sizeof(double) * (size_t)meq) == 0)) {
+        memcpy(w.key_e, A_eq, eq_bytes);
+        memcpy(w.key_b, b_eq, sizeof(double) * (size_t)meq);
+        w.hdr[H_VALID] = 0.0;
+        w.hdr[EQ_STATUS] = (double)eliminate(n, meq, &w);
+        w.hdr[EQ_VALID] = 1.0;
     }
-    /* z0 = Q1 w with R' w = b */
-    for (i = 0; i < meq; ++i) {
-        double s = b_eq[i];
-        for (k = 0; k < i; ++k) s -= M[(long)i * n + k] * v[k];
-        v[i] = s / M[(long)i * n + i];
+    if (w.hdr[EQ_STATUS] != (double)AVP_QP_SOLVED) return AVP_QP_EQUALITIES;
+    for (j = 0; j < n; ++j)
+        if (fabs(w.z0[j]) > zmax) zmax = fabs(w.z0[j]);
+    /* 2. reduced cost (cached) */
+    if (!(w.hdr[H_VALID] == 1.0 && memcmp(w.key_h, H, sizeof(double) * (size_t)n * (size_t)n) == 0 &&
+          memcmp(w.key_g, g, sizeof(double) * (size_t)n) == 0)) {
+        memcpy(w.key_h, H, sizeof(double) * (size_t)n * (size_t)n);
+        memcpy(w.key_g, g, sizeof(double) * (size_t)n);
+        w.hdr[H_STATUS] = (double)reduce_cost(n, meq, &w);
+        w.hdr[H_VALID] = 1.0;
     }
-    for (j = 0; j < n; ++j) {
-        double s = 0.0;
-        for (k = 0; k < meq; ++k) s += Q[(long)j * n + k] * v[k];
-        z0[j] = s;
-        if (fabs(s) > zmax) zmax = fabs(s);
-    }
-    for (i = 0; i < meq; ++i) { /* consistency of the equalities */
-        double s = -b_eq[i];
-        for (j = 0; j < n; ++j) s += A_eq[(long)i * n + j] * z0[j];
-        if (fabs(s) > 1e-8 * (1.0 + fabs(b_eq[i]))) return AVP_QP_EQUALITIES;
-    }
-    /* 2. reduced cost: Hr = N'HN, gr = N'(H z0 + g); N = columns meq.. of Q */
-    for (i = 0; i < n; ++i) {
-        double s = g[i];
-        for (k = 0; k < n; ++k) s += H[(long)i * n + k] * z0[k];
-        hz[i] = s;
-    }
-    for (j = 0; j < nr; ++j) {
-        double s = 0.0;
-        for (i = 0; i < n; ++i) s += Q[(long)i * n + meq + j] * hz[i];
-        gr[j] = s;
-    }
-    for (j = 0; j < nr; ++j) {
-        for (i = 0; i < n; ++i) { /* v = H N_j */
-            double s = 0.0;
-            for (k = 0; k < n; ++k) s += H[(long)i * n + k] * Q[(long)k * n + meq + j];
-            v[i] = s;
-        }
-        for (k = 0; k < nr; ++k) {
-            double s = 0.0;
-            for (i = 0; i < n; ++i) s += Q[(long)i * n + meq + k] * v[i];
-            Hr[k * nr + j] = s;
-        }
-    }
-    for (j = 0; j < nr; ++j) /* symmetrise */
-        for (k = 0; k < j; ++k) Hr[j * nr + k] = Hr[k * nr + j] = 0.5 * (Hr[j * nr + k] + Hr[k * nr + j]);
+    hstatus = (int)w.hdr[H_STATUS];
     /* inequality rows in y, normalised; fixed rows checked and dropped */
     for (i = 0; i < min; ++i) {
         const double *a = A_in + (long)i * n;
-        double *c = C + (long)i * nr, an = 0.0, cn = 0.0, az0 = 0.0;
-        for (k = 0; k < n; ++k) {
-            an += a[k] * a[k];
-            az0 += a[k] * z0[k];
+        double *c = w.C + (long)i * nr, an = 0.0, cn = 0.0, az0 = 0.0;
+        if (lo[i] == -HUGE_VAL && hi[i] == HUGE_VAL) continue; /* a free row: nothing to check */
+        for (j = 0; j < nr; ++j) c[j] = 0.0;
+        for (k = 0; k < n; ++k) { /* c = a N (zeros of a and N skipped) */
+            const double ak = a[k];
+            int p;
+            if (ak == 0.0) continue;
+            an += ak * ak;
+            az0 += ak * w.z0[k];
+            for (p = w.Np[k]; p < w.Np[k + 1]; ++p) c[w.Nc[p]] += ak * w.Nv[p];
         }
-        for (j = 0; j < nr; ++j) {
-            double s = 0.0;
-            for (k = 0; k < n; ++k) s += a[k] * Q[(long)k * n + meq + j];
-            c[j] = s;
-            cn += s * s;
-        }
+        for (j = 0; j < nr; ++j) cn += c[j] * c[j];
         an = sqrt(an);
         cn = sqrt(cn);
         if (cn <= FIXED_ROW_TOL * an) {
@@ -397,31 +795,67 @@ int avp_qp_solve(int n, int meq, int min, const double *H, const double *g, cons
         }
         for (j = 0; j < nr; ++j) c[j] /= cn;
         if (lo[i] > -HUGE_VAL) {
-            rowi[mc] = i;
-            sgn[mc] = 1.0;
-            bb[mc] = (lo[i] - az0) / cn;
-            cn_of[mc] = cn;
+            w.rowi[mc] = i;
+            w.sgn[mc] = 1.0;
+            w.bb[mc] = (lo[i] - az0) / cn;
+            w.cn_of[mc] = cn;
             ++mc;
         }
         if (hi[i] < HUGE_VAL) {
-            rowi[mc] = i;
-            sgn[mc] = -1.0;
-            bb[mc] = -(hi[i] - az0) / cn;
-            cn_of[mc] = cn;
+            w.rowi[mc] = i;
+            w.sgn[mc] = -1.0;
+            w.bb[mc] = -(hi[i] - az0) / cn;
+            w.cn_of[mc] = cn;
             ++mc;
         }
     }
+    if (hstatus != AVP_QP_SOLVED) return hstatus;
     /* 3. dual active set */
-    status = goldfarb_idnani(nr, Hr, gr, mc, C, rowi, sgn, bb, y, u, iterations, giw, iw);
+    status = solve_blocks(nr, mc, &w, iterations);
     if (status != AVP_QP_SOLVED) return status;
     if (lambda) {
         for (i = 0; i < min; ++i) lambda[i] = 0.0;
-        for (k = 0; k < mc; ++k) lambda[rowi[k]] += sgn[k] * u[k] / cn_of[k];
+        for (k = 0; k < mc; ++k) lambda[w.rowi[k]] += w.sgn[k] * w.u[k] / w.cn_of[k];
     }
-    for (j = 0; j < n; ++j) {
-        double s = z0[j];
-        for (k = 0; k < nr; ++k) s += Q[(long)j * n + meq + k] * y[k];
+    for (j = 0; j < n; ++j) { /* z = z0 + N y */
+        double s = w.z0[j] + 0.0; /* + 0.0: a row of N without nonzeros gives 0, not -0 */
+        int p;
+        for (p = w.Np[j]; p < w.Np[j + 1]; ++p) s += w.Nv[p] * w.y[w.Nc[p]];
         z[j] = s;
     }
     return AVP_QP_SOLVED;
+}
+
+int avp_qp_null_space_eq(int n, int meq, int min, const double *A_eq, int m, const double *A,
+                         double *Z, double *tmp, const double *work) {
+    int nr = n - meq, i, j, k, dim;
+    double *AN = tmp, *Z2 = AN + (long)m * nr, *qw = Z2 + (long)nr * nr;
+    qp_ws w;
+    layout(n, meq, min, (double *)work, &w);
+    if (!(w.hdr[EQ_VALID] == 1.0 && w.hdr[EQ_STATUS] == (double)AVP_QP_SOLVED &&
+          memcmp(w.key_e, A_eq, sizeof(double) * (size_t)meq * (size_t)n) == 0))
+        return -2;
+    if (m > nr) return -1;
+    for (i = 0; i < m; ++i) { /* AN = A N (zeros of A and N skipped) */
+        const double *a = A + (long)i * n;
+        double *c = AN + (long)i * nr;
+        for (j = 0; j < nr; ++j) c[j] = 0.0;
+        for (k = 0; k < n; ++k) {
+            int p;
+            if (a[k] == 0.0) continue;
+            for (p = w.Np[k]; p < w.Np[k + 1]; ++p) c[w.Nc[p]] += a[k] * w.Nv[p];
+        }
+    }
+    dim = avp_qp_null_space(nr, m, AN, Z2, qw);
+    if (dim <= 0) return dim;
+    for (i = 0; i < n; ++i) { /* Z = N Z2 */
+        double *zi = Z + (long)i * dim;
+        int p;
+        for (j = 0; j < dim; ++j) zi[j] = 0.0;
+        for (p = w.Np[i]; p < w.Np[i + 1]; ++p) {
+            const double v = w.Nv[p], *z2 = Z2 + (long)w.Nc[p] * dim;
+            for (j = 0; j < dim; ++j) zi[j] += v * z2[j];
+        }
+    }
+    return dim;
 }

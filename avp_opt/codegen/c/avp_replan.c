@@ -70,8 +70,9 @@ static int nnz_out(int i) {
     return sp[2] == 1 ? sp[0] * sp[1] : sp[2 + sp[1]];
 }
 
-/* Densify output i (column-compressed) into a row-major array. */
-static void densify(int i, const double *nz, double *dense) {
+/* Densify output i (column-compressed) into a row-major array; clear: zero it first (else only
+ * the structural nonzeros are written: the zeros of an earlier densify of the same output stay). */
+static void densify(int i, const double *nz, double *dense, int clear) {
     const int *sp = avp_qp_data_sparsity_out(i);
     int nrow = sp[0], ncol = sp[1], c, k;
     const int *colind = sp + 2, *row = sp + 2 + ncol + 1;
@@ -80,7 +81,7 @@ static void densify(int i, const double *nz, double *dense) {
             for (k = 0; k < nrow; ++k) dense[(long)k * ncol + c] = nz[(long)c * nrow + k];
         return;
     }
-    memset(dense, 0, sizeof(double) * (size_t)nrow * (size_t)ncol);
+    if (clear) memset(dense, 0, sizeof(double) * (size_t)nrow * (size_t)ncol);
     for (c = 0; c < ncol; ++c)
         for (k = colind[c]; k < colind[c + 1]; ++k) dense[(long)row[k] * ncol + c] = nz[k];
 }
@@ -100,19 +101,35 @@ int avp_i_qp_data(avp_workspace *ws, double use_fov, double fixed_targets) {
         off += nnz_out(i);
     }
     if (avp_qp_data(arg, res, ws->cas_iw, ws->cas_w, 0)) return 1;
-    densify(0, res[0], ws->h);
-    densify(2, res[2], ws->a);
-    densify(3, res[3], ws->lba);
-    densify(4, res[4], ws->uba);
-    densify(5, res[5], ws->margin);
-    densify(6, res[6], ws->target);
-    densify(7, res[7], ws->grad);
-    densify(8, res[8], ws->curv);
+    /* H and A (the large ones) were zeroed by avp_i_clear_dense at the start of the step, and
+     * their sparsity is fixed: only their nonzeros are written */
+    densify(0, res[0], ws->h, 0);
+    densify(2, res[2], ws->a, 0);
+    densify(3, res[3], ws->lba, 1);
+    densify(4, res[4], ws->uba, 1);
+    densify(5, res[5], ws->margin, 1);
+    densify(6, res[6], ws->target, 1);
+    densify(7, res[7], ws->grad, 1);
+    densify(8, res[8], ws->curv, 1);
     return 0;
+}
+
+void avp_i_clear_dense(avp_workspace *ws) {
+    memset(ws->h, 0, sizeof(ws->h));
+    memset(ws->a, 0, sizeof(ws->a));
+}
+
+/* The constraint matrix A as avp_qp_data returned it (column-compressed, in ws->cas_res): the
+ * same as ws->a, which only avp_i_qp_data writes, at the same time. */
+static const double *a_nonzeros(const avp_workspace *ws) {
+    int i, off = 0;
+    for (i = 0; i < 2; ++i) off += nnz_out(i);
+    return ws->cas_res + off;
 }
 
 int avp_i_solve(avp_workspace *ws, const double *H, const double *g, int *iterations) {
     static const double zero[AVP_COEFFS] = {0};
+    double az[AVP_ROWS];
     int st, i, k;
     st = avp_qp_solve(AVP_COEFFS, AVP_EQ_ROWS, AVP_ROWS - AVP_EQ_ROWS, H ? H : ws->h, g ? g : zero,
                       ws->a, ws->lba,
@@ -120,11 +137,25 @@ int avp_i_solve(avp_workspace *ws, const double *H, const double *g, int *iterat
                       ws->uba + AVP_EQ_ROWS, ws->z, ws->lam, iterations, ws->qp_work);
     if (st != AVP_QP_SOLVED) return st;
     if (!finite_all(ws->z, AVP_COEFFS)) return AVP_QP_NUMERICAL;
+    { /* az = A z from the nonzeros of A */
+        const int *sp = avp_qp_data_sparsity_out(2);
+        const double *nz = a_nonzeros(ws);
+        for (i = 0; i < AVP_ROWS; ++i) az[i] = 0.0;
+        if (sp[2] == 1) { /* dense, column-major */
+            for (k = 0; k < AVP_COEFFS; ++k)
+                for (i = 0; i < AVP_ROWS; ++i) az[i] += nz[(long)k * AVP_ROWS + i] * ws->z[k];
+        } else {
+            const int *colind = sp + 2, *row = sp + 3 + AVP_COEFFS;
+            for (k = 0; k < AVP_COEFFS; ++k) {
+                int e;
+                for (e = colind[k]; e < colind[k + 1]; ++e) az[row[e]] += nz[e] * ws->z[k];
+            }
+        }
+    }
     for (i = 0; i < AVP_ROWS; ++i) { /* planner._solve_checked */
-        double az = 0.0, excess = 0.0, scale;
-        for (k = 0; k < AVP_COEFFS; ++k) az += ws->a[(long)i * AVP_COEFFS + k] * ws->z[k];
-        if (az < ws->lba[i]) excess = ws->lba[i] - az;
-        if (az > ws->uba[i]) excess = az - ws->uba[i];
+        double excess = 0.0, scale;
+        if (az[i] < ws->lba[i]) excess = ws->lba[i] - az[i];
+        if (az[i] > ws->uba[i]) excess = az[i] - ws->uba[i];
         scale = 1.0 + fmin(fabs(ws->lba[i]), fabs(ws->uba[i]));
         if (excess / scale > AVP_ROW_TOL) return -1;
     }
@@ -265,6 +296,8 @@ int avp_replan(const avp_replan_input *in, avp_replan_output *out, avp_workspace
         if (T < 4.0 * AVP_T_K) T = 4.0 * AVP_T_K;
     }
     memset(ws->fixed_targets, 0, sizeof(ws->fixed_targets));
+    avp_i_clear_dense(ws);
+    avp_qp_forget(AVP_COEFFS, AVP_EQ_ROWS, AVP_ROWS - AVP_EQ_ROWS, ws->qp_work);
     for (attempt = 0; attempt <= AVP_MAX_EXTENSIONS; ++attempt) {
         double D = T / AVP_SEGMENTS;
         avp_fov_result fr;

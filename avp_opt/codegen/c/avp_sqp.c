@@ -112,6 +112,25 @@ static void jacobi_eigen(int n, double *M, double *V) {
     }
 }
 
+/* 1 when the Cholesky factorisation of the symmetric n x n row-major M succeeds (M positive
+ * definite up to a backward error of order n eps |M|, so that its smallest eigenvalue is far
+ * above the -1e-6 |M| of the saddle test); L: n x n work. M is not changed. */
+static int positive_definite(int n, const double *M, double *L) {
+    int i, j, k;
+    for (j = 0; j < n; ++j) {
+        double v = M[j * n + j];
+        for (k = 0; k < j; ++k) v -= L[j * n + k] * L[j * n + k];
+        if (!(v > 0.0)) return 0;
+        L[j * n + j] = sqrt(v);
+        for (i = j + 1; i < n; ++i) {
+            double t = M[i * n + j];
+            for (k = 0; k < j; ++k) t -= L[i * n + k] * L[j * n + k];
+            L[i * n + j] = t / L[j * n + j];
+        }
+    }
+    return 1;
+}
+
 /* M (7 x 7, symmetric) <- its positive part V max(E, 0) V'. */
 static void positive_part(double *M) {
     double V[49], E[7];
@@ -135,7 +154,7 @@ static void positive_part(double *M) {
  * equalities whenever the Lagrangian's Hessian is on the active set (Finsler's lemma). */
 static void lagrangian_model(avp_workspace *ws, const double *z, int clip, double sigma) {
     const int n = AVP_COEFFS;
-    int k, i, j, c;
+    int k, i, j, c, nzs[8], idx[8][AVP_COEFFS]; /* the nonzeros of S's 7 rows, then of a */
     memcpy(ws->b, ws->h, sizeof(ws->b));
     memset(ws->gq, 0, sizeof(ws->gq));
     for (k = 0; k < AVP_FOV_POINTS; ++k) {
@@ -143,6 +162,12 @@ static void lagrangian_model(avp_workspace *ws, const double *z, int clip, doubl
         const double *S = ws->a + (long)(CONE_ROW(k) + 1) * n; /* 7 rows: xi_k = S z */
         const double *a = ws->a + (long)CONE_ROW(k) * n;
         if (!(ws->mult[k] > 0.0)) continue;
+        for (i = 0; i < 8; ++i) { /* S_k and a_k are trust-region and cone rows: sparse */
+            const double *si = i < 7 ? S + (long)i * n : a;
+            nzs[i] = 0;
+            for (c = 0; c < n; ++c)
+                if (si[c] != 0.0) idx[i][nzs[i]++] = c;
+        }
         for (i = 0; i < 49; ++i) {
             P[i] = -ws->curv[49 * k + i];
             pn += P[i] * P[i];
@@ -151,7 +176,8 @@ static void lagrangian_model(avp_workspace *ws, const double *z, int clip, doubl
         for (i = 0; i < 49; ++i) P[i] *= ws->mult[k];
         for (i = 0; i < 7; ++i) {
             double v = 0.0;
-            for (c = 0; c < n; ++c) v += S[(long)i * n + c] * z[c];
+            int e;
+            for (e = 0; e < nzs[i]; ++e) v += S[(long)i * n + idx[i][e]] * z[idx[i][e]];
             Sz[i] = v;
         }
         for (i = 0; i < 7; ++i) {
@@ -159,29 +185,32 @@ static void lagrangian_model(avp_workspace *ws, const double *z, int clip, doubl
             for (j = 0; j < 7; ++j) v += P[i * 7 + j] * Sz[j];
             PSz[i] = v;
         }
-        for (i = 0; i < 7; ++i) {
+        for (i = 0; i < 7; ++i) { /* (zeros of S skipped) */
             const double *si = S + (long)i * n;
-            for (c = 0; c < n; ++c) {
-                if (si[c] == 0.0) continue;
+            int ci;
+            for (ci = 0; ci < nzs[i]; ++ci) {
+                c = idx[i][ci];
                 ws->gq[c] -= si[c] * PSz[i];
                 for (j = 0; j < 7; ++j) {
                     const double *sj = S + (long)j * n;
-                    double wt = si[c] * P[i * 7 + j];
+                    double wt = si[c] * P[i * 7 + j], *bc = ws->b + (long)c * n;
                     int e;
                     if (wt == 0.0) continue;
-                    for (e = 0; e < n; ++e) ws->b[(long)c * n + e] += wt * sj[e];
+                    for (e = 0; e < nzs[j]; ++e) bc[idx[j][e]] += wt * sj[idx[j][e]];
                 }
             }
         }
         if (sigma <= 0.0) continue;
-        for (c = 0; c < n; ++c) az += a[c] * z[c];
+        for (c = 0; c < nzs[7]; ++c) az += a[idx[7][c]] * z[idx[7][c]];
         for (i = 0; i < 7; ++i) gn += ws->grad[7 * k + i] * ws->grad[7 * k + i];
         if (!(gn > 0.0)) continue;
         w = sigma * ws->mult[k] * sqrt(pn) / gn;
-        for (c = 0; c < n; ++c) {
-            if (a[c] == 0.0) continue;
+        for (i = 0; i < nzs[7]; ++i) { /* (zeros of a skipped) */
+            double *bc;
+            c = idx[7][i];
+            bc = ws->b + (long)c * n;
             ws->gq[c] -= w * a[c] * az;
-            for (j = 0; j < n; ++j) ws->b[(long)c * n + j] += w * a[c] * a[j];
+            for (j = 0; j < nzs[7]; ++j) bc[idx[7][j]] += w * a[c] * a[idx[7][j]];
         }
     }
 }
@@ -224,13 +253,26 @@ static int escape_saddle(avp_workspace *ws, const avp_replan_input *in, double T
     int m = 0, dim, i, j, k, jmin = 0, t;
     for (k = 0; k < AVP_FOV_POINTS; ++k) ws->soc_shift[k] = ws->margin[k]; /* h at z */
     lagrangian_model(ws, ws->base, 0, 0.0);
-    for (i = 0; i < AVP_ROWS; ++i) {
-        if (i >= AVP_EQ_ROWS && ws->lam[i - AVP_EQ_ROWS] == 0.0) continue;
+    /* the active rows; their null space within ker A_eq from the elimination the QP solver kept
+     * (Z = N Z2, as avp_opt.formulations.reduce), else by a dense QR of all the rows */
+    for (i = AVP_EQ_ROWS; i < AVP_ROWS; ++i) {
+        if (ws->lam[i - AVP_EQ_ROWS] == 0.0) continue;
         if (m >= n) return 0;
         memcpy(act + (long)m * n, ws->a + (long)i * n, sizeof(double) * n);
         ++m;
     }
-    dim = avp_qp_null_space(n, m, act, Z, work);
+    dim = avp_qp_null_space_eq(n, AVP_EQ_ROWS, AVP_ROWS - AVP_EQ_ROWS, ws->a, m, act, Z, red,
+                               ws->qp_work);
+    if (dim == -2) {
+        m = 0;
+        for (i = 0; i < AVP_ROWS; ++i) {
+            if (i >= AVP_EQ_ROWS && ws->lam[i - AVP_EQ_ROWS] == 0.0) continue;
+            if (m >= n) return 0;
+            memcpy(act + (long)m * n, ws->a + (long)i * n, sizeof(double) * n);
+            ++m;
+        }
+        dim = avp_qp_null_space(n, m, act, Z, work);
+    }
     if (dim <= 0) return 0;
     for (i = 0; i < n; ++i) /* V = B Z (n x dim) */
         for (j = 0; j < dim; ++j) {
@@ -246,6 +288,7 @@ static int escape_saddle(avp_workspace *ws, const avp_replan_input *in, double T
         }
     for (i = 0; i < dim; ++i) /* symmetrise against round-off */
         for (j = 0; j < i; ++j) red[i * dim + j] = red[j * dim + i] = 0.5 * (red[i * dim + j] + red[j * dim + i]);
+    if (positive_definite(dim, red, V)) return 0; /* mu > 0: no saddle, Jacobi not needed */
     jacobi_eigen(dim, red, V);
     for (j = 0; j < dim; ++j) {
         double e = red[j * (dim + 1)];
