@@ -25,12 +25,19 @@ good when the rest still conflict. Every group of ``conflict`` is needed: withou
 them the others and the hard rows can all hold. Irreducible is not minimum either, and there may
 be other, disjoint conflicts (they show in ``slack_by_group``).
 
-The LPs are solved by CVXPY with HiGHS when installed (simplex: vertex solutions, exact zeros in
-the slacks), else Clarabel, on an equilibrated copy of the rows (Clarabel fails on the raw
-perching rows, entries 1e-20 to 1e4). Each takes about 10 ms on the perching QP (80 variables,
-95 to 160 rows): a conflict of two groups costs five LPs (about 50 ms), the eight-group FoV
-conflict of the 7.5 m wall planned in 1.5 s twenty (about 0.2 s; the first call in a process
-adds about 0.5 s of CVXPY warm-up). Only a failed solve needs this.
+The LPs are solved in their dual form (one multiplier per finite bound, at most the slack weight
+on soft rows, under ``A'y = 0``: ``n`` equality rows), on an equilibrated copy of the rows (the
+raw perching rows have entries from 1e-20 to 1e4), by HiGHS's dual simplex called through
+``highspy`` (:func:`scipy.optimize.linprog` when it is missing or reports an error; vertex
+solutions: exact zeros in the slacks, small dual supports), with the fallbacks of
+:func:`~avp_opt.formulations.kkt.lp_attempts` (dual simplex with presolve, HiGHS interior point,
+Clarabel through CVXPY). On the FoV conflicts of the 3.5 m and 7.5 m walls and of the 35
+conflicting steps of a 3.5 m episode (80 variables, 158 rows) one LP costs about 1.8 ms of CPU
+time (1.3 ms of it HiGHS's 140 to 180 iterations; 3.4 ms through linprog), a call with
+``minimal=False`` about 2.4 ms (3.9 ms through linprog) and one with the deletion filter 24 to
+30 ms (44 ms through linprog, 116 to 139 ms with the CVXPY model before it; medians on a shared
+2-core machine, linprog and highspy interleaved); no CVXPY import unless a fallback reaches
+Clarabel. Only a failed solve needs this.
 """
 
 from __future__ import annotations
@@ -41,7 +48,20 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import SolverError
-from .kkt import check_farkas, equilibrate, lp_solver, solve_lp
+from .kkt import (
+    LP_INFEASIBLE_OR_UNBOUNDED,
+    LP_OPTIMAL,
+    LP_OPTIMAL_INACCURATE,
+    LP_UNBOUNDED,
+    LinearProgram,
+    _multiplier_lp,
+    _row_multipliers,
+    check_farkas,
+    equilibrate,
+    lp_attempts,
+    lp_solver,
+    solve_lp,
+)
 from .qp import QPData
 
 __all__ = ["ElasticResult", "conflicting_groups"]
@@ -62,8 +82,10 @@ class ElasticResult:
     is False when ``minimal=False`` or an LP of the filters failed: ``conflict`` is then a copy
     of ``slack_by_group``. ``hard``: the hard groups present in the QP;
     ``hard_feasible`` is False when they cannot hold by themselves (then nothing else is
-    computed). ``lp_solves``: the number of LPs solved; ``solver``: the CVXPY solver(s) that
-    answered them (``"HIGHS"``, ``"CLARABEL"``, or ``"HIGHS+CLARABEL"`` after a fallback).
+    computed). ``lp_solves``: the number of LPs solved (failed attempts included); ``solver``: what
+    answered them, in order of first use, joined by ``+``: ``"HIGHS"`` (HiGHS dual simplex
+    through highspy or scipy, with or without presolve), ``"HIGHS-IPM"`` (HiGHS interior point with
+    crossover), ``"CLARABEL"`` (CVXPY), e.g. ``"HIGHS+HIGHS-IPM"`` after a fallback.
     """
 
     feasible: bool
@@ -192,8 +214,9 @@ _CLARABEL_RETRIES: list[tuple[str, dict[str, object]]] = [
     ("CLARABEL", {"static_regularization_constant": 1e-7}),
     ("CLARABEL", {"equilibrate_enable": False}),
 ]
-"""Clarabel settings tried when an LP fails: on the FoV trials of the 7.5 m wall (1.5 s), the
-default one stops with "NumericalError" at its first step on one LP and these two solve it."""
+"""Clarabel settings tried when an LP fails (after HiGHS and Clarabel's defaults): on the FoV
+trials of the 7.5 m wall (1.5 s), Clarabel's default stopped with "NumericalError" at its first
+step on one LP of the earlier (primal) model and these two solved it."""
 
 
 @dataclass(frozen=True)
@@ -205,7 +228,15 @@ class _Point:
 
 
 class _ElasticLP:
-    """The elastic LP of one QP, for any split of its groups into soft, hard and dropped."""
+    """The elastic LP of one QP, for any split of its groups into soft, hard and dropped.
+
+    It is solved in its dual form (:func:`~avp_opt.formulations.kkt._multiplier_lp`): one
+    multiplier per finite bound of the hard and soft rows, at most the slack weight on soft
+    rows (unbounded on hard ones), under ``A'y = 0``; ``n`` equality rows instead of one per
+    bound. Its optimum is the Farkas certificate; ``z`` is the multiplier of ``A'y = 0`` and the
+    slacks are the violations of ``l <= A z <= u`` at that ``z``. The hard rows cannot hold
+    exactly when the multipliers are unbounded.
+    """
 
     def __init__(
         self,
@@ -216,13 +247,15 @@ class _ElasticLP:
         tol: float,
     ) -> None:
         self.qp = qp
-        # Equilibrated copy (exact: rows to unit norm, then columns): Clarabel fails on the raw
-        # perching rows (entries from 1e-20 to 1e4) and solves the scaled ones.
-        self.A, rn, cn = equilibrate(qp.A)
+        # Equilibrated copy (exact: rows to unit norm, then columns): the raw perching rows have
+        # entries from 1e-20 to 1e4 (Clarabel fails on them; HiGHS takes more iterations).
+        As, rn, cn = equilibrate(qp.A)
+        self.AT = As.T.toarray()  # dense (80 x 160 on the perching QP): cheaper to slice
         self.rn, self.cn = rn, cn
         with np.errstate(invalid="ignore"):
             self.l, self.u = qp.l / rn, qp.u / rn
         self.row_w = row_w
+        self.w_scaled = row_w * rn  # slack of the scaled row = slack / |row|
         self.groups = groups
         self.finite_l = np.isfinite(qp.l)
         self.finite_u = np.isfinite(qp.u)
@@ -244,88 +277,55 @@ class _ElasticLP:
 
     def solve(self, soft: Sequence[str], hard: Sequence[str]) -> _Point | None:
         """Minimise the weighted slack of the ``soft`` groups with the ``hard`` ones enforced
-        (other groups dropped); ``None`` when the hard rows cannot hold. Falls back to Clarabel
-        when HiGHS gives no answer (it can report "unknown" on a badly scaled infeasible LP)."""
-        attempts: list[tuple[str, dict[str, object]]] = [(self.solver, {})]
-        if self.solver != "CLARABEL":
-            attempts.append(("CLARABEL", {}))
-        attempts += _CLARABEL_RETRIES
+        (other groups dropped); ``None`` when the hard rows cannot hold. Tries the attempts of
+        :func:`~avp_opt.formulations.kkt.lp_attempts` (HiGHS dual simplex, HiGHS interior point,
+        Clarabel) and then more Clarabel settings, until one answers."""
+        h, s = self._rows(hard), self._rows(soft)
+        rows = np.concatenate([h, s])
+        cap = np.full(self.qp.m, np.inf)
+        cap[s] = self.w_scaled[s]
+        lp, col_rows, sign = _multiplier_lp(self.AT, self.l, self.u, rows, cap)
+        attempts = lp_attempts(self.solver) + _CLARABEL_RETRIES
         for solver, options in attempts:
-            point, status = self._solve(soft, hard, solver, options)
-            if status != "failed":
-                if solver not in self.used:
-                    self.used.append(solver)
-                return point
+            self.count += 1
+            try:
+                status = solve_lp(lp, solver, **options)
+            except (SolverError, ValueError, TypeError):  # e.g. a solver that raised
+                continue
+            if status in (LP_UNBOUNDED, LP_INFEASIBLE_OR_UNBOUNDED):
+                point = None  # y = 0 is feasible: unbounded, so the hard rows conflict
+            elif status in (LP_OPTIMAL, LP_OPTIMAL_INACCURATE) and lp.x is not None:
+                point = self._point(lp, col_rows, sign, s)
+                if point is None:
+                    continue
+            else:
+                continue
+            name = lp.solver or solver
+            if name not in self.used:
+                self.used.append(name)
+            return point
         raise SolverError(
             f"the elastic LP did not solve ({' then '.join(dict(attempts))}, several settings)"
         )
 
-    def _solve(
-        self, soft: Sequence[str], hard: Sequence[str], solver: str, options: dict[str, object]
-    ) -> tuple[_Point | None, str]:
-        import cvxpy as cp
-
-        qp, A, lo, hi = self.qp, self.A, self.l, self.u
-        w_scaled = self.row_w * self.rn  # slack of the scaled row = slack / |row|
-        z = cp.Variable(qp.n)
-        h = self._rows(hard)
-        is_eq = qp.l[h] == qp.u[h]
-        s = self._rows(soft)
-        blocks = [  # (rows, sign of the dual in y, slack weight or None for hard rows)
-            (h[is_eq], 1.0, None),
-            (h[~is_eq & self.finite_u[h]], 1.0, None),
-            (h[~is_eq & self.finite_l[h]], -1.0, None),
-            (s[self.finite_u[s]], 1.0, w_scaled),
-            (s[self.finite_l[s]], -1.0, w_scaled),
-        ]
-        cons: list[cp.Constraint | None] = []
-        slacks: list[cp.Variable | None] = []
-        objective = 0
-        for k, (rows, sign, w) in enumerate(blocks):
-            if not rows.size:
-                cons.append(None)
-                slacks.append(None)
-                continue
-            Az = A[rows] @ z
-            if w is None:
-                slacks.append(None)
-                if k == 0:
-                    cons.append(Az == lo[rows])
-                elif sign > 0:
-                    cons.append(Az <= hi[rows])
-                else:
-                    cons.append(Az >= lo[rows])
-                continue
-            slack = cp.Variable(rows.size, nonneg=True)
-            slacks.append(slack)
-            objective = objective + w[rows] @ slack
-            if sign > 0:
-                cons.append(Az - slack <= hi[rows])
-            else:
-                cons.append(Az + slack >= lo[rows])
-        problem = cp.Problem(cp.Minimize(objective), [c for c in cons if c is not None])
-        self.count += 1
-        try:
-            status = solve_lp(problem, solver, **options)
-        except (cp.error.SolverError, ValueError, TypeError):  # "Cannot unpack invalid solution"
-            return None, "failed"
-        if status in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE):
-            return None, status
-        if status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
-            return None, "failed"
-        slack_rows = np.zeros(qp.m)
-        y = np.zeros(qp.m)
-        for (rows, sign, _), con, var in zip(blocks, cons, slacks, strict=True):
-            if con is None:
-                continue
-            if var is not None and var.value is not None:
-                value = np.asarray(var.value, dtype=float)
-                slack_rows[rows] += self.rn[rows] * np.maximum(value, 0.0)
-            if con.dual_value is not None:
-                dual = np.asarray(con.dual_value, dtype=float).reshape(rows.size)
-                y[rows] += sign * dual / self.rn[rows]
-        zv = np.zeros(qp.n) if z.value is None else np.asarray(z.value, dtype=float) / self.cn
-        return _Point(zv, slack_rows, float(self.row_w @ slack_rows), y), status
+    def _point(
+        self, lp: LinearProgram, col_rows: np.ndarray, sign: np.ndarray, soft_rows: np.ndarray
+    ) -> _Point | None:
+        """The answer of the primal LP from the dual's: ``None`` without multipliers of
+        ``A'y = 0`` (the solver gave none)."""
+        assert lp.x is not None
+        if lp.eq_marginals is None:
+            return None
+        zs = np.asarray(lp.eq_marginals, dtype=float)
+        y = _row_multipliers(lp.x, col_rows, sign, self.qp.m) / self.rn
+        Az = zs @ self.AT[:, soft_rows]
+        lo, hi = self.l[soft_rows], self.u[soft_rows]
+        with np.errstate(invalid="ignore"):
+            over = np.where(self.finite_u[soft_rows], np.maximum(Az - hi, 0.0), 0.0)
+            under = np.where(self.finite_l[soft_rows], np.maximum(lo - Az, 0.0), 0.0)
+        slack = np.zeros(self.qp.m)
+        slack[soft_rows] = self.rn[soft_rows] * (over + under)
+        return _Point(zs / self.cn, slack, float(self.row_w @ slack), y)
 
     def by_group(self, point: _Point, names: Sequence[str]) -> dict[str, float]:
         """Slack per group of ``names``, for groups with a row over its tolerance."""
