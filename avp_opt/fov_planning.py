@@ -80,10 +80,14 @@ class FovReport:
             "dropped_all": self.dropped_all,
             "conflict": self.conflict,
             "conflict_groups": list(self.conflict_groups),
-            "points_in_view": int(np.sum(self.exact_margin >= 0.0)),
+            "points_in_view": (
+                int(np.sum(self.exact_margin >= 0.0))
+                if np.all(np.isfinite(self.exact_margin))
+                else None
+            ),
             "linearisation_error_max_m": _finite(
                 float(np.nanmax(np.abs(self.linear_margin - self.nonlinear_margin)))
-                if np.isfinite(self.linear_margin).any()
+                if np.isfinite(self.linear_margin - self.nonlinear_margin).any()
                 else None
             ),
             "exact_margin_min_m": _finite(
@@ -120,6 +124,8 @@ def plan_with_fov(
     solve: SolveFn,
     previous: Trajectory | None = None,
     t_start: float | None = None,
+    diagnostics: bool = True,
+    solve_pass: SolveFn | None = None,
 ) -> tuple[PerchingQP, Solution, FovReport]:
     """Run the FoV step for one time allocation (module docstring).
 
@@ -128,13 +134,31 @@ def plan_with_fov(
     ``previous`` is the trajectory to linearise around (the FoV-free solution when ``None``),
     ``t_start`` the absolute time at which the new plan starts on ``previous``'s clock, s
     (default ``previous.t0``; replanning passes the anticipated switch time ``t_ex``).
-    Returns the final QP, its solution and the report.
+    ``solve_pass`` solves the FoV passes (default ``solve``): the planner passes one that
+    reports an infeasible pass at once, without trying its fallback backends, because the
+    elastic LP decides; only a pass the LP finds feasible is solved again with ``solve``.
+    Returns the final QP, its solution and the report; with ``diagnostics=False`` the report
+    leaves out the figures that decide nothing and cost more than the step (``exact_margin``,
+    ``nonlinear_margin``, ``dense_share_in_view`` and ``dense_min_margin`` stay NaN).
     """
     pl = scenario.planner
-    base = build_perching_qp(scenario, durations)
-    base_sol = solve(base)
-    if base_sol.status is not SolveStatus.SOLVED or not pl.fov or pl.fov_points == 0:
-        return base, base_sol, FovReport(requested=pl.fov)
+    pass_solve = solve if solve_pass is None else solve_pass
+    # The FoV-free QP is the fallback and, for a first plan, the linearisation point. A replan
+    # linearises around ``previous``, so there it is built and solved only when a FoV pass fails
+    # (a FoV pass that solves shows it feasible, as it only adds rows): one QP fewer per step,
+    # the same plan.
+    cache: list[tuple[PerchingQP, Solution]] = []
+
+    def fallback() -> tuple[PerchingQP, Solution]:
+        if not cache:
+            qp = build_perching_qp(scenario, durations)
+            cache.append((qp, solve(qp)))
+        return cache[0]
+
+    if previous is None or not pl.fov or pl.fov_points == 0:
+        base, base_sol = fallback()
+        if base_sol.status is not SolveStatus.SOLVED or not pl.fov or pl.fov_points == 0:
+            return base, base_sol, FovReport(requested=pl.fov)
 
     total = float(np.sum(durations))
     times = fov_times(total, pl.fov_points)
@@ -144,7 +168,8 @@ def plan_with_fov(
     elif t_start is None:
         t_start = previous.t0
     keep = list(range(pl.fov_points))
-    pqp, sol = base, base_sol
+    pqp: PerchingQP | None = None
+    sol: Solution | None = None
     kept: tuple[int, ...] = ()
     used = None
     conflict, conflict_groups, passes = None, (), 0
@@ -152,13 +177,21 @@ def plan_with_fov(
         lin = linearize_fov(scenario, around, times, t_start=t_start, policy=pl.fov_policy)
         while keep:
             trial = build_perching_qp(scenario, durations, lin.subset(keep))
-            trial_sol = solve(trial)
+            trial_sol = pass_solve(trial)
             if trial_sol.status is SolveStatus.SOLVED:
                 break
+            base, base_sol = fallback()
+            if base_sol.status is not SolveStatus.SOLVED:
+                return base, base_sol, FovReport(requested=pl.fov)
             hard = [g for g in trial.data.groups() if not g.startswith(("fov[", "trust_region["))]
             elastic = conflicting_groups(
                 trial.data, hard=hard, minimal=pl.fov_fallback == "drop-conflicting"
             )
+            if elastic.feasible and pass_solve is not solve:
+                # the LP finds the pass feasible: give it the whole fallback chain
+                trial_sol = solve(trial)
+                if trial_sol.status is SolveStatus.SOLVED:
+                    break
             names = _fov_points_of(elastic.conflict)
             conflict = elastic.describe()
             if elastic.feasible:  # the backend failed on a QP the LP shows to be feasible
@@ -176,8 +209,12 @@ def plan_with_fov(
         pqp, sol, kept, used = trial, trial_sol, tuple(keep), lin.subset(keep)
         passes += 1
         around, t_start = pqp.trajectory(sol.x), None
+    if pqp is None or sol is None:  # no pass solved: the FoV-free plan
+        pqp, sol = fallback()
     traj = pqp.trajectory(sol.x)
-    margin = exact_cone_margin(scenario, traj, traj.t0 + times)
+    margin = np.full(times.size, np.nan)
+    if diagnostics:
+        margin = exact_cone_margin(scenario, traj, traj.t0 + times)
     linear = np.full(times.size, np.nan)
     nonlinear = np.full(times.size, np.nan)
     targets = np.full(times.size, np.nan)
@@ -185,10 +222,14 @@ def plan_with_fov(
         targets[used.ids] = used.targets
         xi = flat_state(traj, traj.t0 + used.times)
         linear[used.ids] = used.h0 + np.sum(used.grad * (xi - used.xi0), axis=1)
-        exact_lin = linearize_fov(scenario, traj, used.times, policy=pl.fov_policy)
-        nonlinear[used.ids] = exact_lin.h0
-    dense_t = np.linspace(traj.t0 + times[0], traj.t0 + times[-1], 400)
-    dense = exact_cone_margin(scenario, traj, dense_t)
+        if diagnostics:
+            exact_lin = linearize_fov(scenario, traj, used.times, policy=pl.fov_policy)
+            nonlinear[used.ids] = exact_lin.h0
+    share, lowest = math.nan, math.nan
+    if diagnostics:
+        dense_t = np.linspace(traj.t0 + times[0], traj.t0 + times[-1], 400)
+        dense = exact_cone_margin(scenario, traj, dense_t)
+        share, lowest = float(np.mean(dense >= 0.0)), float(dense.min())
     report = FovReport(
         requested=True,
         passes=passes,
@@ -201,7 +242,7 @@ def plan_with_fov(
         linear_margin=linear,
         nonlinear_margin=nonlinear,
         targets=targets,
-        dense_share_in_view=float(np.mean(dense >= 0.0)),
-        dense_min_margin=float(dense.min()),
+        dense_share_in_view=share,
+        dense_min_margin=lowest,
     )
     return pqp, sol, report

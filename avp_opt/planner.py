@@ -18,7 +18,7 @@ import dataclasses
 import logging
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -59,8 +59,19 @@ class PlanResult:
     build_time_s: float
     """Planning time of the successful attempt outside the final QP solve (QP builds, FoV passes,
     fallback analysis, bound checks excluded), s."""
-    metrics: TrajectoryMetrics
     fov: FovReport
+    precomputed_metrics: TrajectoryMetrics | None = field(default=None, repr=False, compare=False)
+    """The figures of :attr:`metrics` when :func:`plan` computed them (``diagnostics=True``)."""
+
+    @property
+    def metrics(self) -> TrajectoryMetrics:
+        """Dense-grid figures of the trajectory (:func:`~avp_opt.metrics.compute_metrics`); a plan
+        made with ``diagnostics=False`` computes them on first use."""
+        if self.precomputed_metrics is None:
+            m = compute_metrics(self.trajectory, self.qp.scenario)
+            object.__setattr__(self, "precomputed_metrics", m)
+            return m
+        return self.precomputed_metrics
 
     @property
     def kkt(self) -> KKTResiduals:
@@ -104,15 +115,21 @@ _RETRY = (SolveStatus.MAX_ITER, SolveStatus.SOLVED_INACCURATE, SolveStatus.TIME_
 
 
 def _solve_checked(
-    pqp: PerchingQP, chain: tuple[str, ...], options: SolverOptions | None
+    pqp: PerchingQP,
+    chain: tuple[str, ...],
+    options: SolverOptions | None,
+    retry_infeasible: bool = True,
 ) -> Solution:
     """Solve with the first backend of ``chain``, falling back along it (field ``fallback`` of
     :class:`~avp_opt.scenario.PlannerSettings`), and re-check a solved answer against every row.
     A final status other than solved is returned, not raised: the caller decides (the FoV step
-    asks the elastic LP, the planner raises)."""
+    asks the elastic LP, the planner raises). With ``retry_infeasible=False`` a primal
+    infeasible answer is returned at once (the FoV passes: their elastic LP decides, and a
+    second backend on an infeasible QP can cost 100 ms, ProxSuite running to its limit)."""
     sol = solve_qp(pqp.data, chain[0], options)
+    retry = (*_RETRY, SolveStatus.ERROR) + ((SolveStatus.PRIMAL_INFEASIBLE,) * retry_infeasible)
     for backend in chain[1:]:
-        if sol.status not in (*_RETRY, SolveStatus.PRIMAL_INFEASIBLE, SolveStatus.ERROR):
+        if sol.status not in retry:
             break
         log.info("%s: %s; trying %s", sol.solver, sol.status.value, backend)
         second = solve_qp(pqp.data, backend)
@@ -164,6 +181,7 @@ def plan(
     options: SolverOptions | None = None,
     previous: Trajectory | None = None,
     t0: float = 0.0,
+    diagnostics: bool = True,
 ) -> PlanResult:
     """Plan a perching trajectory for ``scenario`` (see the module docstring).
 
@@ -177,6 +195,13 @@ def plan(
     t0 : absolute start time of the new plan, s: the returned trajectory starts there, and the
         FoV constraint is linearised around ``previous`` at ``t0 + t`` (replanning passes the
         anticipated switch time ``t_ex`` of eq. "anti").
+    diagnostics : compute the reports that do not decide anything: the dense-grid
+        :class:`~avp_opt.metrics.TrajectoryMetrics` (then in the trajectory's ``meta`` too) and
+        the dense and re-linearised FoV figures of :class:`~avp_opt.fov_planning.FovReport`.
+        The replanning loop passes False (they cost more than the plan): the checks that decide
+        (every QP row re-checked, the exact thrust and dynamic bound checks, the extensions) run
+        either way, ``meta`` then has no ``metrics`` block, and :attr:`PlanResult.metrics` is
+        computed on first use.
 
     Raises
     ------
@@ -205,6 +230,8 @@ def plan(
             lambda q: _solve_checked(q, chain, options),
             previous,
             t_start=t0 if previous is not None else None,
+            diagnostics=diagnostics,
+            solve_pass=lambda q: _solve_checked(q, chain, options, retry_infeasible=False),
         )
         elapsed = time.perf_counter() - tic
         if not sol.status.ok:
@@ -215,13 +242,12 @@ def plan(
         if all(c.satisfied for c in checks) and limits.items():
             dyn = tuple(check_dynamics(traj, scenario.vehicle, limits))
         if all(c.satisfied for c in checks) and all(c.satisfied for c in dyn):
-            metrics = compute_metrics(traj, scenario)
+            metrics = compute_metrics(traj, scenario) if diagnostics else None
             build = max(elapsed - sol.solve_time_s - sol.setup_time_s, 0.0)
-            meta = _meta(scenario, sol, build, metrics, attempt, report)
-            traj = pqp.trajectory(sol.x, meta=meta)
+            traj.meta.update(_meta(scenario, sol, build, metrics, attempt, report))
             if t0:
                 traj = dataclasses.replace(traj, t0=float(t0))
-            return PlanResult(traj, sol, pqp, checks, dyn, attempt, build, metrics, report)
+            return PlanResult(traj, sol, pqp, checks, dyn, attempt, build, report, metrics)
         log.info(
             "attempt %d: bounds violated (%s); adding %.3f s per segment",
             attempt,
@@ -269,7 +295,7 @@ def _meta(
     scenario: Scenario,
     sol: Solution,
     build: float,
-    metrics: TrajectoryMetrics,
+    metrics: TrajectoryMetrics | None,
     ext: int,
     fov: FovReport,
 ) -> dict:
@@ -292,7 +318,7 @@ def _meta(
             "build_time_s": build + sol.setup_time_s,
             "iterations": sol.iterations,
         },
-        "metrics": metrics.as_dict(),
+        **({} if metrics is None else {"metrics": metrics.as_dict()}),
         "fov": fov.as_dict(),
         "planner": {
             "time_extensions": ext,

@@ -13,6 +13,7 @@ values, 0.3 m/s into the pad and -2.0 m/s along it (paper, Results/Setup).
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import sys
 from collections.abc import Mapping, Sequence
@@ -223,9 +224,9 @@ class Scenario:
         self.validate()
 
     # -- derived quantities -------------------------------------------------------------------
-    @property
+    @functools.cached_property
     def pad(self) -> PadFrame:
-        """Pad axes from the target's inclination and azimuth."""
+        """Pad axes from the target's inclination and azimuth (computed once per scenario)."""
         return PadFrame.from_angles(
             math.radians(self.target.inclination_deg), math.radians(self.target.azimuth_deg)
         )

@@ -16,11 +16,23 @@ conditioning fix; the second half is the equality elimination of
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
 
-__all__ = ["derivative_row", "cost_matrix", "to_seconds", "from_seconds"]
+__all__ = ["derivative_row", "derivative_rows", "cost_matrix", "to_seconds", "from_seconds"]
+
+
+@functools.lru_cache(maxsize=64)
+def _falling(degree: int, order: int) -> tuple[np.ndarray, np.ndarray]:
+    """``k!/(k-r)!`` and ``max(k - r, 0)`` for ``k = 0..N`` (read-only, shared)."""
+    k = np.arange(degree + 1)
+    falling = np.array([math.perm(int(kk), order) for kk in k], dtype=float)
+    expo = np.maximum(k - order, 0)
+    falling.setflags(write=False)
+    expo.setflags(write=False)
+    return falling, expo
 
 
 def derivative_row(degree: int, order: int, tau: float, duration: float) -> np.ndarray:
@@ -33,10 +45,20 @@ def derivative_row(degree: int, order: int, tau: float, duration: float) -> np.n
     tau : normalised local time in [0, 1].
     duration : segment duration ``T`` in s.
     """
-    k = np.arange(degree + 1)
-    falling = np.array([math.perm(int(kk), order) for kk in k], dtype=float)  # k!/(k-r)!
-    powers = np.where(k >= order, float(tau) ** np.maximum(k - order, 0), 0.0)
-    return falling * powers / duration**order
+    return derivative_rows(degree, order, np.array([float(tau)]), np.array([duration]))[0]
+
+
+def derivative_rows(
+    degree: int, order: int, tau: np.ndarray, duration: np.ndarray | float
+) -> np.ndarray:
+    """:func:`derivative_row` at many points at once: shape ``(K, N+1)`` for ``K`` normalised
+    times ``tau`` and one duration (s) per point (or one for all)."""
+    falling, expo = _falling(degree, order)
+    t = np.asarray(tau, float).reshape(-1, 1)
+    powers = t**expo  # 0**0 = 1 keeps the constant term
+    powers[:, :order] = 0.0  # the first ``order`` powers differentiate away (falling is 0 too)
+    d = np.asarray(duration, float).reshape(-1, 1)
+    return falling * powers / d**order
 
 
 def cost_matrix(degree: int, order: int, duration: float) -> np.ndarray:
@@ -46,13 +68,20 @@ def cost_matrix(degree: int, order: int, duration: float) -> np.ndarray:
     .. math:: H_{kl} = T^{1-2j} \\frac{k!}{(k-j)!} \\frac{l!}{(l-j)!} \\frac{1}{k+l-2j+1},
               \\quad k, l \\ge j.
     """
+    return _unit_cost(degree, order) * duration ** (1 - 2 * order)
+
+
+@functools.lru_cache(maxsize=64)
+def _unit_cost(degree: int, order: int) -> np.ndarray:
+    """:func:`cost_matrix` for ``T = 1`` (read-only, shared)."""
     n = degree + 1
     h = np.zeros((n, n))
     for k in range(order, n):
         fk = math.perm(k, order)
         for m in range(order, n):
             h[k, m] = fk * math.perm(m, order) / (k + m - 2 * order + 1)
-    return h * duration ** (1 - 2 * order)
+    h.setflags(write=False)
+    return h
 
 
 def to_seconds(coeffs: np.ndarray, duration: float) -> np.ndarray:

@@ -44,6 +44,9 @@ class Trajectory:
     _derivatives: dict[int, np.ndarray] = field(
         default_factory=dict, init=False, repr=False, compare=False
     )
+    _breaks: np.ndarray = field(
+        default_factory=lambda: np.zeros(0), init=False, repr=False, compare=False
+    )
 
     def __post_init__(self) -> None:
         d = np.asarray(self.durations, dtype=float)
@@ -58,6 +61,9 @@ class Trajectory:
             raise ScenarioError("trajectory coefficients must be finite")
         object.__setattr__(self, "durations", d)
         object.__setattr__(self, "coeffs", c)
+        breaks = self.t0 + np.concatenate(([0.0], np.cumsum(d)))
+        breaks.setflags(write=False)
+        object.__setattr__(self, "_breaks", breaks)
 
     # -- time -----------------------------------------------------------------------------
     @property
@@ -67,8 +73,8 @@ class Trajectory:
 
     @property
     def breaks(self) -> np.ndarray:
-        """Segment boundaries ``t_0 .. t_f`` (absolute), s."""
-        return self.t0 + np.concatenate(([0.0], np.cumsum(self.durations)))
+        """Segment boundaries ``t_0 .. t_f`` (absolute), s (read-only)."""
+        return self._breaks
 
     @property
     def t_final(self) -> float:
@@ -76,8 +82,9 @@ class Trajectory:
         return float(self.breaks[-1])
 
     def _locate(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        b = self.breaks
-        idx = np.clip(np.searchsorted(b, t, side="right") - 1, 0, len(self.durations) - 1)
+        b = self._breaks
+        # np.minimum/np.maximum: the same as np.clip, without its per-call overhead
+        idx = np.minimum(np.maximum(np.searchsorted(b, t, side="right") - 1, 0), b.size - 2)
         return idx, t - b[idx]
 
     # -- evaluation -----------------------------------------------------------------------

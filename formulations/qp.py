@@ -15,6 +15,7 @@ The paper's ``c^T Q c`` (eq. "op_problem") is ``1/2 z^T P z`` with ``P = 2 Q``.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -24,7 +25,7 @@ import scipy.sparse as sp
 
 from ..errors import ScenarioError
 from ..scenario import Scenario
-from ..spline import cost_matrix, derivative_row, to_seconds
+from ..spline import cost_matrix, derivative_rows, to_seconds
 from ..trajectory import Trajectory
 from .fov import FovLinearization, trust_half_widths
 
@@ -141,34 +142,139 @@ def var_slice(seg: int, axis: int, degree: int) -> slice:
 
 
 class _Rows:
-    """Accumulates labelled sparse rows."""
+    """Accumulates labelled dense row blocks."""
 
     def __init__(self, n: int) -> None:
         self.n = n
-        self.rows: list[np.ndarray] = []
+        self.blocks: list[np.ndarray] = []
         self.lo: list[float] = []
         self.hi: list[float] = []
         self.labels: list[str] = []
 
     def add(self, row: np.ndarray, lo: float, hi: float, label: str) -> None:
-        self.rows.append(row)
-        self.lo.append(lo)
-        self.hi.append(hi)
+        """One row ``(n,)``."""
+        self.blocks.append(row.reshape(1, -1))
+        self.lo.append(float(lo))
+        self.hi.append(float(hi))
         self.labels.append(label)
 
+    def add_many(
+        self, rows: np.ndarray, lo: np.ndarray, hi: np.ndarray, labels: Sequence[str]
+    ) -> None:
+        """Rows ``(K, n)`` with ``K`` bounds each and their labels."""
+        self.blocks.append(rows)
+        self.lo.extend(np.asarray(lo, float).tolist())
+        self.hi.extend(np.asarray(hi, float).tolist())
+        self.labels.extend(labels)
+
     def matrix(self) -> sp.csc_matrix:
-        if not self.rows:
+        if not self.blocks:
             return sp.csc_matrix((0, self.n))
-        dense = np.vstack(self.rows)
+        dense = np.vstack(self.blocks)
         dense[np.abs(dense) < 1e-300] = 0.0
         return sp.csc_matrix(dense)
 
 
+@functools.lru_cache(maxsize=32)
+def _cost_hessian(
+    degree: int, order: int, yaw_weight: float, durations: tuple[float, ...]
+) -> sp.csc_matrix:
+    """``P`` of eq. "cost integral", block diagonal over segments and axes (shared between the
+    QPs of one planning step, which have the same durations; never modified in place)."""
+    yaw_scale = (1.0, 1.0, 1.0, yaw_weight)
+    blocks = [
+        2.0 * cost_matrix(degree, order, T) * yaw_scale[axis]
+        for T in durations
+        for axis in range(4)
+    ]
+    return sp.csc_matrix(sp.block_diag(blocks))
+
+
+@functools.lru_cache(maxsize=32)
+def _fixed_rows(degree: int, segments: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple]:
+    """The start, continuity and touchdown rows of a layout for unit durations, the derivative
+    order of each row and the segment of each column (row ``r`` of the QP is
+    ``unit[r] / T[col_seg] ** orders[r]``), and their labels. Read-only, shared."""
+    w = degree + 1
+    n = segments * 4 * w
+    names = ("x", "y", "z", "yaw")
+    rows: list[np.ndarray] = []
+    orders: list[int] = []
+    labels: list[str] = []
+
+    def put(seg: int, axis: int, order: int, tau: float, sign: float, row: np.ndarray) -> None:
+        start = (seg * 4 + axis) * w
+        row[start : start + w] = sign * _unit_row(degree, order, tau)
+
+    def keep(row: np.ndarray, order: int, label: str) -> None:
+        rows.append(row)
+        orders.append(order)
+        labels.append(label)
+
+    for order in range(START_ORDERS):
+        for axis in range(4):
+            r = np.zeros(n)
+            put(0, axis, order, 0.0, 1.0, r)
+            keep(r, order, f"start:d{order}.{names[axis]}")
+    for i in range(segments - 1):
+        for order in range(START_ORDERS):
+            for axis in range(4):
+                r = np.zeros(n)
+                put(i, axis, order, 1.0, 1.0, r)
+                put(i + 1, axis, order, 0.0, -1.0, r)
+                keep(r, order, f"continuity:{i + 1}.d{order}.{names[axis]}")
+    last = segments - 1
+    for order, what in ((0, "position"), (2, "acceleration")):
+        for axis in range(3):
+            r = np.zeros(n)
+            put(last, axis, order, 1.0, 1.0, r)
+            keep(r, order, f"touchdown:{what}.{names[axis]}")
+    r = np.zeros(n)
+    put(last, 3, 0, 1.0, 1.0, r)
+    keep(r, 0, "touchdown:yaw")
+    unit = np.vstack(rows)
+    order_arr = np.array(orders)
+    col_seg = np.repeat(np.arange(segments), 4 * w)
+    for arr in (unit, order_arr, col_seg):
+        arr.setflags(write=False)
+    return unit, order_arr, col_seg, tuple(labels)
+
+
+@functools.lru_cache(maxsize=64)
+def _window_labels(count: int) -> tuple[str, ...]:
+    """Labels of ``count`` attitude-window samples, sample-major then axis."""
+    return tuple(f"attitude_window:{j}.{a}" for j in range(count) for a in ("x", "y", "z"))
+
+
+@functools.lru_cache(maxsize=256)
+def _fov_labels(pid: int) -> tuple[str, tuple[str, ...]]:
+    """Labels of FoV point ``pid``: its cone row and its seven trust-region rows."""
+    states = ("x", "y", "z", "yaw", "ax", "ay", "az")
+    return f"fov[{pid}]:cone", tuple(f"trust_region[{pid}]:{x}" for x in states)
+
+
+@functools.lru_cache(maxsize=256)
+def _unit_row(degree: int, order: int, tau: float) -> np.ndarray:
+    """:func:`~avp_opt.spline.derivative_row` for ``T = 1`` (read-only, shared): the start,
+    continuity and touchdown rows only need ``tau`` = 0 or 1."""
+    row = derivative_rows(degree, order, np.array([tau]), 1.0)[0]
+    row.setflags(write=False)
+    return row
+
+
 def _locate(durations: np.ndarray, t: float) -> tuple[int, float]:
     """Segment index and normalised local time of an absolute time ``t`` (from the start)."""
+    seg, tau = _locate_many(durations, np.array([t], float))
+    return int(seg[0]), float(tau[0])
+
+
+def _locate_many(durations: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_locate` for an array of times: segment indices and normalised local times."""
     breaks = np.concatenate(([0.0], np.cumsum(durations)))
-    seg = int(np.clip(np.searchsorted(breaks, t, side="right") - 1, 0, len(durations) - 1))
-    return seg, float(np.clip((t - breaks[seg]) / durations[seg], 0.0, 1.0))
+    seg = np.minimum(
+        np.maximum(np.searchsorted(breaks, t, side="right") - 1, 0), len(durations) - 1
+    )
+    return seg, np.minimum(np.maximum((t - breaks[seg]) / durations[seg], 0.0), 1.0)
 
 
 def build_perching_qp(
@@ -195,52 +301,49 @@ def build_perching_qp(
     S = pl.segments
     n = S * 4 * w
 
-    # Cost (eq. "cost integral"), block diagonal.
-    blocks = []
-    for i in range(S):
-        h = cost_matrix(N, pl.cost_derivative, d[i])
-        for axis in range(4):
-            blocks.append(2.0 * h * (pl.yaw_weight if axis == 3 else 1.0))
-    P = sp.csc_matrix(sp.block_diag(blocks))
+    P = _cost_hessian(N, pl.cost_derivative, pl.yaw_weight, tuple(d.tolist()))
 
     rows = _Rows(n)
 
-    def row_of(seg: int, axis: int, order: int, tau: float) -> np.ndarray:
-        r = np.zeros(n)
-        r[var_slice(seg, axis, N)] = derivative_row(N, order, tau, d[seg])
-        return r
+    cols_w = np.arange(w)
 
-    names = ("x", "y", "z", "yaw")
+    def place(vals: np.ndarray, seg: np.ndarray, axis: int) -> np.ndarray:
+        """Rows ``(K, n)`` holding ``vals[k]`` (``(K, w)``) in the block of ``(seg_k, axis)``."""
+        out = np.zeros((seg.size, n))
+        cols = ((seg * 4 + axis) * w)[:, None] + cols_w
+        out[np.arange(seg.size)[:, None], cols] = vals
+        return out
+
+    def row_of(seg: int, axis: int, order: int, tau: float) -> np.ndarray:
+        out = np.zeros(n)
+        start = (seg * 4 + axis) * w
+        out[start : start + w] = _unit_row(N, order, tau) / d[seg] ** order
+        return out
+
     st = scenario.start
     start_state = np.array(
         [st.position, st.velocity, st.acceleration, st.jerk, st.snap], dtype=float
     )  # (orders, 3)
     yaw0 = np.radians([st.yaw_deg, st.yaw_rate_deg, st.yaw_accel_deg, 0.0, 0.0])
-    for order in range(START_ORDERS):
-        for axis in range(4):
-            value = start_state[order, axis] if axis < 3 else float(yaw0[order])
-            rows.add(row_of(0, axis, order, 0.0), value, value, f"start:d{order}.{names[axis]}")
-
-    for i in range(S - 1):
-        for order in range(START_ORDERS):
-            for axis in range(4):
-                r = row_of(i, axis, order, 1.0) - row_of(i + 1, axis, order, 0.0)
-                rows.add(r, 0.0, 0.0, f"continuity:{i + 1}.d{order}.{names[axis]}")
-
+    # start (order-major, then axis), continuity, touchdown position, acceleration and yaw:
+    # the unit-duration rows of the layout divided by T_seg^order (:func:`_fixed_rows`)
+    unit, orders, col_seg, fixed_labels = _fixed_rows(N, S)
     last = S - 1
     s = scenario.touchdown_position
     a_f = scenario.touchdown_acceleration
-    for axis in range(3):
-        rows.add(row_of(last, axis, 0, 1.0), s[axis], s[axis], f"touchdown:position.{names[axis]}")
-    for axis in range(3):
-        rows.add(
-            row_of(last, axis, 2, 1.0),
-            a_f[axis],
-            a_f[axis],
-            f"touchdown:acceleration.{names[axis]}",
+    values = np.concatenate(
+        (
+            np.column_stack((start_state, yaw0)).ravel(),
+            np.zeros(START_ORDERS * 4 * (S - 1)),
+            s,
+            a_f,
+            [scenario.touchdown_yaw],
         )
-    psi_f = scenario.touchdown_yaw
-    rows.add(row_of(last, 3, 0, 1.0), psi_f, psi_f, "touchdown:yaw")
+    )
+    # T ** r by the same scalar power as row_of, so that both give the same bits
+    powers = np.array([[d[i] ** r for i in range(S)] for r in range(START_ORDERS)])
+    fixed = unit / powers[orders][:, col_seg]
+    rows.add_many(fixed, values, values, fixed_labels)
 
     pad = scenario.pad
     vel = [row_of(last, axis, 1, 1.0) for axis in range(3)]
@@ -252,28 +355,33 @@ def build_perching_qp(
         rows.add(r, scenario.perch.v_slope, scenario.perch.v_slope, "impact_velocity:v_slope")
 
     lo, hi = attitude_window(scenario)
-    for j, t in enumerate(window_times(scenario, float(d.sum()))):
-        seg, tau = _locate(d, float(t))
-        for axis in range(3):
-            rows.add(
-                row_of(seg, axis, 2, tau), lo[axis], hi[axis], f"attitude_window:{j}.{names[axis]}"
-            )
+    t_win = window_times(scenario, float(d.sum()))
+    if t_win.size:
+        seg_w, tau_w = _locate_many(d, t_win)
+        acc_w = derivative_rows(N, 2, tau_w, d[seg_w])
+        per_axis = [place(acc_w, seg_w, axis) for axis in range(3)]
+        # row order: sample-major, then axis (x, y, z), as the labels say
+        win = np.stack(per_axis, axis=1).reshape(-1, n)
+        rows.add_many(
+            win, np.tile(lo, t_win.size), np.tile(hi, t_win.size), _window_labels(t_win.size)
+        )
 
-    if fov is not None:
+    if fov is not None and len(fov.times):
         half = trust_half_widths()
-        state_names = ("x", "y", "z", "yaw", "ax", "ay", "az")
-        for k, t in enumerate(fov.times):
-            seg, tau = _locate(d, float(t))
-            S = [row_of(seg, axis, 0, tau) for axis in range(4)]
-            S += [row_of(seg, axis, 2, tau) for axis in range(3)]
-            g, xi0 = fov.grad[k], fov.xi0[k]
-            cone = sum(g[i] * S[i] for i in range(7))
-            rhs = float(g @ xi0 - fov.h0[k] + fov.targets[k])
-            pid = int(fov.ids[k])
-            rows.add(cone, rhs, np.inf, f"fov[{pid}]:cone")
-            for i in range(7):
-                lo_i, hi_i = xi0[i] - half[i], xi0[i] + half[i]
-                rows.add(S[i], lo_i, hi_i, f"trust_region[{pid}]:{state_names[i]}")
+        seg_f, tau_f = _locate_many(d, np.asarray(fov.times, float))
+        # xi = (x, y, z, psi, a_x, a_y, a_z): S[i] (K, n) maps z to xi_i at every point
+        pos_f = derivative_rows(N, 0, tau_f, d[seg_f])
+        acc_f = derivative_rows(N, 2, tau_f, d[seg_f])
+        sel = [place(pos_f, seg_f, axis) for axis in range(4)]
+        sel += [place(acc_f, seg_f, axis) for axis in range(3)]
+        Sx = np.stack(sel, axis=1)  # (K, 7, n)
+        g, xi0 = np.asarray(fov.grad, float), np.asarray(fov.xi0, float)
+        cone = np.einsum("ki,kin->kn", g, Sx)
+        rhs = np.array([g[k] @ xi0[k] for k in range(len(g))]) - fov.h0 + fov.targets
+        for k, pid in enumerate(np.asarray(fov.ids, int).tolist()):
+            cone_label, box_labels = _fov_labels(pid)
+            rows.add(cone[k], rhs[k], np.inf, cone_label)
+            rows.add_many(Sx[k], xi0[k] - half, xi0[k] + half, box_labels)
 
     data = QPData(
         P=P,

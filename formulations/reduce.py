@@ -30,6 +30,7 @@ solves ``E' nu = -G' lam`` (least squares; exact when ``T' G' lam = 0``, since t
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from dataclasses import dataclass
 
 import numpy as np
@@ -64,6 +65,8 @@ class Reduction:
     """``|row|`` per inequality row, the divisor of its reduced row and bounds (``D^{-1}``)."""
     fixed_rows: np.ndarray
     """Inequality rows of ``full`` that the equalities fix (zero rows of ``reduced``)."""
+    eq_pinv_t: np.ndarray
+    """Pseudo-inverse of ``E'``: the least-squares equality multipliers ``nu = (E')^+ r``."""
 
     def recover(self, w: np.ndarray, y_reduced: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
         """Full primal ``z`` and full duals (OSQP sign convention, one per row of ``full.A``)."""
@@ -79,8 +82,7 @@ class Reduction:
             grad = self.full.P @ z + self.full.q
             if self.in_rows.size:
                 grad = grad + A[self.in_rows].T @ y[self.in_rows]
-            E = A[self.eq_rows].toarray()
-            y[self.eq_rows] = np.linalg.lstsq(E.T, -grad, rcond=None)[0]
+            y[self.eq_rows] = self.eq_pinv_t @ -grad
         return z, y
 
     def recover_certificate(self, cert_reduced: np.ndarray) -> np.ndarray:
@@ -104,20 +106,49 @@ class Reduction:
         return y / scale if np.isfinite(scale) and scale > 0.0 else y
 
 
-def eliminate_equalities(qp: QPData) -> Reduction:
-    """Eliminate the equality rows of ``qp`` (see the module docstring).
+@dataclass(frozen=True)
+class _EqualityPart:
+    """What the equality rows and the cost alone determine (shared, read-only arrays)."""
 
-    Raises
-    ------
-    InfeasibleError
-        The equalities are inconsistent (e.g. a polynomial degree too low for the number of
-        conditions), or the cost is not strictly convex on their solution set.
-    """
-    eq = np.flatnonzero(qp.equality_mask)
-    ineq = np.flatnonzero(~qp.equality_mask)
-    A = qp.A.toarray()
-    P = qp.P.toarray()
+    z0: np.ndarray
+    N: np.ndarray
+    T: np.ndarray
+    """``sigma N L^{-T}``."""
+    q_w: np.ndarray
+    sigma: float
+    eq_pinv_t: np.ndarray
+
+
+_CACHE: OrderedDict[bytes, _EqualityPart] = OrderedDict()
+_CACHE_SIZE = 8
+"""Equality parts kept: the QPs of one planning step (the FoV-free QP, its FoV passes and their
+fallbacks) share the equality rows, the right-hand side and the cost, so the null space, the
+Cholesky factor and the pseudo-inverse are computed once per step instead of once per QP."""
+
+
+def _equality_part(qp: QPData, A: np.ndarray, eq: np.ndarray) -> _EqualityPart:
+    """The cached equality part of ``qp`` (see :data:`_CACHE_SIZE`); the key is the exact bytes
+    of the equality rows, their right-hand side, ``P`` and ``q``, so a hit is the same
+    computation."""
     E, b = A[eq], qp.l[eq]
+    P = qp.P.toarray()
+    key = b"".join(
+        (np.array(E.shape).tobytes(), E.tobytes(), b.tobytes(), P.tobytes(), qp.q.tobytes())
+    )
+    hit = _CACHE.get(key)
+    if hit is not None:
+        _CACHE.move_to_end(key)
+        return hit
+    part = _compute_equality_part(qp, P, E, b, eq)
+    _CACHE[key] = part
+    while len(_CACHE) > _CACHE_SIZE:
+        _CACHE.popitem(last=False)
+    return part
+
+
+def _compute_equality_part(
+    qp: QPData, P: np.ndarray, E: np.ndarray, b: np.ndarray, eq: np.ndarray
+) -> _EqualityPart:
     if eq.size:
         z0, *_ = np.linalg.lstsq(E, b, rcond=None)
         resid = float(np.max(np.abs(E @ z0 - b)))
@@ -134,9 +165,11 @@ def eliminate_equalities(qp: QPData) -> Reduction:
                 {"residual": resid, "row": worst, "certificate": cert},
             )
         N = sla.null_space(E, rcond=1e-12)
+        pinv_t = np.linalg.pinv(E.T)
     else:
         z0 = np.zeros(qp.n)
         N = np.eye(qp.n)
+        pinv_t = np.zeros((0, qp.n))
     H = N.T @ P @ N
     H = 0.5 * (H + H.T)
     try:
@@ -150,6 +183,25 @@ def eliminate_equalities(qp: QPData) -> Reduction:
     q_w = T.T @ (P @ z0 + qp.q)
     sigma = max(1.0, float(np.max(np.abs(q_w))) if q_w.size else 1.0)
     T = sigma * T
+    for arr in (z0, N, T, q_w, pinv_t):
+        arr.setflags(write=False)
+    return _EqualityPart(z0, N, T, q_w, sigma, pinv_t)
+
+
+def eliminate_equalities(qp: QPData) -> Reduction:
+    """Eliminate the equality rows of ``qp`` (see the module docstring).
+
+    Raises
+    ------
+    InfeasibleError
+        The equalities are inconsistent (e.g. a polynomial degree too low for the number of
+        conditions), or the cost is not strictly convex on their solution set.
+    """
+    eq = np.flatnonzero(qp.equality_mask)
+    ineq = np.flatnonzero(~qp.equality_mask)
+    A = qp.A.toarray()
+    part = _equality_part(qp, A, eq)
+    z0, N, T = part.z0, part.N, part.T
     G = A[ineq]
     GT = G @ T
     norms = np.linalg.norm(GT, axis=1)
@@ -170,11 +222,12 @@ def eliminate_equalities(qp: QPData) -> Reduction:
     ok = fixed & (lo <= slack) & (hi >= -slack)
     lo[ok] = np.minimum(lo[ok], 0.0)
     hi[ok] = np.maximum(hi[ok], 0.0)
+    sigma = part.sigma
     dual_scale = sigma**2 / norms
     dual_scale[fixed] = 0.0  # the equalities carry a fixed row's force (recover: least squares)
     reduced = QPData(
         P=sp.identity(T.shape[1], format="csc"),
-        q=q_w / sigma,
+        q=part.q_w / sigma,
         A=sp.csc_matrix(GT / norms[:, None]),
         l=lo,
         u=hi,
@@ -190,4 +243,5 @@ def eliminate_equalities(qp: QPData) -> Reduction:
         in_rows=ineq,
         row_scale=norms,
         fixed_rows=ineq[fixed],
+        eq_pinv_t=part.eq_pinv_t,
     )
