@@ -354,6 +354,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         extra["noise"] = EstimatorNoise.scaled(args.noise, drift_rate=args.drift)
     elif args.drift:
         extra["noise"] = dataclasses.replace(VIO_NOISE, drift_rate=args.drift)
+    if getattr(args, "solver", None):  # the loop's backend (AvpSettings.solver wins otherwise)
+        extra["solver"] = args.solver
     settings = AvpSettings(
         mode=args.mode,
         detection=args.detection,

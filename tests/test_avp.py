@@ -277,12 +277,12 @@ def test_initial_state_attitude_follows_the_start_acceleration() -> None:
 
 
 def test_peak_body_rate_against_finite_differences_of_the_rotation(wall_plan) -> None:
-    from avp_opt.avp.episode import _peak_body_rate
+    from avp_opt.avp.step import peak_body_rate
     from avp_opt.sim.controller import flatness_feedforward, reference_at
     from avp_opt.sim.dynamics import vee
 
     s = scenario_from_flags(distance=1.5, incline_deg=90.0)
-    peak = _peak_body_rate(wall_plan, s)
+    peak = peak_body_rate(wall_plan, s)
     t = np.linspace(wall_plan.t0, wall_plan.t_final, 120)
     h = 1e-5
     rates = []

@@ -101,3 +101,19 @@ def test_simulate_bad_input_exits_2_with_one_line(
 def test_cli_choices_match_the_library() -> None:
     assert cli.MODES == avp_settings.MODES
     assert cli.DETECTION_MODES == avp_settings.DETECTION_MODES
+
+
+def test_simulate_solver_flag_is_the_loop_backend(monkeypatch: pytest.MonkeyPatch) -> None:
+    import avp_opt.avp as avp_pkg
+
+    seen: list[object] = []
+
+    def fake(scenario, settings, seed=0):  # noqa: ANN001, ANN202
+        seen.append(settings.solver)
+        raise SystemExit(0)
+
+    monkeypatch.setattr(avp_pkg, "run_episode", fake)
+    for argv, want in ((["--solver", "daqp"], "daqp"), ([], avp_settings.AvpSettings().solver)):
+        with pytest.raises(SystemExit):
+            main(["simulate", "--distance", "1.5", "--detection", "analytic", *argv])
+        assert seen.pop() == want

@@ -7,6 +7,7 @@ from .pad_estimate import target_from_observation
 from .result import EpisodeLog, EpisodeResult, PlanRecord
 from .settings import DETECTION_MODES, MODES, AvpSettings, SuccessCriteria
 from .status import ExitStatus
+from .step import ReplanInputs, ReplanStep, replan_step
 
 __all__ = [
     "DETECTION_MODES",
@@ -17,9 +18,12 @@ __all__ = [
     "EpisodeResult",
     "ExitStatus",
     "PlanRecord",
+    "ReplanInputs",
+    "ReplanStep",
     "SuccessCriteria",
     "anticipate",
     "initial_state",
+    "replan_step",
     "run_episode",
     "target_from_observation",
 ]

@@ -32,14 +32,13 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
-import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import AvpError, ScenarioError
-from ..planner import PlanResult, plan
+from ..errors import ScenarioError
+from ..planner import PlanResult
 from ..scenario import G, Scenario
 from ..sim.controller import (
     FlatReference,
@@ -47,17 +46,17 @@ from ..sim.controller import (
     GeometricController,
     flatness_feedforward,
     reference_at,
-    reference_samples,
 )
 from ..sim.detection import PadDetector, PadObservation, make_detector
 from ..sim.dynamics import QuadrotorDynamics, QuadState
 from ..sim.estimator import StateEstimator
 from ..trajectory import Trajectory
-from .anticipation import AnticipatedState, anticipate
+from .anticipation import AnticipatedState
 from .pad_estimate import target_from_observation
 from .result import EpisodeLog, EpisodeResult, PlanRecord, summarise
 from .settings import AvpSettings
 from .status import ExitStatus
+from .step import PlanAttempt, ReplanStep, loop_request, plan_attempt, replan_step
 
 __all__ = ["run_episode", "initial_state"]
 
@@ -113,45 +112,15 @@ class _Loop:
     plans: list[PlanRecord] = field(default_factory=list)
     failures: list[str] = field(default_factory=list)
 
-    def request(self, start_scenario: Scenario) -> Scenario:
-        """``start_scenario`` with the loop's solver and FoV fallback, and the standoff that aims
-        the contact patch at the pad centre."""
-        pl = start_scenario.planner
-        s = self.settings
-        perch = dataclasses.replace(start_scenario.perch, standoff=s.contact_offset)
-        planner = dataclasses.replace(
-            pl,
-            solver=s.solver or pl.solver,
-            fallback=tuple(b for b in pl.fallback if b != (s.solver or pl.solver)),
-            fov_fallback=s.fov_fallback,
-        )
-        return start_scenario.replace(planner=planner, perch=perch)
-
-    def call_planner(
-        self, scenario: Scenario, t_rp: float, t_ex: float, previous: Trajectory | None
-    ) -> tuple[PlanResult | None, PlanRecord]:
-        t0 = time.perf_counter()
-        err = ""
-        result: PlanResult | None = None
-        try:
-            result = plan(scenario, previous=previous, t0=t_ex)
-        except AvpError as e:
-            err = f"{type(e).__name__}: {e}"
-        if result is not None and previous is not None:
-            peak = _peak_body_rate(result.trajectory, scenario)
-            if peak > self.settings.max_body_rate:
-                err = (
-                    f"replan rejected: its body rate reaches {peak:.1f} rad/s "
-                    f"(max_body_rate {self.settings.max_body_rate:g} rad/s)"
-                )
-                result = None
-        latency = time.perf_counter() - t0
-        self.last_latency = latency
+    def record(self, attempt: PlanAttempt, t_rp: float, t_ex: float) -> PlanRecord:
+        """Log ``attempt`` (made at ``t_rp`` for a switch at ``t_ex``, s) and its failure."""
+        result, err = attempt.result, attempt.error
+        self.last_latency = attempt.latency_s
         fov = result.fov if result is not None else None
         record = PlanRecord(
             t_rp=t_rp,
             t_ex=t_ex,
-            latency_s=latency,
+            latency_s=attempt.latency_s,
             ok=result is not None,
             error=err,
             fov_requested=bool(fov and fov.requested),
@@ -164,14 +133,7 @@ class _Loop:
         if err:
             self.failures.append(f"t = {t_rp:.3f} s: {err}")
             log.info("replan at t = %.3f s failed: %s", t_rp, err)
-        return result, record
-
-
-def _peak_body_rate(traj: Trajectory, scenario: Scenario, samples: int = 120) -> float:
-    """Largest ``|Omega|`` of the flatness map over ``samples`` times of ``traj``, rad/s."""
-    t = np.linspace(traj.t0, traj.t_final, samples)
-    omega = reference_samples(traj, t, scenario.vehicle)["Omega"]
-    return float(np.max(np.linalg.norm(omega, axis=1)))
+        return record
 
 
 def _steps(period: float, dt: float) -> int:
@@ -186,6 +148,7 @@ def run_episode(
     gains: Gains | None = None,
     progress: Callable[[float], None] | None = None,
     detector: PadDetector | None = None,
+    on_replan: Callable[[ReplanStep], None] | None = None,
 ) -> EpisodeResult:
     """Fly one episode of ``scenario`` (module docstring) and measure it.
 
@@ -201,6 +164,8 @@ def run_episode(
     progress : called with the simulated time (s) every 50 steps (a progress bar's hook).
     detector : a detector of one's own (any :class:`~avp_opt.sim.detection.PadDetector`);
         default the one ``settings.detection`` names, seeded from ``seed``.
+    on_replan : called with every replanning step (:class:`~avp_opt.avp.step.ReplanStep`, its
+        inputs included, so that it can be replayed: ``step.inputs.run(settings)``).
 
     Raises
     ------
@@ -245,8 +210,10 @@ def run_episode(
     lg.observations.append(first)
     target = target_from_observation(first.position, first.normal, scenario.target)
     start = dataclasses.replace(scenario.start, position=tuple(est.x), velocity=tuple(est.v))
-    req = loop.request(scenario.replace(target=target, start=start))
-    result, _ = loop.call_planner(req, 0.0, 0.0, None)
+    req = loop_request(scenario.replace(target=target, start=start), s)
+    attempt = plan_attempt(req, s, 0.0, None)
+    loop.record(attempt, 0.0, 0.0)
+    result = attempt.result
     if result is None:
         lg.message = loop.failures[-1]
         return summarise(scenario, s, seed, ExitStatus.PLANNING_FAILED, lg, loop.plans, detector)
@@ -301,14 +268,12 @@ def run_episode(
                 if s.measured_latency:
                     lat = max(lat, loop.last_latency)
                 t_ex = (k + _steps(lat, dt)) * dt
-                ant = anticipate(cur, t, t_ex, est.x, est.v)
-                target = target_from_observation(
-                    loop.latest.position, loop.latest.normal, scenario.target
-                )
-                remaining = cur.t_final - t_ex
-                pl = dataclasses.replace(scenario.planner, duration=remaining)
-                req = loop.request(scenario.replace(target=target, start=ant.start(), planner=pl))
-                result, record = loop.call_planner(req, t, t_ex, cur)
+                assert loop.latest is not None
+                step = replan_step(scenario, s, cur, t, t_ex, est.x, est.v, loop.latest)
+                ant, result = step.anticipated, step.attempt.result
+                record = loop.record(step.attempt, t, t_ex)
+                if on_replan is not None:
+                    on_replan(step)
                 if result is not None:
                     t_switch = t_ex
                     if s.measured_latency:

@@ -8,11 +8,17 @@
 """
 
 from .evaluate import evaluate_many
-from .flatness import flatness_function, rotation_function, thrust_function
+from .flatness import (
+    body_rate_function,
+    flatness_function,
+    rotation_function,
+    thrust_function,
+)
 from .fov import fov_function, fov_linearization_function, fov_margin_function
 
 __all__ = [
     "evaluate_many",
+    "body_rate_function",
     "flatness_function",
     "rotation_function",
     "thrust_function",

@@ -29,7 +29,13 @@ import casadi as ca
 
 from ..scenario import G
 
-__all__ = ["rotation_sx", "rotation_function", "thrust_function", "flatness_function"]
+__all__ = [
+    "rotation_sx",
+    "rotation_function",
+    "thrust_function",
+    "body_rate_function",
+    "flatness_function",
+]
 
 
 def rotation_sx(a: ca.SX, psi: ca.SX) -> ca.SX:
@@ -64,6 +70,27 @@ def _vee(W: ca.SX) -> ca.SX:
     return ca.vertcat(W[2, 1], W[0, 2], W[1, 0])
 
 
+def _body_rate_sx(R: ca.SX, a: ca.SX, j: ca.SX, psi: ca.SX, dpsi: ca.SX) -> ca.SX:
+    """``Omega = (R' R_dot)^vee`` with ``R_dot = dR/d(a, psi) (j, psi_dot)`` (rad/s, body)."""
+    state = ca.vertcat(a, psi)
+    R_dot = ca.reshape(ca.jtimes(ca.vec(R), state, ca.vertcat(j, dpsi)), 3, 3)
+    return _vee(R.T @ R_dot)
+
+
+@functools.lru_cache(maxsize=1)
+def body_rate_function() -> ca.Function:
+    """The body rate of the flatness map alone (the ``Omega`` output of
+    :func:`flatness_function`, built from the same expression): inputs ``a, j`` (m/s^2, m/s^3),
+    ``psi, psi_dot`` (rad, rad/s); output ``Omega`` (rad/s, body frame). A fifth of the work of
+    the whole map, for checks that only need the rate."""
+    a, j = ca.SX.sym("a", 3), ca.SX.sym("j", 3)
+    psi, dpsi = ca.SX.sym("psi"), ca.SX.sym("psi_dot")
+    Omega = _body_rate_sx(rotation_sx(a, psi), a, j, psi, dpsi)
+    return ca.Function(
+        "body_rate", [a, j, psi, dpsi], [Omega], ["a", "j", "psi", "psi_dot"], ["Omega"]
+    )
+
+
 @functools.lru_cache(maxsize=1)
 def flatness_function() -> ca.Function:
     """The whole flatness map as one function.
@@ -79,9 +106,7 @@ def flatness_function() -> ca.Function:
     f = a + ca.vertcat(0, 0, G)
     tau = m * ca.norm_2(f)
     tau_dot = m * ca.dot(R[:, 2], j)
-    state = ca.vertcat(a, psi)
-    R_dot = ca.reshape(ca.jtimes(ca.vec(R), state, ca.vertcat(j, dpsi)), 3, 3)
-    Omega = _vee(R.T @ R_dot)
+    Omega = _body_rate_sx(R, a, j, psi, dpsi)
     state2 = ca.vertcat(a, j, psi, dpsi)
     Omega_dot = ca.jtimes(Omega, state2, ca.vertcat(j, s, dpsi, ddpsi))
     JO = J * Omega

@@ -1,0 +1,177 @@
+"""One replanning step of the AVP loop, on its own: what the 30 Hz loop of
+:func:`avp_opt.avp.run_episode` runs each time it replans, and what ``benchmarks/replan.py`` times.
+
+The step (paper section "Active Visual Perching"):
+
+1. anticipate the flat state at the switch time ``t_ex`` from the estimate at ``t_rp`` and the
+   plan being flown (eq. "anti", :func:`~avp_opt.avp.anticipation.anticipate`);
+2. aim at the latest pad estimate (:func:`~avp_opt.avp.pad_estimate.target_from_observation`)
+   with the time left to the planned touchdown;
+3. plan (:func:`avp_opt.planner.plan`): the FoV rows re-linearised around the plan being flown
+   at the anticipated times (eq. "FoV linear"), the QP built and solved, every row re-checked,
+   the exact thrust check (Algorithm "GBC") and the time extensions; the reports that decide
+   nothing are left out (``diagnostics=False``);
+4. reject a plan whose sampled body rate exceeds ``settings.max_body_rate``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import AvpError
+from ..models import body_rate_function, evaluate_many
+from ..planner import PlanResult, plan
+from ..scenario import Scenario
+from ..sim.detection import PadObservation
+from ..trajectory import Trajectory
+from .anticipation import AnticipatedState, anticipate
+from .pad_estimate import target_from_observation
+from .settings import AvpSettings
+
+__all__ = [
+    "PlanAttempt",
+    "ReplanInputs",
+    "ReplanStep",
+    "loop_request",
+    "peak_body_rate",
+    "plan_attempt",
+    "replan_step",
+]
+
+
+def loop_request(scenario: Scenario, settings: AvpSettings) -> Scenario:
+    """``scenario`` with the loop's solver and FoV fallback, and the standoff that aims the
+    contact patch at the pad centre (``settings.contact_offset``, m)."""
+    pl = scenario.planner
+    solver = settings.solver or pl.solver
+    perch = dataclasses.replace(scenario.perch, standoff=settings.contact_offset)
+    planner = dataclasses.replace(
+        pl,
+        solver=solver,
+        fallback=tuple(b for b in pl.fallback if b != solver),
+        fov_fallback=settings.fov_fallback,
+    )
+    return scenario.replace(planner=planner, perch=perch)
+
+
+@dataclass(frozen=True)
+class PlanAttempt:
+    """A plan of the loop: the result, or ``None`` and the reason (``error``), and the wall-clock
+    time it took, s."""
+
+    result: PlanResult | None
+    error: str
+    latency_s: float
+
+
+def peak_body_rate(traj: Trajectory, scenario: Scenario, samples: int = 120) -> float:
+    """Largest ``|Omega|`` of the flatness map over ``samples`` times of ``traj``, rad/s."""
+    t = np.linspace(traj.t0, traj.t_final, samples)
+    pos, vel = traj.evaluate(t, 0), traj.evaluate(t, 1)
+    acc, jerk = traj.evaluate(t, 2), traj.evaluate(t, 3)
+    (omega,) = evaluate_many(body_rate_function(), acc[:, :3], jerk[:, :3], pos[:, 3], vel[:, 3])
+    return float(np.max(np.linalg.norm(omega, axis=1)))
+
+
+def plan_attempt(
+    request: Scenario, settings: AvpSettings, t_ex: float, previous: Trajectory | None
+) -> PlanAttempt:
+    """Plan ``request`` from ``t_ex`` (s) around ``previous`` (``None``: the first plan); a
+    typed planner error or a replan over ``settings.max_body_rate`` becomes ``error``."""
+    t0 = time.perf_counter()
+    err = ""
+    result: PlanResult | None = None
+    try:
+        result = plan(request, previous=previous, t0=t_ex, diagnostics=False)
+    except AvpError as e:
+        err = f"{type(e).__name__}: {e}"
+    if result is not None and previous is not None:
+        peak = peak_body_rate(result.trajectory, request)
+        if peak > settings.max_body_rate:
+            err = (
+                f"replan rejected: its body rate reaches {peak:.1f} rad/s "
+                f"(max_body_rate {settings.max_body_rate:g} rad/s)"
+            )
+            result = None
+    return PlanAttempt(result, err, time.perf_counter() - t0)
+
+
+@dataclass(frozen=True)
+class ReplanInputs:
+    """Everything a replanning step reads (see :func:`replan_step` for the fields)."""
+
+    scenario: Scenario
+    current: Trajectory
+    t_rp: float
+    t_ex: float
+    x_est: np.ndarray
+    v_est: np.ndarray
+    observation: PadObservation
+
+    def run(self, settings: AvpSettings) -> ReplanStep:
+        """The step on these inputs (again, e.g. with another backend in ``settings``)."""
+        return replan_step(
+            self.scenario,
+            settings,
+            self.current,
+            self.t_rp,
+            self.t_ex,
+            self.x_est,
+            self.v_est,
+            self.observation,
+        )
+
+
+@dataclass(frozen=True)
+class ReplanStep:
+    """A replanning step: its inputs, the anticipated start (eq. "anti"), the request it
+    planned and the attempt (its ``latency_s`` is the whole step's, anticipation included)."""
+
+    inputs: ReplanInputs
+    anticipated: AnticipatedState
+    request: Scenario
+    attempt: PlanAttempt
+
+
+def replan_step(
+    scenario: Scenario,
+    settings: AvpSettings,
+    current: Trajectory,
+    t_rp: float,
+    t_ex: float,
+    x_est: np.ndarray,
+    v_est: np.ndarray,
+    observation: PadObservation,
+) -> ReplanStep:
+    """The step of the module docstring.
+
+    Parameters
+    ----------
+    scenario : the episode's scenario (its target is only the prior of the pad estimate).
+    settings : the loop's settings (solver, FoV fallback, contact offset, body-rate check).
+    current : the plan being flown (absolute time).
+    t_rp, t_ex : replanning time and anticipated switch time, s.
+    x_est, v_est : estimated position (m) and velocity (m/s) at ``t_rp``.
+    observation : the latest pad detection.
+    """
+    tic = time.perf_counter()
+    ant = anticipate(current, t_rp, t_ex, x_est, v_est)
+    target = target_from_observation(observation.position, observation.normal, scenario.target)
+    pl = dataclasses.replace(scenario.planner, duration=current.t_final - t_ex)
+    request = loop_request(scenario.replace(target=target, start=ant.start(), planner=pl), settings)
+    attempt = plan_attempt(request, settings, t_ex, current)
+    attempt = dataclasses.replace(attempt, latency_s=time.perf_counter() - tic)
+    inputs = ReplanInputs(
+        scenario,
+        current,
+        float(t_rp),
+        float(t_ex),
+        np.array(x_est, float),
+        np.array(v_est, float),
+        observation,
+    )
+    return ReplanStep(inputs, ant, request, attempt)
