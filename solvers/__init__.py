@@ -83,7 +83,7 @@ BACKENDS: dict[str, Backend] = {
             "daqp",
             "daqp_backend",
             "daqp",
-            False,
+            True,
             "DAQP, dense dual active set",
             SolverOptions(eps_abs=1e-9, max_iter=1000),
         ),

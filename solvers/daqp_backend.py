@@ -5,13 +5,13 @@ iteration adds or removes one constraint of the working set and updates an LDL' 
 and it stops when the working set is both primal and dual feasible, so an answer it calls
 optimal is exact up to round-off and the tolerances ``primal_tol`` (how far a row may be
 violated) and ``dual_tol`` (how negative a multiplier may be). Equality rows (``l == u``) are
-passed with DAQP's equality sense flag (5). Through :func:`avp_opt.solvers.solve_qp` it gets the
-full problem, not the equality-eliminated one: DAQP eliminates the equalities itself (its
-automatic ``eq_reduction``, chosen when there are many of them, as on the perching QP: 49 of 158
-rows for 80 variables), which also makes the singular snap-cost Hessian definite on what is left.
-On the FoV QP of the 3.5 m wall that takes 0.25 ms against 2 ms through
-:mod:`avp_opt.formulations.reduce` (whose SVD and Cholesky are most of it), with the same answer
-(4e-10 apart, both 2.4e-7 from ProxSuite's) and smaller KKT residuals.
+passed with DAQP's equality sense flag (5), but through :func:`avp_opt.solvers.solve_qp` it gets
+the equality-eliminated, whitened problem of :mod:`avp_opt.formulations.reduce` (identity
+Hessian, no equalities), as OSQP and ProxSuite do. On the full problem DAQP is as fast at degree
+9 (0.25 ms on the FoV QP of the 3.5 m wall) but stalls at its 1000-iteration limit from degree
+11 (measured on the 3.5 m wall: 16-19 ms, then the fallback backend), while on the reduced one it
+solves degrees 9 to 12 in 24 to 33 iterations, 0.5-0.8 ms with the reduction's equality part
+cached for the step, within 2e-6 of ProxSuite.
 
 Options: ``eps_abs`` is DAQP's ``primal_tol`` and ``max_iter`` its ``iter_limit``; ``eps_rel``,
 ``polish``, ``check_duality_gap`` and ``max_inner_iter`` have no DAQP counterpart and are ignored,

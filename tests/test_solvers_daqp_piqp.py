@@ -3,6 +3,7 @@ against the QP data: coefficients, KKT residuals, multiplier signs, statuses."""
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 
 import numpy as np
@@ -57,8 +58,8 @@ def test_registry_entries() -> None:
         entry, solve = get_backend(name)
         assert entry is BACKENDS[name] and entry.name == name and entry.package == name
         assert callable(solve) and solve.__module__ == f"avp_opt.solvers.{name}_backend"
-    # DAQP takes the equalities natively (sense flags), PIQP the reduced problem
-    assert not BACKENDS["daqp"].eliminate_equalities
+    # both get the reduced problem (DAQP on the full one stalls at degree 11 and above)
+    assert BACKENDS["daqp"].eliminate_equalities
     assert BACKENDS["piqp"].eliminate_equalities
     with pytest.raises(SolverNotFound, match="daqp"):
         get_backend("daqp2")
@@ -209,3 +210,14 @@ def test_own_defaults_solve_the_fov_qp(backend: str) -> None:
     sol = solve_qp(ref.qp.data, backend, SolverOptions())
     assert sol.status is SolveStatus.SOLVED, sol.native_status
     assert _rel(sol.x, ref.solution.x) < 1e-3
+
+
+@pytest.mark.parametrize("degree", [11, 12])
+def test_daqp_solves_the_high_degree_layouts_itself(degree: int) -> None:
+    sc = scenario_from_flags(distance=3.5, incline_deg=90)
+    pl = dataclasses.replace(sc.planner, degree=degree, fallback=())
+    ours = plan(sc.replace(planner=dataclasses.replace(pl, solver="daqp")))
+    ref = plan(sc.replace(planner=dataclasses.replace(pl, solver="proxsuite")))
+    assert ours.solution.solver == "daqp" and ours.solution.iterations < 200
+    scale = np.max(np.abs(ref.trajectory.coeffs))
+    np.testing.assert_allclose(ours.trajectory.coeffs, ref.trajectory.coeffs, atol=1e-5 * scale)
