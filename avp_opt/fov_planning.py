@@ -144,9 +144,10 @@ def plan_with_fov(
     pl = scenario.planner
     pass_solve = solve if solve_pass is None else solve_pass
     # The FoV-free QP is the fallback and, for a first plan, the linearisation point. A replan
-    # linearises around ``previous``, so there it is built and solved only when a FoV pass fails
-    # (a FoV pass that solves shows it feasible, as it only adds rows): one QP fewer per step,
-    # the same plan.
+    # linearises around ``previous``, so there it is built and solved only when it is needed: when
+    # every FoV point is dropped, or when the elastic LP finds the perching rows infeasible by
+    # themselves (then it fails too, and its failure is the answer). A FoV pass that solves shows
+    # it feasible, as it only adds rows. One or two QPs fewer per step, the same plan.
     cache: list[tuple[PerchingQP, Solution]] = []
 
     def fallback() -> tuple[PerchingQP, Solution]:
@@ -180,13 +181,14 @@ def plan_with_fov(
             trial_sol = pass_solve(trial)
             if trial_sol.status is SolveStatus.SOLVED:
                 break
-            base, base_sol = fallback()
-            if base_sol.status is not SolveStatus.SOLVED:
-                return base, base_sol, FovReport(requested=pl.fov)
             hard = [g for g in trial.data.groups() if not g.startswith(("fov[", "trust_region["))]
             elastic = conflicting_groups(
                 trial.data, hard=hard, minimal=pl.fov_fallback == "drop-conflicting"
             )
+            if not elastic.hard_feasible:  # the perching rows alone fail: so does the fallback
+                base, base_sol = fallback()
+                if base_sol.status is not SolveStatus.SOLVED:
+                    return base, base_sol, FovReport(requested=pl.fov)
             if elastic.feasible and pass_solve is not solve:
                 # the LP finds the pass feasible: give it the whole fallback chain
                 trial_sol = solve(trial)

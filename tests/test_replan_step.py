@@ -105,8 +105,11 @@ def test_a_conflicting_pass_is_decided_by_the_elastic_lp_not_a_second_backend(
         return real(qp, solver, options)
 
     monkeypatch.setattr(planner_mod, "solve_qp", spy)
+    calls = _count_solves(monkeypatch)
     chained = plan(req, previous=around)
     assert "proxsuite" not in used  # every infeasible pass went to the elastic LP
+    # ... and the FoV-free fallback was not needed: some points were kept
+    assert "free" not in calls and calls[0] == "fov8" and len(calls) >= 2
     np.testing.assert_array_equal(chained.trajectory.coeffs, alone.trajectory.coeffs)
     assert chained.fov.kept == alone.fov.kept
 
