@@ -30,6 +30,8 @@ typecheck: $(STAMP)
 	$(BIN)/mypy
 
 bench: $(STAMP)
+	$(BIN)/python -m benchmarks.replan
+	$(BIN)/python -m benchmarks.sturm
 	$(BIN)/python -m benchmarks.conditioning
 	$(BIN)/python -m benchmarks.detection
 	$(BIN)/python -m benchmarks.avp_campaign
