@@ -12,6 +12,7 @@ __all__ = [
     "InfeasibleError",
     "SolverError",
     "SolverNotFound",
+    "UnknownSolverError",
     "CodegenError",
     "EXIT_CODES",
 ]
@@ -40,6 +41,12 @@ class SolverError(AvpError):
 
 class SolverNotFound(SolverError):
     """The requested backend is unknown or its Python package is not installed."""
+
+
+class UnknownSolverError(ScenarioError, SolverNotFound):
+    """A scenario names a QP backend that is not registered (``planner.solver`` or
+    ``planner.fallback``): bad input found at load time, so both a :class:`ScenarioError` and a
+    :class:`SolverNotFound`; the message lists the registered backends."""
 
 
 class CodegenError(AvpError):

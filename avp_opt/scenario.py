@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import ScenarioError
+from .errors import ScenarioError, UnknownSolverError
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -259,7 +259,16 @@ class Scenario:
 
     # -- validation ---------------------------------------------------------------------------
     def validate(self) -> None:
-        """Raise :class:`ScenarioError` with a fix-it message for any bad field."""
+        """Raise :class:`ScenarioError` with a fix-it message for any bad field (an unknown
+        ``planner.solver`` or ``planner.fallback`` name: :class:`UnknownSolverError`, which is
+        both a ScenarioError and a SolverNotFound)."""
+        for name, cls in _SECTIONS.items():
+            value = getattr(self, name)
+            if not isinstance(value, cls):
+                raise ScenarioError(
+                    f"Scenario.{name} must be a {cls.__name__}, got {type(value).__name__}: "
+                    f"build it with {cls.__name__}(...)"
+                )
         t, s, p, v, c, pl = (
             self.target,
             self.start,
@@ -302,6 +311,11 @@ class Scenario:
             _check_finite(name, val)
         for name, opt in (("perch.v_in", p.v_in), ("perch.v_slope", p.v_slope)):
             if opt is not None:
+                if isinstance(opt, bool) or not isinstance(opt, (int, float)):
+                    raise ScenarioError(
+                        f'{name} must be a number in m/s or "free" (or omitted) to leave it '
+                        f"free, got {opt!r}"
+                    )
                 _check_finite(name, opt)
         if not 0.0 <= t.inclination_deg <= 90.0:
             raise ScenarioError(
@@ -314,6 +328,11 @@ class Scenario:
         _positive("perch.dt", p.dt, "s")
         if p.dt > p.t_k:
             raise ScenarioError(f"perch.dt = {p.dt:g} s must not exceed perch.t_k = {p.t_k:g} s")
+        if p.t_k / p.dt > WINDOW_SAMPLES_MAX:
+            raise ScenarioError(
+                f"perch.t_k / perch.dt = {p.t_k:g} s / {p.dt:g} s gives {p.t_k / p.dt:.3g} "
+                f"attitude-window samples, more than {WINDOW_SAMPLES_MAX}: raise perch.dt"
+            )
         if p.standoff < 0.0:
             raise ScenarioError(f"perch.standoff = {p.standoff:g} m must be >= 0")
         if p.q < 0.0:
@@ -342,11 +361,14 @@ class Scenario:
             raise ScenarioError(f"camera.fov_deg = {c.fov_deg:g} must lie in (0, 180) deg")
         if not -90.0 < c.tilt_deg < 90.0:
             raise ScenarioError(f"camera.tilt_deg = {c.tilt_deg:g} must lie in (-90, 90) deg")
-        if len(c.resolution) != 2 or any(
-            not isinstance(r, int) or isinstance(r, bool) or r <= 0 for r in c.resolution
+        if (
+            not isinstance(c.resolution, (tuple, list))
+            or len(c.resolution) != 2
+            or any(not isinstance(r, int) or isinstance(r, bool) or r <= 0 for r in c.resolution)
         ):
             raise ScenarioError(
-                f"camera.resolution = {list(c.resolution)} must be two positive integers [w, h]"
+                f"camera.resolution = {c.resolution!r} must be two positive integers [w, h] "
+                "(px), e.g. [640, 480]"
             )
         _int_in("planner.degree", pl.degree, 5, 15)
         _int_in("planner.segments", pl.segments, 1, 8)
@@ -365,47 +387,118 @@ class Scenario:
             )
         if pl.degree < 2 * pl.cost_derivative - 1:
             raise ScenarioError(
-                f"planner.degree = {pl.degree} is too low for cost_derivative = "
-                f"{pl.cost_derivative}: use a degree of at least {2 * pl.cost_derivative - 1}"
+                f"planner.degree = {pl.degree} is too low for planner.cost_derivative = "
+                f"{pl.cost_derivative}: use a degree of at least {2 * pl.cost_derivative - 1} "
+                "or a lower cost_derivative"
             )
+        from .solvers import BACKENDS  # here: the solvers import the scenario module
+
+        known = ", ".join(sorted(BACKENDS))
         if not isinstance(pl.solver, str) or not pl.solver:
-            raise ScenarioError("planner.solver must be a backend name such as 'osqp'")
+            raise ScenarioError(
+                f"planner.solver must be a backend name, one of: {known}; got {pl.solver!r}"
+            )
+        if pl.solver not in BACKENDS:
+            raise UnknownSolverError(
+                f"planner.solver = {pl.solver!r} is not a known solver; choose one of: {known}"
+            )
         if not isinstance(pl.fallback, tuple) or not all(
             isinstance(b, str) and b for b in pl.fallback
         ):
             raise ScenarioError(
-                "planner.fallback must be a list of backend names, e.g. ['proxsuite']"
+                "planner.fallback must be a list of backend names, e.g. ['proxsuite'] "
+                f"(one of: {known}); got {pl.fallback!r}"
             )
+        for b in pl.fallback:
+            if b not in BACKENDS:
+                raise UnknownSolverError(
+                    f"planner.fallback names {b!r}, which is not a known solver; choose from: "
+                    f"{known}"
+                )
         if not isinstance(pl.fov, bool):
             raise ScenarioError("planner.fov must be true or false")
         if pl.duration is not None:
             _check_finite("planner.duration", pl.duration)
-            _positive("planner.duration", pl.duration, "s")
+            _positive("planner.duration", pl.duration, "s", "omit it to let the planner guess")
             if pl.duration < p.t_k:
                 raise ScenarioError(
                     f"planner.duration = {pl.duration:g} s is shorter than the attitude window "
-                    f"perch.t_k = {p.t_k:g} s"
+                    f"perch.t_k = {p.t_k:g} s: give a longer duration (or omit it)"
                 )
-        if pl.yaw_weight < 0.0:
-            raise ScenarioError(f"planner.yaw_weight = {pl.yaw_weight:g} must be >= 0")
-        if pl.extension_s <= 0.0:
-            raise ScenarioError(f"planner.extension_s = {pl.extension_s:g} s must be > 0")
+        if pl.yaw_weight <= 0.0:
+            raise ScenarioError(
+                f"planner.yaw_weight = {pl.yaw_weight:g} must be > 0: with no yaw cost the yaw "
+                "trajectory is under-determined (the default is 1.0)"
+            )
+        _positive(
+            "planner.extension_s", pl.extension_s, "s", "the time added per extension (default 0.1)"
+        )
         # The start must lie on the outward side of the pad plane, clear of the pad.
         clearance = float(np.dot(np.subtract(s.position, t.position), self.pad.normal))
-        if clearance <= 0.05:
+        if not clearance > 0.05:
             raise ScenarioError(
-                f"the start {list(s.position)} lies {clearance:.3f} m from the pad plane on its "
-                "outward side (it must be more than 0.05 m in front of the pad): move the start "
-                "or the pad"
+                f"start.position = {list(s.position)} lies {clearance:.3f} m from the pad plane "
+                "on its outward side (the plane through target.position, oriented by "
+                "target.inclination_deg and target.azimuth_deg): the start must be more than "
+                "0.05 m in front of the pad, on the camera side: move the start or the pad"
             )
 
 
 # -- validation helpers -----------------------------------------------------------------------
+LIMITS: dict[str, tuple[float, str]] = {
+    "target.position": (1.0e4, "m"),
+    "start.position": (1.0e4, "m"),
+    "start.velocity": (100.0, "m/s"),
+    "start.acceleration": (100.0, "m/s^2"),
+    "start.jerk": (1.0e4, "m/s^3"),
+    "start.snap": (1.0e6, "m/s^4"),
+    "camera.offset": (1.0, "m"),
+    "target.azimuth_deg": (360.0, "deg"),
+    "start.yaw_deg": (3600.0, "deg"),
+    "start.yaw_rate_deg": (1.0e4, "deg/s"),
+    "start.yaw_accel_deg": (1.0e6, "deg/s^2"),
+    "perch.v_in": (100.0, "m/s"),
+    "perch.v_slope": (100.0, "m/s"),
+    "perch.alpha": (1.0e3, "m/s^2"),
+    "perch.standoff": (1.0, "m"),
+    "perch.t_k": (10.0, "s"),
+    "perch.q": (1.0e3, ""),
+    "vehicle.mass": (1.0e3, "kg"),
+    "vehicle.thrust_min": (1.0e6, "N"),
+    "vehicle.thrust_max": (1.0e6, "N"),
+    "vehicle.thrust_rate_max": (1.0e6, "N/s"),
+    "vehicle.body_rate_max": (1.0e4, "rad/s"),
+    "vehicle.angular_accel_max": (1.0e6, "rad/s^2"),
+    "vehicle.moment_max": (1.0e4, "N m"),
+    "vehicle.inertia": (1.0e3, "kg m^2"),
+    "target.size": (100.0, "m"),
+    "planner.duration": (600.0, "s"),
+    "planner.extension_s": (10.0, "s"),
+    "planner.yaw_weight": (1.0e6, "(m/rad)^2"),
+}
+"""Largest magnitude accepted per field (SI, or deg for ``_deg`` fields): far beyond any
+perching request, and small enough that the planner's arithmetic stays finite."""
+
+WINDOW_SAMPLES_MAX = 1000
+"""Largest number of attitude-window samples ``ceil(perch.t_k / perch.dt)``."""
+
+
 def _check_finite(name: str, value: object) -> None:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ScenarioError(f"{name} must be a number, got {value!r}")
-    if not math.isfinite(float(value)):
+    try:
+        x = float(value)
+    except OverflowError:
+        x = math.inf
+    if not math.isfinite(x):
         raise ScenarioError(f"{name} must be a finite number, got {value!r}")
+    limit = LIMITS.get(name.split("[", 1)[0])
+    if limit is not None and abs(x) > limit[0]:
+        bound, unit = limit
+        raise ScenarioError(
+            f"{name} = {x:g} {unit} is out of range: its magnitude must be at most "
+            f"{bound:g} {unit}".replace("  ", " ")
+        )
 
 
 def _check_vector(name: str, vec: object, n: int) -> None:
@@ -415,9 +508,11 @@ def _check_vector(name: str, vec: object, n: int) -> None:
         _check_finite(f"{name}[{k}]", x)
 
 
-def _positive(name: str, value: float, unit: str) -> None:
+def _positive(name: str, value: float, unit: str, hint: str = "") -> None:
     if value <= 0.0:
-        raise ScenarioError(f"{name} = {value:g} {unit} must be > 0")
+        raise ScenarioError(
+            f"{name} = {value:g} {unit} must be > 0" + (f": {hint}" if hint else "")
+        )
 
 
 def _int_in(name: str, value: object, lo: int, hi: int) -> None:
@@ -463,12 +558,27 @@ def _coerce(name: str, value: object, default: object) -> object:
     if value == "free" and name in ("perch.v_in", "perch.v_slope"):
         return None
     if isinstance(default, float) and isinstance(value, int) and not isinstance(value, bool):
-        return float(value)
+        try:
+            return float(value)
+        except OverflowError:  # an integer beyond the float range: rejected as not finite
+            return value
     return value
 
 
 def scenario_from_mapping(data: Mapping[str, object], source: str = "<mapping>") -> Scenario:
-    """Build a :class:`Scenario` from a parsed TOML document (a mapping of tables)."""
+    """Build a :class:`Scenario` from a parsed TOML document (a mapping of tables).
+
+    Raises
+    ------
+    ScenarioError
+        Not a mapping of tables, unknown tables or keys, wrong types or out-of-range values
+        (:class:`~avp_opt.errors.UnknownSolverError` for an unknown backend name).
+    """
+    if not isinstance(data, Mapping):
+        raise ScenarioError(
+            f"{source}: a scenario document must be a mapping of tables "
+            f"({', '.join(_SECTIONS)}), got {type(data).__name__}"
+        )
     sections: dict[str, Any] = {}
     for key, table in data.items():
         if key not in _SECTIONS:
@@ -521,16 +631,36 @@ def scenario_from_flags(
     the horizontal distance along the approach direction ``d``, ``lateral`` (m) the sideways offset
     (positive to the left), ``height`` (m) the pad's height above the start. ``sections`` passes
     ``perch``, ``vehicle``, ``camera`` or ``planner`` dataclasses through unchanged.
+
+    Raises
+    ------
+    ScenarioError
+        A non-finite or out-of-range number, a start that is not 3 numbers, an unknown section
+        name, or any rule of :meth:`Scenario.validate` (e.g. the pad behind the start).
     """
-    for name, val in (
-        ("distance", distance),
-        ("incline", incline_deg),
-        ("lateral", lateral),
-        ("height", height),
-        ("azimuth", azimuth_deg),
+    for name, val, bound, unit in (
+        ("distance", distance, 1.0e4, "m"),
+        ("incline", incline_deg, math.inf, "deg"),
+        ("lateral", lateral, 1.0e4, "m"),
+        ("height", height, 1.0e4, "m"),
+        ("azimuth", azimuth_deg, 360.0, "deg"),
     ):
         _check_finite(name, val)
-    _check_vector("start", tuple(start), 3)
+        if abs(float(val)) > bound:
+            raise ScenarioError(
+                f"{name} = {float(val):g} {unit} is out of range: its magnitude must be at most "
+                f"{bound:g} {unit}"
+            )
+    if not isinstance(start, (tuple, list, np.ndarray)):
+        raise ScenarioError(f"start must be a list of 3 numbers, got {start!r}")
+    start = tuple(float(x) if isinstance(x, np.floating) else x for x in start)
+    _check_vector("start", start, 3)
+    for key in sections:
+        if key not in ("perch", "vehicle", "camera", "planner"):
+            raise ScenarioError(
+                f"unknown section {key!r}; scenario_from_flags passes perch, vehicle, camera "
+                "and planner through (the target and start come from the flags)"
+            )
     phi = math.radians(azimuth_deg)
     d = np.array([math.cos(phi), math.sin(phi), 0.0])
     side = np.array([-math.sin(phi), math.cos(phi), 0.0])

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+import numbers
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -23,6 +24,8 @@ __all__ = ["SCHEMA", "Trajectory", "load_trajectory"]
 
 SCHEMA = "avp_opt.trajectory/1"
 AXES = ("x", "y", "z", "yaw")
+REQUIRED = ("t0", "segments", "vehicle", "target", "solver", "metrics")
+"""Top-level keys every ``avp_opt.trajectory/1`` document has (conventions.md)."""
 
 
 @dataclass(frozen=True)
@@ -49,19 +52,45 @@ class Trajectory:
     )
 
     def __post_init__(self) -> None:
-        d = np.asarray(self.durations, dtype=float)
-        c = np.asarray(self.coeffs, dtype=float)
-        if d.ndim != 1 or d.size == 0 or not np.all(np.isfinite(d)) or np.any(d <= 0):
-            raise ScenarioError("trajectory durations must be a non-empty list of positive numbers")
+        try:
+            d = np.asarray(self.durations, dtype=float)
+            c = np.asarray(self.coeffs, dtype=float)
+        except (TypeError, ValueError, OverflowError) as e:
+            raise ScenarioError(
+                "trajectory durations and coeffs must be numeric arrays of shapes (S,) and "
+                f"(S, 4, N+1): {e}"
+            ) from e
+        if d.ndim != 1 or d.size == 0:
+            raise ScenarioError(
+                "trajectory durations must be a non-empty 1-D list of positive numbers (s), "
+                f"got shape {d.shape}"
+            )
+        bad = np.flatnonzero(~(np.isfinite(d) & (d > 0)))
+        if bad.size:
+            k = int(bad[0])
+            raise ScenarioError(
+                f"trajectory segment {k}: duration = {d[k]!r} s must be a finite number > 0"
+            )
         if c.ndim != 3 or c.shape[0] != d.size or c.shape[1] != 4 or c.shape[2] < 1:
             raise ScenarioError(
                 f"trajectory coeffs must have shape (segments={d.size}, 4, N+1), got {c.shape}"
             )
         if not np.all(np.isfinite(c)):
-            raise ScenarioError("trajectory coefficients must be finite")
+            k = int(np.argwhere(~np.isfinite(c))[0][0])
+            raise ScenarioError(f"trajectory segment {k}: coefficients must be finite numbers")
+        if isinstance(self.t0, bool) or not isinstance(self.t0, numbers.Real):
+            raise ScenarioError(f"trajectory t0 must be a number (s), got {self.t0!r}")
+        if not math.isfinite(float(self.t0)):
+            raise ScenarioError(f"trajectory t0 = {self.t0!r} s must be finite")
+        with np.errstate(over="ignore"):
+            breaks = self.t0 + np.concatenate(([0.0], np.cumsum(d)))
+        if not np.all(np.isfinite(breaks)):
+            raise ScenarioError(
+                f"trajectory t0 = {self.t0:g} s plus the durations {d.tolist()} s is not finite: "
+                "the durations are too large"
+            )
         object.__setattr__(self, "durations", d)
         object.__setattr__(self, "coeffs", c)
-        breaks = self.t0 + np.concatenate(([0.0], np.cumsum(d)))
         breaks.setflags(write=False)
         object.__setattr__(self, "_breaks", breaks)
 
@@ -147,40 +176,94 @@ class Trajectory:
 
     @classmethod
     def from_dict(cls, doc: Mapping[str, Any], source: str = "<dict>") -> Trajectory:
-        """Parse an ``avp_opt.trajectory/1`` document; extra keys land in ``meta``."""
+        """Parse an ``avp_opt.trajectory/1`` document; extra keys land in ``meta``.
+
+        Raises
+        ------
+        ScenarioError
+            Not an object, wrong schema, a missing required key, or a malformed value (the
+            message names the key or the segment and axis).
+        """
+        if not isinstance(doc, Mapping):
+            raise ScenarioError(
+                f"{source}: a trajectory document must be a JSON object, got {type(doc).__name__}"
+            )
         if doc.get("schema") != SCHEMA:
             raise ScenarioError(f"{source}: schema must be '{SCHEMA}', got {doc.get('schema')!r}")
-        required = ("t0", "segments", "vehicle", "target", "solver", "metrics")
-        missing = [k for k in required if k not in doc]
+        missing = [k for k in REQUIRED if k not in doc]
         if missing:
-            raise ScenarioError(f"{source}: missing required keys {missing}")
-        try:
-            segs = doc["segments"]
-            durations = [float(s["duration"]) for s in segs]
-            width = max(len(ax) for s in segs for ax in s["coeffs"])
-            coeffs = np.zeros((len(segs), 4, width))
-            for i, s in enumerate(segs):
-                if len(s["coeffs"]) != 4:
-                    raise ScenarioError(f"{source}: segment {i} must have 4 axes (x, y, z, yaw)")
-                for a, ax in enumerate(s["coeffs"]):
-                    coeffs[i, a, : len(ax)] = [float(v) for v in ax]
-            t0 = float(doc["t0"])
-        except (KeyError, TypeError, ValueError) as e:
-            raise ScenarioError(f"{source}: malformed segments: {e}") from e
-        if not math.isfinite(t0):
-            raise ScenarioError(f"{source}: t0 must be finite")
+            raise ScenarioError(
+                f"{source}: missing required keys {missing} (required: {', '.join(REQUIRED)})"
+            )
+        for key in ("vehicle", "target", "solver", "metrics"):
+            if not isinstance(doc[key], Mapping):
+                raise ScenarioError(
+                    f"{source}: '{key}' must be a JSON object, got {type(doc[key]).__name__}"
+                )
+        t0 = _number(doc["t0"], f"{source}: t0")
+        segs = doc["segments"]
+        if not isinstance(segs, list) or not segs:
+            raise ScenarioError(
+                f"{source}: 'segments' must be a non-empty list of "
+                '{"duration": ..., "coeffs": [[x], [y], [z], [yaw]]} objects'
+            )
+        durations: list[float] = []
+        rows: list[list[list[float]]] = []
+        for i, seg in enumerate(segs):
+            where = f"{source}: segments[{i}]"
+            if not isinstance(seg, Mapping) or "duration" not in seg or "coeffs" not in seg:
+                raise ScenarioError(f"{where} must be an object with 'duration' and 'coeffs'")
+            durations.append(_number(seg["duration"], f"{where}.duration"))
+            axes = seg["coeffs"]
+            if not isinstance(axes, list) or len(axes) != 4:
+                raise ScenarioError(
+                    f"{where}.coeffs must be a list of 4 axes (x, y, z, yaw), each a list of "
+                    "numbers"
+                )
+            row = []
+            for a, ax in enumerate(axes):
+                if not isinstance(ax, list) or not ax:
+                    raise ScenarioError(
+                        f"{where}.coeffs[{a}] ({AXES[a]}) must be a non-empty list of numbers"
+                    )
+                row.append([_number(v, f"{where}.coeffs[{a}][{k}]") for k, v in enumerate(ax)])
+            rows.append(row)
+        width = max(len(ax) for row in rows for ax in row)
+        coeffs = np.zeros((len(rows), 4, width))
+        for i, row in enumerate(rows):
+            for a, ax in enumerate(row):
+                coeffs[i, a, : len(ax)] = ax
         meta = {k: v for k, v in doc.items() if k not in ("schema", "t0", "segments")}
         return cls(durations=np.array(durations), coeffs=coeffs, t0=t0, meta=meta)
 
 
+def _number(value: object, what: str) -> float:
+    """``value`` as a finite float, or a :class:`ScenarioError` naming ``what``."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ScenarioError(f"{what} must be a number, got {value!r}")
+    try:
+        x = float(value)
+    except OverflowError:
+        x = math.inf
+    if not math.isfinite(x):
+        raise ScenarioError(f"{what} must be a finite number, got {value!r}")
+    return x
+
+
 def load_trajectory(path: str | Path) -> Trajectory:
-    """Read an ``avp_opt.trajectory/1`` JSON file."""
+    """Read an ``avp_opt.trajectory/1`` JSON file.
+
+    Raises
+    ------
+    ScenarioError
+        Missing or unreadable file, invalid JSON, or any error of :meth:`Trajectory.from_dict`.
+    """
     p = Path(path)
     try:
         doc = json.loads(p.read_text("utf-8"))
     except FileNotFoundError as e:
         raise ScenarioError(f"trajectory file not found: {p}") from e
-    except (OSError, json.JSONDecodeError) as e:
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
         raise ScenarioError(f"{p} is not a readable JSON trajectory: {e}") from e
     if not isinstance(doc, dict):
         raise ScenarioError(f"{p}: a trajectory document must be a JSON object")

@@ -70,6 +70,24 @@ def test_round_trip(tmp_path: Path) -> None:
         ("{", "not a readable JSON"),
         ('{"schema": "other/1"}', "schema must be"),
         ('{"schema": "avp_opt.trajectory/1", "t0": 0}', "missing required keys"),
+        ("[1, 2]", "must be a JSON object"),
+        (
+            '{"schema": "avp_opt.trajectory/1", "t0": 0, "segments": [], "vehicle": {}, '
+            '"target": {}, "solver": {}, "metrics": {}}',
+            "'segments' must be a non-empty list",
+        ),
+        (
+            '{"schema": "avp_opt.trajectory/1", "t0": 0, "segments": [{"duration": NaN, '
+            '"coeffs": [[0], [0], [0], [0]]}], "vehicle": {}, "target": {}, "solver": {}, '
+            '"metrics": {}}',
+            r"segments\[0\].duration must be a finite number",
+        ),
+        (
+            '{"schema": "avp_opt.trajectory/1", "t0": "0", "segments": [{"duration": 1, '
+            '"coeffs": [[0], [0], [0], [0]]}], "vehicle": {}, "target": {}, "solver": {}, '
+            '"metrics": {}}',
+            "t0 must be a number",
+        ),
     ],
 )
 def test_bad_trajectory_files(tmp_path: Path, text: str, message: str) -> None:

@@ -79,6 +79,28 @@ BAD = {
     "not toml": ("this is = not [ toml", "not valid TOML"),
     "degree": ("[planner]\ndegree = 3\n", "planner.degree"),
     "negative v_in": ("[perch]\nv_in = -0.5\n", "speed INTO the pad"),
+    "unknown solver": ('[planner]\nsolver = "gurobi"\n', "planner.solver = 'gurobi'"),
+    "unknown fallback": ('[planner]\nfallback = ["osqp", "cplex"]\n', "planner.fallback"),
+    "resolution scalar": ("[camera]\nresolution = 640\n", "camera.resolution = 640"),
+    "zero duration": ("[planner]\nduration = 0.0\n", "planner.duration = 0 s must be > 0"),
+    "nan duration": ("[planner]\nduration = nan\n", "planner.duration must be a finite"),
+    "zero extension": ("[planner]\nextension_s = 0\n", "planner.extension_s = 0 s"),
+    "inf extension": ("[planner]\nextension_s = inf\n", "planner.extension_s must be a finite"),
+    "huge extension": ("[planner]\nextension_s = 1e300\n", "planner.extension_s = 1e.300 s"),
+    "huge velocity": ("[start]\nvelocity = [1e300, 0, 0]\n", "start.velocity.0. = 1e.300"),
+    "huge yaw": ("[start]\nyaw_deg = 1e300\n", "start.yaw_deg = 1e.300 deg is out of range"),
+    "huge rate limit": ("[vehicle]\nthrust_rate_max = 1e300\n", "vehicle.thrust_rate_max"),
+    "window samples": ("[perch]\ndt = 1e-9\n", "attitude-window samples"),
+    "zero yaw weight": ("[planner]\nyaw_weight = 0.0\n", "planner.yaw_weight = 0 must be > 0"),
+    "free typo": ('[perch]\nv_in = "fre"\n', "perch.v_in must be a number in m/s or .free."),
+    "degree vs cost": ("[planner]\ndegree = 5\n", "planner.cost_derivative = 4"),
+    "floor above start": (
+        "[target]\ninclination_deg = 0.0\n",
+        "start.position = .* target.inclination_deg",
+    ),
+    "negative fov_points": ("[planner]\nfov_points = -1\n", "planner.fov_points"),
+    "too many segments": ("[planner]\nsegments = 9\n", "planner.segments"),
+    "too high degree": ("[planner]\ndegree = 16\n", "planner.degree"),
 }
 
 
@@ -99,3 +121,24 @@ def test_missing_file() -> None:
 def test_dataclass_validation_is_the_same_path() -> None:
     with pytest.raises(ScenarioError, match="vehicle.mass"):
         Scenario(vehicle=Vehicle(mass=0.0))
+
+
+def test_unknown_solver_is_both_scenario_error_and_solver_not_found() -> None:
+    from avp_opt.errors import SolverNotFound, UnknownSolverError
+    from avp_opt.scenario import PlannerSettings
+
+    with pytest.raises(UnknownSolverError) as info:
+        Scenario(planner=PlannerSettings(solver="gurobi"))
+    assert isinstance(info.value, ScenarioError) and isinstance(info.value, SolverNotFound)
+    assert "cvxpy, daqp, osqp, piqp, proxsuite" in str(info.value)
+
+
+def test_huge_integers_and_wrong_section_types_in_a_mapping() -> None:
+    from avp_opt.scenario import scenario_from_mapping
+
+    with pytest.raises(ScenarioError, match="target.inclination_deg must be a finite"):
+        scenario_from_mapping({"target": {"inclination_deg": 10**400}})
+    with pytest.raises(ScenarioError, match=r"\[camera\] in <mapping> must be a table"):
+        scenario_from_mapping({"camera": [1, 2]})
+    with pytest.raises(ScenarioError, match="Scenario.planner must be a PlannerSettings"):
+        Scenario(planner={"degree": 9})  # type: ignore[arg-type]

@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import ScenarioError
+from ..errors import ScenarioError, UnknownSolverError
 from ..sim.detection import MODES as DETECTION_MODES
 from ..sim.estimator import EstimatorNoise
 
@@ -47,6 +47,20 @@ class SuccessCriteria:
     """Largest speed into the pad at contact, m/s."""
     speed_max: float = 3.5
     """Largest total speed at contact, m/s."""
+
+    def __post_init__(self) -> None:
+        for name in ("radius", "b3_angle_deg", "v_in_max", "speed_max"):
+            if not _number(self, name) > 0:
+                raise ScenarioError(f"criteria.{name} must be > 0, got {getattr(self, name)!r}")
+        if _number(self, "v_in_min") >= self.v_in_max:
+            raise ScenarioError(
+                f"criteria.v_in_min = {self.v_in_min!r} m/s must be below "
+                f"criteria.v_in_max = {self.v_in_max!r} m/s"
+            )
+        if self.b3_angle_deg > 180.0:
+            raise ScenarioError(
+                f"criteria.b3_angle_deg = {self.b3_angle_deg!r} must be at most 180 deg"
+            )
 
 
 @dataclass(frozen=True)
@@ -108,8 +122,8 @@ class AvpSettings:
                 f"detection must be one of {', '.join(DETECTION_MODES)}, got {self.detection!r}"
             )
         for name in ("replan_hz", "detection_hz", "dt", "max_body_rate"):
-            v = getattr(self, name)
-            if not (np.isfinite(v) and v > 0):
+            v = _number(self, name)
+            if not v > 0:
                 raise ScenarioError(f"{name} must be a positive number, got {v!r}")
         for name in (
             "latency_floor_s",
@@ -118,8 +132,54 @@ class AvpSettings:
             "image_noise_std",
             "contact_offset",
         ):
-            v = getattr(self, name)
-            if not (np.isfinite(v) and v >= 0):
+            v = _number(self, name)
+            if not v >= 0:
                 raise ScenarioError(f"{name} must be a finite number >= 0, got {v!r}")
         if self.dt > 0.002:
             raise ScenarioError(f"dt = {self.dt:g} s: the physics step must be 2 ms or finer")
+        for name in ("measured_latency", "motion_blur"):
+            if not isinstance(getattr(self, name), (bool, np.bool_)):
+                raise ScenarioError(f"{name} must be True or False, got {getattr(self, name)!r}")
+        if self.solver is not None:
+            from ..solvers import BACKENDS
+
+            if self.solver not in BACKENDS:
+                raise UnknownSolverError(
+                    f"solver = {self.solver!r} is not a known solver; choose one of: "
+                    + ", ".join(sorted(BACKENDS))
+                    + " (or None for the scenario's planner.solver)"
+                )
+        if self.fov_fallback not in FOV_FALLBACKS:
+            raise ScenarioError(
+                f"fov_fallback must be one of {', '.join(FOV_FALLBACKS)}, got {self.fov_fallback!r}"
+            )
+        if (
+            isinstance(self.keep_frames, bool)
+            or not isinstance(self.keep_frames, (int, np.integer))
+            or self.keep_frames < 0
+        ):
+            raise ScenarioError(f"keep_frames must be an integer >= 0, got {self.keep_frames!r}")
+        if not isinstance(self.noise, EstimatorNoise):
+            raise ScenarioError(f"noise must be an EstimatorNoise, got {type(self.noise).__name__}")
+        if not isinstance(self.criteria, SuccessCriteria):
+            raise ScenarioError(
+                f"criteria must be a SuccessCriteria, got {type(self.criteria).__name__}"
+            )
+
+
+FOV_FALLBACKS = ("drop-conflicting", "drop-relaxed", "drop-all")
+"""The values of ``planner.fov_fallback`` (:class:`avp_opt.scenario.PlannerSettings`)."""
+
+
+def _number(obj: object, name: str) -> float:
+    """Field ``name`` of ``obj`` as a finite float, or a :class:`ScenarioError` naming it."""
+    v = getattr(obj, name)
+    if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer, np.floating)):
+        raise ScenarioError(f"{name} must be a number, got {v!r}")
+    try:
+        x = float(v)
+    except OverflowError:
+        x = float("inf")
+    if not np.isfinite(x):
+        raise ScenarioError(f"{name} must be a finite number, got {v!r}")
+    return x
