@@ -10,6 +10,10 @@ The loop of paper section "Perching Actuator Constraints":
    angular acceleration and moments (:mod:`avp_opt.dynamic_bounds`, appendix bounds);
 4. if a bound fails, add ``planner.extension_s`` to every segment and go to 2, at most
    ``planner.max_extensions`` times; then raise :class:`InfeasibleError` naming the bound.
+
+Each QP goes down the fallback chain ``(solver, *planner.fallback)`` and every answer is
+re-checked from the data (rows, KKT residuals, finiteness; the touchdown conditions on the
+trajectory): a bad answer is never a plan (:func:`plan`, "Fallback chain and re-checks").
 """
 
 from __future__ import annotations
@@ -26,7 +30,7 @@ from .dynamic_bounds import DynamicCheck, DynamicLimits, check_dynamics
 from .errors import AvpError, InfeasibleError, SolverError
 from .formulations.elastic import conflicting_groups
 from .formulations.kkt import KKTResiduals
-from .formulations.qp import PerchingQP
+from .formulations.qp import PerchingQP, QPData
 from .fov_planning import FovReport, plan_with_fov
 from .metrics import TrajectoryMetrics, compute_metrics
 from .scenario import G, Scenario
@@ -34,7 +38,17 @@ from .solvers import Solution, SolverOptions, SolveStatus, get_backend, solve_qp
 from .thrust_bounds import ThrustCheck, check_thrust
 from .trajectory import Trajectory
 
-__all__ = ["A_REF", "PlanResult", "initial_duration", "plan", "summary"]
+__all__ = [
+    "A_REF",
+    "COMPLEMENTARITY_TOL",
+    "KKT_TOL",
+    "PlanResult",
+    "ROW_TOL",
+    "TOUCHDOWN_TOL",
+    "initial_duration",
+    "plan",
+    "summary",
+]
 
 log = logging.getLogger(__name__)
 
@@ -113,6 +127,69 @@ def _precheck(scenario: Scenario) -> None:
 
 _RETRY = (SolveStatus.MAX_ITER, SolveStatus.SOLVED_INACCURATE, SolveStatus.TIME_LIMIT)
 
+KKT_TOL = 1e-5
+"""Largest KKT stationarity residual accepted from a backend's "solved" answer, computed from
+the QP data (:func:`~avp_opt.formulations.kkt.kkt_residuals`): ``|P z + q + A'y|_inf``
+relative to ``1 + max(|P z|_inf, |q|_inf, |A'y|_inf)``; the same bound on the dual-feasibility
+residual (a multiplier of the wrong sign) relative to ``1 + |y|_inf``.
+
+Measured with the accurate options: over the QPs the planner solves for the six cases of
+``tests/conftest.py`` (FoV off and on, every FoV pass) and the replans of a noiseless 1.5 m AVP
+episode, the relative stationarity is at most 2.0e-10 for OSQP, DAQP and PIQP, 9.9e-10 for
+ProxSuite, 3.3e-11 for CVXPY; over the replans of noisy AVP episodes (1.5 and 3.5 m walls,
+estimate noise ``EstimatorNoise.scaled`` 0.05 with FoV and 0.3 without) ProxSuite's reaches
+2.3e-8. Dual feasibility stays below 1e-22. The tolerance leaves a factor 400 over the worst."""
+
+COMPLEMENTARITY_TOL = 1e-4
+"""Largest KKT complementarity residual ``max_i |y_i| gap_i`` accepted from a "solved" answer,
+relative to ``1 + |y|_inf`` (a gap in the rows' units, weighted by the row's share of the
+largest multiplier). Measured as for :data:`KKT_TOL`: at most 1.0e-10 for OSQP, DAQP and PIQP,
+1.5e-7 for CVXPY, 4.6e-8 for ProxSuite on the cases and up to 1.5e-6 on the noisy replans (a
+row 1.5e-6 off its bound under a large multiplier, within ProxSuite's tolerance after the
+reduction). The tolerance leaves a factor 70 over the worst."""
+
+TOUCHDOWN_TOL = 1e-6
+"""Largest error of the returned trajectory at ``t_f`` accepted on the touchdown conditions
+(position, acceleration, yaw; the impact velocities ``v_in`` and ``v_slope`` when set), relative
+to ``1 + |target|`` in each quantity's units (m, m/s^2, rad, m/s). It guards the map from the
+QP variables back to the trajectory (the reduction's recovery, the change to seconds): on the
+cases of ``tests/conftest.py`` the errors are at most 2e-9."""
+
+
+def _defect(qp: QPData, sol: Solution) -> str | None:
+    """Why the "solved" answer ``sol`` cannot be used on ``qp`` (``None``: it passes): a
+    non-finite primal or dual, a row violated beyond :data:`ROW_TOL`, or a KKT residual beyond
+    :data:`KKT_TOL` (stationarity, dual feasibility) or :data:`COMPLEMENTARITY_TOL`."""
+    if sol.x.shape != (qp.n,) or not np.all(np.isfinite(sol.x)):
+        return "a non-finite or misshapen primal x"
+    if sol.y.shape != (qp.m,) or not np.all(np.isfinite(sol.y)):
+        return "non-finite or misshapen duals y"
+    Az = qp.A @ sol.x
+    excess = np.maximum(qp.l - Az, 0.0) + np.maximum(Az - qp.u, 0.0)
+    scale = 1.0 + np.minimum(np.abs(qp.l), np.abs(qp.u))
+    rel = excess / scale
+    if rel.size and float(rel.max()) > ROW_TOL:
+        k = int(np.argmax(rel))
+        return f"a solution violating '{qp.labels[k]}' by {excess[k]:.3g}"
+    kkt = sol.kkt_residuals(qp)
+    size = max(
+        float(np.max(np.abs(qp.P @ sol.x), initial=0.0)),
+        float(np.max(np.abs(qp.q), initial=0.0)),
+        float(np.max(np.abs(qp.A.T @ sol.y), initial=0.0)),
+    )
+    y_scale = 1.0 + float(np.max(np.abs(sol.y), initial=0.0))
+    for name, value, ref, tol in (
+        ("stationarity", kkt.stationarity, 1.0 + size, KKT_TOL),
+        ("complementarity", kkt.complementarity, y_scale, COMPLEMENTARITY_TOL),
+        ("dual feasibility", kkt.dual, y_scale, KKT_TOL),
+    ):
+        if not value <= tol * ref:  # also NaN
+            return (
+                f"a solution with KKT {name} residual {value:.3g} "
+                f"({value / ref:.3g} relative, tolerance {tol:g})"
+            )
+    return None
+
 
 def _solve_checked(
     pqp: PerchingQP,
@@ -121,36 +198,90 @@ def _solve_checked(
     retry_infeasible: bool = True,
 ) -> Solution:
     """Solve with the first backend of ``chain``, falling back along it (field ``fallback`` of
-    :class:`~avp_opt.scenario.PlannerSettings`), and re-check a solved answer against every row.
-    A final status other than solved is returned, not raised: the caller decides (the FoV step
-    asks the elastic LP, the planner raises). With ``retry_infeasible=False`` a primal
-    infeasible answer is returned at once (the FoV passes: their elastic LP decides, and a
-    second backend on an infeasible QP can cost 100 ms, ProxSuite running to its limit)."""
-    sol = solve_qp(pqp.data, chain[0], options)
+    :class:`~avp_opt.scenario.PlannerSettings`), and re-check every solved answer.
+
+    The first backend gets ``options``, the others their accurate options. An answer is used
+    only with status ``SOLVED`` and when :func:`_defect` finds nothing wrong with it (finite
+    ``x`` and ``y``, every row within :data:`ROW_TOL`, KKT residuals within :data:`KKT_TOL` and
+    :data:`COMPLEMENTARITY_TOL`);
+    a rejected "solved" answer goes to the next backend, like a ``MAX_ITER``,
+    ``SOLVED_INACCURATE``, ``TIME_LIMIT`` or ``ERROR`` one, whose ``x`` is never used. A final
+    status other than solved is returned, not raised: the caller decides (the FoV step asks the
+    elastic LP, the planner raises). A ``PRIMAL_INFEASIBLE`` answer goes to the next backend,
+    and stands when that one does not solve either; with ``retry_infeasible=False`` it is
+    returned at once (the FoV passes: their elastic LP decides, and a second backend on an
+    infeasible QP can cost 100 ms, ProxSuite running to its limit).
+
+    Raises
+    ------
+    SolverError
+        A backend's "solved" answer was rejected and no backend of the chain gave one that
+        passes (unless a later one proved the QP infeasible with a verified Farkas
+        certificate: that answer is returned); the message names each rejection.
+    """
+    data = pqp.data
     retry = (*_RETRY, SolveStatus.ERROR) + ((SolveStatus.PRIMAL_INFEASIBLE,) * retry_infeasible)
-    for backend in chain[1:]:
+    sol: Solution | None = None  # the unsolved answer to return when nothing passes
+    rejected: list[str] = []
+    why = ""
+    for k, backend in enumerate(chain):
+        if k:
+            log.info("%s; trying %s", why, backend)
+        cand = solve_qp(data, backend, options) if k == 0 else solve_qp(data, backend)
+        if cand.status.ok:
+            defect = _defect(data, cand)
+            if defect is None:
+                return cand
+            why = f"{cand.solver} returned {defect}"
+            log.warning("%s; refusing to use it", why)
+            rejected.append(why)
+            continue
+        why = f"{cand.solver}: {cand.status.value}"
+        if sol is not None and sol.status is SolveStatus.PRIMAL_INFEASIBLE:
+            break  # both say infeasible (or the second failed on it): the claim stands
+        sol = cand
         if sol.status not in retry:
             break
-        log.info("%s: %s; trying %s", sol.solver, sol.status.value, backend)
-        second = solve_qp(pqp.data, backend)
-        if second.status.ok or sol.status is not SolveStatus.PRIMAL_INFEASIBLE:
-            sol = second
-        else:
-            break  # both say infeasible
-    if not sol.status.ok:
-        return sol
-    data = pqp.data
-    Az = data.A @ sol.x
-    excess = np.maximum(data.l - Az, 0.0) + np.maximum(Az - data.u, 0.0)
-    scale = 1.0 + np.minimum(np.abs(data.l), np.abs(data.u))
-    rel = excess / scale
-    if rel.size and float(rel.max()) > ROW_TOL:
-        k = int(np.argmax(rel))
+    proof = (
+        sol is not None
+        and sol.status is SolveStatus.PRIMAL_INFEASIBLE
+        and (sol.certificate is not None)
+    )
+    if rejected and not proof:
+        last = "" if sol is None else f"; {sol.solver}: {sol.status.value}"
         raise SolverError(
-            f"{sol.solver} returned a solution violating '{data.labels[k]}' by {excess[k]:.3g}; "
-            "refusing to return it"
+            "no backend of "
+            + " -> ".join(chain)
+            + " gave an answer that passes the re-checks: "
+            + "; ".join(rejected)
+            + last
+            + "; refusing to return it"
         )
+    assert sol is not None
     return sol
+
+
+def _touchdown_defect(pqp: PerchingQP, traj: Trajectory) -> str | None:
+    """Which touchdown condition the trajectory of a checked answer misses at ``t_f`` beyond
+    :data:`TOUCHDOWN_TOL` (``None``: all hold), in the trajectory as returned."""
+    sc = pqp.scenario
+    tf = traj.t_final
+    pos, vel, acc = (np.asarray(traj.evaluate(tf, order=k), float) for k in range(3))
+    checks: list[tuple[str, np.ndarray, np.ndarray]] = [
+        ("position", pos[:3], np.asarray(sc.touchdown_position, float)),
+        ("acceleration", acc[:3], np.asarray(sc.touchdown_acceleration, float)),
+        ("yaw", pos[3:], np.array([sc.touchdown_yaw])),
+    ]
+    pad = sc.pad
+    if sc.perch.v_in is not None:
+        checks.append(("v_in", np.array([-pad.normal @ vel[:3]]), np.array([sc.perch.v_in])))
+    if sc.perch.v_slope is not None:
+        checks.append(("v_slope", np.array([pad.upslope @ vel[:3]]), np.array([sc.perch.v_slope])))
+    for name, got, want in checks:
+        err = np.abs(got - want)
+        if not np.all(err <= TOUCHDOWN_TOL * (1.0 + np.abs(want))):  # also NaN
+            return f"{name} at t_f is {got.tolist()} instead of {want.tolist()}"
+    return None
 
 
 def _failure(pqp: PerchingQP, chain: tuple[str, ...], sol: Solution) -> AvpError:
@@ -203,13 +334,43 @@ def plan(
         either way, ``meta`` then has no ``metrics`` block, and :attr:`PlanResult.metrics` is
         computed on first use.
 
+    Fallback chain and re-checks
+    ----------------------------
+    Every QP (the FoV-free one, each FoV pass, each time extension) is solved by the chain
+    ``(solver, *scenario.planner.fallback)``, duplicates dropped, in that order (default
+    ``planner.solver`` then ``("proxsuite",)``; e.g. ``PlannerSettings(solver="daqp",
+    fallback=("osqp", "proxsuite"))`` tries DAQP, then OSQP, then ProxSuite; ``fallback=()``
+    uses one backend). Every backend of the chain must be available, checked before the first
+    solve. The first backend gets ``options``, the fallbacks their accurate options. The next
+    backend is tried when an answer
+
+    * has a status other than ``solved`` (``solved_inaccurate``, ``max_iter_reached``,
+      ``time_limit_reached``, ``error``: its ``x`` is never used; ``primal_infeasible`` too,
+      and the claim stands when the next backend does not solve either), or
+    * claims ``solved`` but fails the re-check from the QP data: a NaN or infinite ``x`` or
+      ``y``; a row violated by more than :data:`ROW_TOL`; a KKT stationarity or
+      dual-feasibility residual beyond :data:`KKT_TOL` or a complementarity residual beyond
+      :data:`COMPLEMENTARITY_TOL` (relative figures, measured values in their docstrings).
+
+    When no backend passes, a rejected "solved" answer is a :class:`SolverError` naming each
+    rejection (the residual and its tolerance); an unsolved status is decided by the elastic
+    LP: :class:`InfeasibleError` naming the conflicting groups, or :class:`SolverError` when
+    the QP is feasible. A FoV pass the backend finds infeasible goes to the elastic LP at once
+    (the whole chain solves it again only when the LP finds it feasible). Last, the trajectory
+    mapped back from the accepted answer must meet the touchdown conditions at ``t_f``
+    (position, acceleration, yaw; ``v_in`` and ``v_slope`` when set) to :data:`TOUCHDOWN_TOL`,
+    else :class:`SolverError`. An answer that passes is returned unchanged: the re-checks never
+    alter a plan.
+
     Raises
     ------
     InfeasibleError
         Motors too weak, touchdown thrust outside the limits, infeasible QP, or a thrust bound
         still violated after the last time extension (``details`` says which and by how much).
     SolverError, SolverNotFound
-        The backend failed or is not available.
+        No backend of the chain gave an answer that passes the re-checks (the message names
+        the residual or status), the trajectory misses a touchdown condition, or a backend is
+        not available.
     """
     _precheck(scenario)
     name = solver or scenario.planner.solver
@@ -237,6 +398,12 @@ def plan(
         if not sol.status.ok:
             raise _failure(pqp, chain, sol)
         traj = pqp.trajectory(sol.x)
+        miss = _touchdown_defect(pqp, traj)
+        if miss is not None:
+            raise SolverError(
+                f"the trajectory of {sol.solver}'s answer misses a touchdown condition: {miss} "
+                f"(tolerance {TOUCHDOWN_TOL:g} relative); refusing to return it"
+            )
         checks = tuple(check_thrust(traj, scenario.vehicle))
         dyn = ()
         if all(c.satisfied for c in checks) and limits.items():

@@ -25,6 +25,22 @@ touchdown the reference continues with the final velocity and acceleration (a ve
 short of the pad still reaches it; one that perched in the air is pulled away by the touchdown
 acceleration and times out). The episode ends at contact with the true pad plane, at a time-out,
 or on divergence (:class:`~avp_opt.avp.status.ExitStatus`); no outcome raises.
+
+Guards (each ends the episode with a status, or is absorbed, instead of raising or hanging):
+
+* a replan whose request is invalid (e.g. an anticipated start behind the estimated pad plane
+  under large estimate noise), or whose planner raises a typed error, or which returns a
+  non-finite trajectory, is a failed attempt: the loop keeps the plan it flies; the first plan
+  failing so is ``PLANNING_FAILED``;
+* a detection with a non-finite or zero pad position or normal is ignored (counted as a missed
+  detection; at ``t = 0``: ``NO_DETECTION``);
+* a non-finite estimate, reference or control, a non-finite or out-of-range state after the
+  step, and an ``ArithmeticError`` / ``ValueError`` / ``LinAlgError`` from the controller or
+  the dynamics end the episode as ``DIVERGED``;
+* besides the ``timeout_after_s`` past the planned touchdown, a hard limit: the episode ends as
+  ``TIMEOUT`` at the latest at ``MAX_DURATION_FACTOR`` times the first plan's duration plus
+  ``timeout_after_s`` (replans that keep moving the touchdown cannot run it forever); a switch
+  due at the replanning step itself is made in that step, which is never run twice.
 """
 
 from __future__ import annotations
@@ -37,7 +53,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import ScenarioError
+from ..errors import AvpError, ScenarioError
 from ..planner import PlanResult
 from ..scenario import G, Scenario
 from ..sim.controller import (
@@ -58,11 +74,30 @@ from .settings import AvpSettings
 from .status import ExitStatus
 from .step import PlanAttempt, ReplanStep, loop_request, plan_attempt, replan_step
 
-__all__ = ["run_episode", "initial_state"]
+__all__ = ["MAX_DURATION_FACTOR", "run_episode", "initial_state"]
 
 log = logging.getLogger(__name__)
 
 _E3 = np.array([0.0, 0.0, 1.0])
+
+MAX_DURATION_FACTOR = 5.0
+"""Hard bound of an episode: it ends as ``TIMEOUT`` at the latest at this many times the first
+plan's duration plus ``timeout_after_s`` (module docstring)."""
+
+
+def _usable(obs: PadObservation | None) -> bool:
+    """A detection the loop can aim at: a finite pad centre and a finite, nonzero normal."""
+    if obs is None:
+        return False
+    p = np.asarray(obs.position, float)
+    n = np.asarray(obs.normal, float)
+    if p.shape != (3,) or n.shape != (3,):
+        return False
+    return bool(np.all(np.isfinite(p)) and np.all(np.isfinite(n)) and np.linalg.norm(n) > 0.0)
+
+
+def _finite(*arrays: object) -> bool:
+    return all(bool(np.all(np.isfinite(np.asarray(a, float)))) for a in arrays)
 
 
 def initial_state(scenario: Scenario) -> QuadState:
@@ -202,16 +237,27 @@ def run_episode(
 
     truth = initial_state(scenario)
     est = estimator.estimate(truth)
+    if not _finite(est.x, est.v, est.R, est.Omega):
+        lg.message = "non-finite state estimate at t = 0"
+        lg.final = truth
+        return summarise(scenario, s, seed, ExitStatus.DIVERGED, lg, loop.plans, detector)
     first = detector.observe(0.0, truth.x, truth.R, truth.Omega, est.x, est.R)
+    if first is not None and not _usable(first):
+        log.info("detection at t = 0 ignored: non-finite pad estimate")
+        first = None
     lg.detections.append((0.0, first is not None))
     if first is None:
         return summarise(scenario, s, seed, ExitStatus.NO_DETECTION, lg, loop.plans, detector)
     loop.latest = first
     lg.observations.append(first)
-    target = target_from_observation(first.position, first.normal, scenario.target)
-    start = dataclasses.replace(scenario.start, position=tuple(est.x), velocity=tuple(est.v))
-    req = loop_request(scenario.replace(target=target, start=start), s)
-    attempt = plan_attempt(req, s, 0.0, None)
+    try:
+        target = target_from_observation(first.position, first.normal, scenario.target)
+        start = dataclasses.replace(scenario.start, position=tuple(est.x), velocity=tuple(est.v))
+        req = loop_request(scenario.replace(target=target, start=start), s)
+    except AvpError as e:  # e.g. the estimated start behind the estimated pad plane
+        attempt = PlanAttempt(None, f"invalid planning request: {type(e).__name__}: {e}", 0.0)
+    else:
+        attempt = plan_attempt(req, s, 0.0, None)
     loop.record(attempt, 0.0, 0.0)
     result = attempt.result
     if result is None:
@@ -226,7 +272,24 @@ def run_episode(
     replan_every = _steps(1.0 / s.replan_hz, dt)
     det_every = _steps(1.0 / s.detection_hz, dt)
     max_pos = float(np.linalg.norm(truth.x - s_true)) + 50.0
+    t_hard = MAX_DURATION_FACTOR * loop.current.duration + s.timeout_after_s
     status = ExitStatus.TIMEOUT
+
+    def switch(t: float) -> None:
+        """Fly the pending plan from ``t`` on, when its switch time has come."""
+        p = loop.pending
+        if p is None:
+            return
+        if p.record.x_true_at_ex is None and t >= p.anticipated.t_ex - 1e-9:
+            p.record.x_true_at_ex = truth.x.copy()
+            p.record.x_anticipated = p.anticipated.position.copy()
+        if t >= p.t_switch - 1e-9:
+            loop.current = p.result.trajectory
+            lg.trajectories.append(loop.current)
+            lg.switch_times.append(t)
+            p.record.switched = True
+            loop.pending = None
+
     k = 0
     while True:
         t = k * dt
@@ -235,22 +298,26 @@ def run_episode(
         if t > cur.t_final + s.timeout_after_s:
             status = ExitStatus.TIMEOUT
             break
+        if t > t_hard:
+            lg.message = (
+                f"hard time limit: {t_hard:.3f} s ({MAX_DURATION_FACTOR:g} times the first "
+                f"plan's duration plus timeout_after_s) without contact"
+            )
+            status = ExitStatus.TIMEOUT
+            break
         est = estimator.estimate(truth)
+        if not _finite(est.x, est.v, est.R, est.Omega):
+            lg.message = f"non-finite state estimate at t = {t:.3f} s"
+            status = ExitStatus.DIVERGED
+            break
         # -- switch to a finished plan ---------------------------------------------------
-        p = loop.pending
-        if p is not None:
-            if p.record.x_true_at_ex is None and t >= p.anticipated.t_ex - 1e-9:
-                p.record.x_true_at_ex = truth.x.copy()
-                p.record.x_anticipated = p.anticipated.position.copy()
-            if t >= p.t_switch - 1e-9:
-                loop.current = p.result.trajectory
-                lg.trajectories.append(loop.current)
-                lg.switch_times.append(t)
-                p.record.switched = True
-                loop.pending = None
+        switch(t)
         # -- camera ----------------------------------------------------------------------
         if k % det_every == 0 and k > 0:
             obs = detector.observe(t, truth.x, truth.R, truth.Omega, est.x, est.R)
+            if obs is not None and not _usable(obs):
+                log.info("detection at t = %.3f s ignored: non-finite pad estimate", t)
+                obs = None
             lg.detections.append((t, obs is not None))
             if obs is not None:
                 loop.latest = obs
@@ -280,8 +347,8 @@ def run_episode(
                         late = math.ceil(max(s.latency_floor_s, record.latency_s) / dt - 1e-9)
                         t_switch = max(t_ex, (k + late) * dt)
                     loop.pending = _Pending(result, record, t_switch, ant)
-                    if t_switch <= t + 1e-12:  # zero latency: switch now
-                        continue
+                    if t_switch <= t + 1e-12:  # zero latency: switch now, in this step
+                        switch(t)
         # -- control and physics ---------------------------------------------------------
         ref = _reference(loop.current, t)
         try:
@@ -290,6 +357,8 @@ def run_episode(
             else:
                 Om_c, dOm_c = np.zeros(3), np.zeros(3)
             out = ctl.command(est, ref, Om_c, dOm_c)
+            if not _finite(out.tau, out.M):
+                raise ArithmeticError(f"non-finite control (tau = {out.tau}, M = {out.M})")
             tau, M = dyn.saturate(out.tau, out.M)
             nxt = dyn.step(truth, tau, M, dt=dt, saturate=False)
         except (ArithmeticError, ValueError, np.linalg.LinAlgError) as e:

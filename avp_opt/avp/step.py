@@ -12,6 +12,9 @@ The step (paper section "Active Visual Perching"):
    the exact thrust check (Algorithm "GBC") and the time extensions; the reports that decide
    nothing are left out (``diagnostics=False``);
 4. reject a plan whose sampled body rate exceeds ``settings.max_body_rate``.
+
+A step whose request is invalid (steps 1-2 give a scenario that fails validation) or whose plan
+fails with a typed error is a failed attempt, never an exception: the loop keeps its plan.
 """
 
 from __future__ import annotations
@@ -81,7 +84,8 @@ def plan_attempt(
     request: Scenario, settings: AvpSettings, t_ex: float, previous: Trajectory | None
 ) -> PlanAttempt:
     """Plan ``request`` from ``t_ex`` (s) around ``previous`` (``None``: the first plan); a
-    typed planner error or a replan over ``settings.max_body_rate`` becomes ``error``."""
+    typed planner error, a trajectory that is not finite (a guard: the planner re-checks every
+    answer) or a replan over ``settings.max_body_rate`` becomes ``error``."""
     t0 = time.perf_counter()
     err = ""
     result: PlanResult | None = None
@@ -89,6 +93,12 @@ def plan_attempt(
         result = plan(request, previous=previous, t0=t_ex, diagnostics=False)
     except AvpError as e:
         err = f"{type(e).__name__}: {e}"
+    if result is not None and not (
+        np.all(np.isfinite(result.trajectory.coeffs))
+        and np.all(np.isfinite(result.trajectory.durations))
+    ):
+        err = "plan rejected: its trajectory is not finite"
+        result = None
     if result is not None and previous is not None:
         peak = peak_body_rate(result.trajectory, request)
         if peak > settings.max_body_rate:
@@ -129,7 +139,9 @@ class ReplanInputs:
 @dataclass(frozen=True)
 class ReplanStep:
     """A replanning step: its inputs, the anticipated start (eq. "anti"), the request it
-    planned and the attempt (its ``latency_s`` is the whole step's, anticipation included)."""
+    planned (the episode's scenario itself when the request could not be built: see
+    :func:`replan_step`) and the attempt (its ``latency_s`` is the whole step's, anticipation
+    included)."""
 
     inputs: ReplanInputs
     anticipated: AnticipatedState
@@ -157,13 +169,29 @@ def replan_step(
     t_rp, t_ex : replanning time and anticipated switch time, s.
     x_est, v_est : estimated position (m) and velocity (m/s) at ``t_rp``.
     observation : the latest pad detection.
+
+    A request that cannot be built (a typed :class:`~avp_opt.errors.AvpError` from the pad
+    estimate or the scenario's validation, e.g. an anticipated start behind the estimated pad
+    plane under large estimate noise) is a failed attempt, like a typed planner error in
+    :func:`plan_attempt`: ``attempt.error`` starts with "invalid replanning request" and
+    ``request`` is then ``scenario`` itself (nothing was planned). Never raises an
+    :class:`~avp_opt.errors.AvpError`.
     """
     tic = time.perf_counter()
     ant = anticipate(current, t_rp, t_ex, x_est, v_est)
-    target = target_from_observation(observation.position, observation.normal, scenario.target)
-    pl = dataclasses.replace(scenario.planner, duration=current.t_final - t_ex)
-    request = loop_request(scenario.replace(target=target, start=ant.start(), planner=pl), settings)
-    attempt = plan_attempt(request, settings, t_ex, current)
+    try:
+        target = target_from_observation(observation.position, observation.normal, scenario.target)
+        pl = dataclasses.replace(scenario.planner, duration=current.t_final - t_ex)
+        request = loop_request(
+            scenario.replace(target=target, start=ant.start(), planner=pl), settings
+        )
+    except AvpError as e:
+        # e.g. a noisy estimate anticipating a start behind the estimated pad plane: no request
+        # to plan, a failed attempt (the loop keeps the plan it flies)
+        request = scenario
+        attempt = PlanAttempt(None, f"invalid replanning request: {type(e).__name__}: {e}", 0.0)
+    else:
+        attempt = plan_attempt(request, settings, t_ex, current)
     attempt = dataclasses.replace(attempt, latency_s=time.perf_counter() - tic)
     inputs = ReplanInputs(
         scenario,
