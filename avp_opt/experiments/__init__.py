@@ -16,6 +16,7 @@ oneshot-vs-avp     table "sim center error": interception error and success, one
 noise              figure "Sensor noise": tracking RMSE against estimate noise
 localization       figure "target localization": tag localisation error against distance
 solver-timing      table "solving time": QP backends against the SQP discretisation
+robustness         none (ours only): randomised campaign, every plan re-checked densely
 =================  ===========================================================================
 """
 
@@ -51,6 +52,7 @@ EXPERIMENT_NAMES = (
     "noise",
     "localization",
     "solver-timing",
+    "robustness",
 )
 """The experiments, by CLI name; each lives in the module of the same name (dashes as
 underscores) as ``EXPERIMENT``."""
