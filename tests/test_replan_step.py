@@ -132,3 +132,17 @@ def test_replaying_a_loop_step_gives_the_plan_the_loop_got() -> None:
             # equal up to the solvers' alignment-dependent round-off
             np.testing.assert_allclose(a.coeffs, b.coeffs, rtol=0, atol=1e-9 * scale)
             assert a.t0 == b.t0 == st.inputs.t_ex
+
+
+def test_the_episode_runs_with_one_blas_thread_and_restores_the_count() -> None:
+    from threadpoolctl import threadpool_info
+
+    def blas_threads() -> list[int]:
+        return [p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas"]
+
+    before = blas_threads()
+    inside: list[list[int]] = []
+    sc = scenario_from_flags(distance=1.5, incline_deg=90)
+    run_episode(sc, FAST, seed=1, on_replan=lambda st: inside.append(blas_threads()))
+    assert inside and all(all(n == 1 for n in t) for t in inside)
+    assert blas_threads() == before

@@ -52,6 +52,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from ..errors import AvpError, ScenarioError
 from ..planner import PlanResult
@@ -207,7 +208,28 @@ def run_episode(
     ScenarioError
         Settings inconsistent with the scenario (``stop_before_s`` shorter than the attitude
         window ``perch.t_k``).
+
+    Notes
+    -----
+    The episode runs with BLAS limited to one thread (``threadpoolctl``): the loop's matrices are
+    small, and a multi-threaded BLAS spends more on waking its threads than on the arithmetic
+    (measured on the 3.5 m demo episode: median replanning step 21 ms with OpenBLAS's default
+    threads, 10.6 ms with one). The limit is lifted when the episode ends.
     """
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _run_episode(scenario, settings, seed, gains, progress, detector, on_replan)
+
+
+def _run_episode(
+    scenario: Scenario,
+    settings: AvpSettings | None,
+    seed: int,
+    gains: Gains | None,
+    progress: Callable[[float], None] | None,
+    detector: PadDetector | None,
+    on_replan: Callable[[ReplanStep], None] | None,
+) -> EpisodeResult:
+    """:func:`run_episode`'s body."""
     s = settings if settings is not None else AvpSettings()
     if s.mode == "avp" and s.stop_before_s < scenario.perch.t_k:
         raise ScenarioError(
