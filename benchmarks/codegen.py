@@ -24,11 +24,8 @@ import functools
 import json
 import sys
 import tempfile
-import time
 from collections.abc import Callable
 from pathlib import Path
-
-import numpy as np
 
 from avp_opt.codegen.binding import REFERENCE_OPTIONS, CReplanner, replan_request
 from avp_opt.codegen.export import bench_example, build_c, export_c, write_input_file
@@ -36,6 +33,7 @@ from avp_opt.codegen.layout import reference_scenario
 from avp_opt.codegen.sqp_reference import python_sqp_replan
 from avp_opt.planner import plan
 from avp_opt.scenario import scenario_from_flags
+from benchmarks.timing import median_p99, timed
 
 FULL = {"c_runs": 2000, "py_runs": 60, "nlp_runs": 10}
 QUICK = {"c_runs": 20, "py_runs": 2, "nlp_runs": 1}
@@ -49,13 +47,8 @@ def _c_bench(directory: Path, request: Path, runs: int) -> tuple[float, float]:
 
 
 def _timed(call: Callable[[], object], runs: int) -> tuple[float, float]:
-    times = []
-    for _ in range(runs):
-        tic = time.perf_counter()
-        call()
-        times.append(time.perf_counter() - tic)
-    arr = 1e3 * np.array(times)
-    return float(np.median(arr)), float(np.percentile(arr, 99))
+    """Median and p99 (ms) of ``runs`` calls."""
+    return median_p99(timed(call, runs)[0])
 
 
 def run(cfg: dict[str, int]) -> dict[str, dict[str, float]]:

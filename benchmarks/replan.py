@@ -86,6 +86,7 @@ from avp_opt.scenario import Scenario, scenario_from_flags  # noqa: E402
 from avp_opt.sim.detection import PadObservation  # noqa: E402
 from avp_opt.solvers import BACKENDS, SolverOptions, available_backends, solve_qp  # noqa: E402
 from avp_opt.thrust_bounds import check_thrust  # noqa: E402
+from benchmarks import timing  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parent / "results"
 
@@ -146,26 +147,13 @@ def one_core() -> Iterator[str]:
 def timed(call: Callable[[], object], runs: int, budget_s: float) -> tuple[list[float], object]:
     """Wall times (ms) of ``runs`` calls after one warm-up call (stopping after ``budget_s``
     once at least 5 runs are in), and the last call's value."""
-    out = call()
-    times: list[float] = []
-    start = time.perf_counter()
-    for _ in range(runs):
-        tic = time.perf_counter()
-        out = call()
-        times.append(1e3 * (time.perf_counter() - tic))
-        if len(times) >= 5 and time.perf_counter() - start > budget_s:
-            break
-    return times, out
+    return timing.timed(call, runs, budget_s=budget_s, warmup=True)
 
 
 def stats(times: list[float]) -> dict[str, float]:
     """Median and p99 (ms) and the number of runs."""
-    arr = np.asarray(times, float)
-    return {
-        "median_ms": float(np.median(arr)),
-        "p99_ms": float(np.percentile(arr, 99)),
-        "runs": int(arr.size),
-    }
+    median, p99 = timing.median_p99(times)
+    return {"median_ms": median, "p99_ms": p99, "runs": len(times)}
 
 
 def step_case(

@@ -16,16 +16,14 @@ import argparse
 import functools
 import json
 import sys
-import time
 from collections import Counter
 from collections.abc import Callable
 from pathlib import Path
 
-import numpy as np
-
 from avp_opt.planner import plan
 from avp_opt.scenario import scenario_from_flags
 from avp_opt.thrust_bounds import ThrustCheck, check_thrust
+from benchmarks.timing import median_p99, timed
 
 FULL = {"runs": 2000, "exact_runs": 200}
 QUICK = {"runs": 20, "exact_runs": 5}
@@ -33,13 +31,8 @@ DISTANCES = (1.5, 3.5, 7.5)
 
 
 def _timed(call: Callable[[], object], runs: int) -> tuple[float, float]:
-    times = []
-    for _ in range(runs):
-        tic = time.perf_counter()
-        call()
-        times.append(time.perf_counter() - tic)
-    arr = 1e3 * np.array(times)
-    return float(np.median(arr)), float(np.percentile(arr, 99))
+    """Median and p99 (ms) of ``runs`` calls."""
+    return median_p99(timed(call, runs)[0])
 
 
 def _methods(checks: list[ThrustCheck]) -> str:
