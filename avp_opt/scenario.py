@@ -168,15 +168,18 @@ class PlannerSettings:
     """"progressive" or "strict" (the paper's); see :mod:`avp_opt.formulations.fov`."""
     fov_fallback: str = "drop-conflicting"
     """When the FoV rows are infeasible: "drop-conflicting" drops the points of an irreducible
-    conflict named by the elastic relaxation and re-solves (several LPs, 50-400 ms);
-    "drop-relaxed" drops every point the first elastic LP relaxes (one LP, about 20 ms: the
-    replanning loop's choice; it may drop more points than needed); "drop-all" (the paper's
-    policy) drops every FoV row."""
+    conflict named by the elastic relaxation and re-solves (several LPs, about 25 ms on the
+    perching QPs); "drop-relaxed" drops every point the first elastic LP relaxes (one LP, about
+    2 ms: the replanning loop's choice; it may drop more points than needed); "drop-all" (the
+    paper's policy) drops every FoV row."""
     solver: str = "osqp"
-    """QP backend: "osqp", "proxsuite" or "cvxpy" (reference)."""
+    """QP backend: "osqp" (the default), "proxsuite", "daqp" (the fastest), "piqp" or "cvxpy"
+    (the reference): a name of :data:`avp_opt.solvers.BACKENDS`."""
     fallback: tuple[str, ...] = ("proxsuite",)
-    """Backends tried in order when ``solver`` stops at its iteration limit, answers inaccurately,
-    or claims infeasibility (a claim stands only when the fallback agrees)."""
+    """Backends tried in order when ``solver``'s answer cannot be used: an iteration or time
+    limit, an inaccurate answer, an error, a "solved" answer that fails the planner's re-checks
+    (rows, KKT residuals, finiteness), or an infeasibility claim on the FoV-free QP (it stands
+    only when the fallback agrees; a FoV pass's goes to the elastic LP)."""
     duration: float | None = None
     """Initial total duration, s; ``None`` uses :func:`avp_opt.planner.initial_duration`."""
     yaw_weight: float = 1.0
