@@ -84,8 +84,9 @@ def plan_attempt(
     request: Scenario, settings: AvpSettings, t_ex: float, previous: Trajectory | None
 ) -> PlanAttempt:
     """Plan ``request`` from ``t_ex`` (s) around ``previous`` (``None``: the first plan); a
-    typed planner error, a trajectory that is not finite (a guard: the planner re-checks every
-    answer) or a replan over ``settings.max_body_rate`` becomes ``error``."""
+    typed planner error or a replan over ``settings.max_body_rate`` becomes ``error`` (a
+    returned trajectory is finite: :class:`~avp_opt.trajectory.Trajectory` refuses anything
+    else, and the planner re-checks every answer)."""
     t0 = time.perf_counter()
     err = ""
     result: PlanResult | None = None
@@ -93,12 +94,6 @@ def plan_attempt(
         result = plan(request, previous=previous, t0=t_ex, diagnostics=False)
     except AvpError as e:
         err = f"{type(e).__name__}: {e}"
-    if result is not None and not (
-        np.all(np.isfinite(result.trajectory.coeffs))
-        and np.all(np.isfinite(result.trajectory.durations))
-    ):
-        err = "plan rejected: its trajectory is not finite"
-        result = None
     if result is not None and previous is not None:
         peak = peak_body_rate(result.trajectory, request)
         if peak > settings.max_body_rate:
