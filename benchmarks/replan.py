@@ -76,7 +76,7 @@ from avp_opt.avp.step import (  # noqa: E402
     peak_body_rate,
 )
 from avp_opt.errors import AvpError  # noqa: E402
-from avp_opt.experiments.solver_timing import machine  # noqa: E402
+from avp_opt.experiments.solver_timing import fov_rows_for_nlp, machine  # noqa: E402
 from avp_opt.formulations.elastic import conflicting_groups  # noqa: E402
 from avp_opt.formulations.fov import fov_times, linearize_fov  # noqa: E402
 from avp_opt.formulations.nlp import build_discrete_nlp, make_nlp_solver  # noqa: E402
@@ -272,12 +272,7 @@ def time_sqp(step: ReplanStep, cfg: Config, h: float = 0.02) -> dict[str, Any]:
     res = step.attempt.result
     assert res is not None
     sc = res.qp.scenario
-    total = float(res.qp.durations.sum())
-    frac = np.asarray(res.fov.times, float) / total
-    targets = np.full(frac.size, -np.inf)
-    raw = np.asarray(res.fov.targets, float)
-    if raw.size == frac.size:
-        targets = np.where(np.isfinite(raw), raw, -np.inf)
+    total, frac, targets = fov_rows_for_nlp(res)
     tic = time.perf_counter()
     problem = build_discrete_nlp(sc, total, h, fov_points=frac, fov_targets=targets)
     solver = make_nlp_solver(problem, "sqp-qrqp", max_iter=50)

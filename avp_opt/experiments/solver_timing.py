@@ -43,7 +43,7 @@ from scipy import stats
 
 from ..compare import PAPER_SOLVING_TIME_MS
 from ..formulations.nlp import build_discrete_nlp, make_nlp_solver
-from ..planner import plan
+from ..planner import PlanResult, plan
 from ..scenario import Scenario, scenario_from_flags
 from ..solvers import BACKENDS, solve_qp
 from .base import Comparison, Experiment, ExperimentOutput, RunConfig
@@ -205,6 +205,18 @@ def _c_rows(sc: Scenario, spec: TimingSpec) -> list[TimedRow]:
     return rows
 
 
+def fov_rows_for_nlp(result: PlanResult) -> tuple[float, np.ndarray, np.ndarray]:
+    """What the discretised NLP takes of a plan's FoV rows: the plan's total duration (s), its
+    FoV points as fractions of it, and their targets (m; ``-inf`` where a point has none), as
+    ``avp-opt compare`` passes them."""
+    total = float(result.qp.durations.sum())
+    frac = np.asarray(result.fov.times, float) / total
+    raw = np.asarray(result.fov.targets, float)
+    if raw.size != frac.size:
+        raw = np.full(frac.size, np.nan)
+    return total, frac, np.where(np.isfinite(raw), raw, -np.inf)
+
+
 def time_solvers(spec: TimingSpec) -> TimingResult:
     """Run every timed loop of the module docstring, one after the other (module level: the
     experiment's single executor task)."""
@@ -235,12 +247,7 @@ def time_solvers(spec: TimingSpec) -> TimingResult:
                  cost=res.solution.objective, variables=res.qp.data.n,
                  note=f"whole planning step, {res.extensions} extensions{fallback}")
         )  # fmt: skip
-    total = float(ref.qp.durations.sum())
-    frac = np.asarray(ref.fov.times, float) / total
-    raw = np.asarray(ref.fov.targets, float)
-    if raw.size != frac.size:
-        raw = np.full(frac.size, np.nan)
-    targets = np.where(np.isfinite(raw), raw, -np.inf)  # as avp-opt compare passes them
+    total, frac, targets = fov_rows_for_nlp(ref)
     for step, repeats in spec.sqp_steps:
         tic = time.perf_counter()
         problem = build_discrete_nlp(sc, total, step, fov_points=frac, fov_targets=targets)
