@@ -6,6 +6,8 @@ stderr and an exit code (:data:`EXIT_CODES`). Messages say what is wrong and how
 
 from __future__ import annotations
 
+import math
+
 __all__ = [
     "AvpError",
     "ScenarioError",
@@ -15,6 +17,7 @@ __all__ = [
     "UnknownSolverError",
     "CodegenError",
     "EXIT_CODES",
+    "finite_number",
 ]
 
 
@@ -62,3 +65,18 @@ EXIT_CODES: dict[type[AvpError], int] = {
 }
 """CLI exit code per error type: 2 bad input, 3 no trajectory can meet the request, 4 solver
 failure, 5 code generation failure."""
+
+
+def finite_number(value: object, what: str) -> float:
+    """``value`` as a finite float, or a :class:`ScenarioError` naming ``what`` (a bool, a
+    non-number or an integer beyond the float range is refused too): the one number check of
+    the scenario and trajectory loaders."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ScenarioError(f"{what} must be a number, got {value!r}")
+    try:
+        x = float(value)
+    except OverflowError:
+        x = math.inf
+    if not math.isfinite(x):
+        raise ScenarioError(f"{what} must be a finite number, got {value!r}")
+    return x

@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import ScenarioError, UnknownSolverError
+from .errors import ScenarioError, UnknownSolverError, finite_number
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -487,14 +487,7 @@ WINDOW_SAMPLES_MAX = 1000
 
 
 def _check_finite(name: str, value: object) -> None:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ScenarioError(f"{name} must be a number, got {value!r}")
-    try:
-        x = float(value)
-    except OverflowError:
-        x = math.inf
-    if not math.isfinite(x):
-        raise ScenarioError(f"{name} must be a finite number, got {value!r}")
+    x = finite_number(value, name)
     limit = LIMITS.get(name.split("[", 1)[0])
     if limit is not None and abs(x) > limit[0]:
         bound, unit = limit

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 from numpy.polynomial import polynomial as npoly
 
-from .errors import ScenarioError
+from .errors import ScenarioError, finite_number
 
 __all__ = ["SCHEMA", "Trajectory", "load_trajectory"]
 
@@ -200,7 +200,7 @@ class Trajectory:
                 raise ScenarioError(
                     f"{source}: '{key}' must be a JSON object, got {type(doc[key]).__name__}"
                 )
-        t0 = _number(doc["t0"], f"{source}: t0")
+        t0 = finite_number(doc["t0"], f"{source}: t0")
         segs = doc["segments"]
         if not isinstance(segs, list) or not segs:
             raise ScenarioError(
@@ -213,7 +213,7 @@ class Trajectory:
             where = f"{source}: segments[{i}]"
             if not isinstance(seg, Mapping) or "duration" not in seg or "coeffs" not in seg:
                 raise ScenarioError(f"{where} must be an object with 'duration' and 'coeffs'")
-            durations.append(_number(seg["duration"], f"{where}.duration"))
+            durations.append(finite_number(seg["duration"], f"{where}.duration"))
             axes = seg["coeffs"]
             if not isinstance(axes, list) or len(axes) != 4:
                 raise ScenarioError(
@@ -226,7 +226,9 @@ class Trajectory:
                     raise ScenarioError(
                         f"{where}.coeffs[{a}] ({AXES[a]}) must be a non-empty list of numbers"
                     )
-                row.append([_number(v, f"{where}.coeffs[{a}][{k}]") for k, v in enumerate(ax)])
+                row.append(
+                    [finite_number(v, f"{where}.coeffs[{a}][{k}]") for k, v in enumerate(ax)]
+                )
             rows.append(row)
         width = max(len(ax) for row in rows for ax in row)
         coeffs = np.zeros((len(rows), 4, width))
@@ -235,19 +237,6 @@ class Trajectory:
                 coeffs[i, a, : len(ax)] = ax
         meta = {k: v for k, v in doc.items() if k not in ("schema", "t0", "segments")}
         return cls(durations=np.array(durations), coeffs=coeffs, t0=t0, meta=meta)
-
-
-def _number(value: object, what: str) -> float:
-    """``value`` as a finite float, or a :class:`ScenarioError` naming ``what``."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ScenarioError(f"{what} must be a number, got {value!r}")
-    try:
-        x = float(value)
-    except OverflowError:
-        x = math.inf
-    if not math.isfinite(x):
-        raise ScenarioError(f"{what} must be a finite number, got {value!r}")
-    return x
 
 
 def load_trajectory(path: str | Path) -> Trajectory:
