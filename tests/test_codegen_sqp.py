@@ -1,4 +1,12 @@
-"""The C library's ``sqp`` formulation against the coefficient NLP solved by ipopt (Python)."""
+"""The C library's ``sqp`` formulation against the coefficient NLP solved by ipopt (Python).
+
+The FoV cone makes that NLP non-convex: the C SQP and ipopt, started from the same point, may end
+in different local minima, and which one can depend on the CPU's round-off. The tests therefore
+compare coefficients only where the minimum is unique (no FoV row imposed: the convex QP), and
+otherwise check the C answer against the problem itself (feasibility, KKT conditions with
+multipliers estimated from the point, positive curvature: a strict local minimum) and its cost
+against ipopt's by a stated margin and against the FoV-free QP's from below.
+"""
 
 from __future__ import annotations
 
@@ -12,10 +20,10 @@ import pytest
 
 from avp_opt.codegen.binding import CReplanner, replan_request
 from avp_opt.codegen.export import build_c, export_c
-from avp_opt.codegen.layout import reference_scenario
-from avp_opt.codegen.sqp_reference import python_sqp_replan
-from avp_opt.formulations.nlp import build_coefficient_nlp, constraint_violation
+from avp_opt.codegen.sqp_reference import python_sqp_replan, reference_nlp
+from avp_opt.formulations.nlp import FEAS_TOL, check_local_minimum, solve_nlp
 from avp_opt.scenario import Scenario, scenario_from_flags
+from avp_opt.thrust_bounds import check_thrust
 from avp_opt.trajectory import Trajectory
 
 from conftest import CODEGEN_CASES, codegen_other_layout
@@ -24,6 +32,16 @@ HAS_CC = shutil.which("cc") is not None and shutil.which("make") is not None
 pytestmark = pytest.mark.skipif(not HAS_CC, reason="no C compiler or make")
 
 REL_TOL = 1e-6
+"""Relative coefficient difference allowed where the minimum is unique (the convex QP)."""
+KKT_CHECK_TOL = 1e-5
+"""Largest KKT residual of a certified local minimum (stationarity relative to the size of its
+terms, :attr:`~avp_opt.formulations.nlp.LocalMinimumCheck.stationarity_scale`). The C SQP
+stops on a vanishing step (``NOISE_STEP_TOL`` = 1e-5 relative, ``avp_sqp.c``), not on a KKT
+residual: on the 1.5 m, 45-degree pad its stationarity is about 2e-6 relative, ipopt's 1e-9."""
+COST_MARGIN = 0.5
+"""How much dearer than ipopt's local minimum the C library's may be: the cone makes the NLP
+non-convex, and on the 45-degree pad at azimuth 30 degrees two strict local minima 28 % apart
+in snap cost are reached from the same start, by either solver depending on round-off."""
 
 
 def _export(tmp_path_factory, sc: Scenario, name: str) -> CReplanner:
@@ -56,41 +74,50 @@ def _mirror(coeffs: np.ndarray) -> np.ndarray:
     return m
 
 
-def _symmetric(sc: Scenario) -> bool:
-    """The request is its own mirror image in y = 0 (then so are the NLP's solutions, as a set)."""
-    st, tg = sc.start, sc.target
-    lateral = [st.position[1], st.velocity[1], st.acceleration[1], st.jerk[1], st.snap[1]]
-    return (
-        max(abs(v) for v in lateral) < 1e-12
-        and abs(tg.position[1]) < 1e-12
-        and tg.azimuth_deg == 0.0
-        and st.yaw_deg == st.yaw_rate_deg == st.yaw_accel_deg == 0.0
-    )
+def _certified_cost(req: Scenario, prev: Trajectory | None, t: float, traj: Trajectory) -> float:
+    """``traj`` (the C library's answer) is a strict local minimum of the coefficient NLP that the
+    C library solves at ``traj``'s durations, checked from the problem alone; its snap cost lies
+    above that of the FoV-free QP (a convex relaxation, so a bound on every feasible plan)."""
+    nlp = reference_nlp(req, traj.durations, prev, t)
+    assert nlp is not None
+    x = nlp.x_from_trajectory(Trajectory(durations=traj.durations, coeffs=traj.coeffs))
+    check = check_local_minimum(nlp, x)
+    assert check.violation <= FEAS_TOL, check.violation
+    assert check.is_strict_local_minimum(kkt_tol=KKT_CHECK_TOL), (check.kkt, check.min_curvature)
+    cost = nlp.snap_cost_of(x)
+    assert cost >= nlp.cost_scale * (1.0 - 1e-9)
+    return cost
 
 
 def _compare(lib: CReplanner, req: Scenario, prev: Trajectory | None, t: float) -> dict:
+    """The C library's answer against the Python path's on one request (module docstring)."""
     py = python_sqp_replan(req, previous=prev, t0=t)
     c = lib.replan(req, previous=prev, previous_offset=t, t0=t)
     assert c.status == py.status, (c.reason_text, py.error)
     if py.status:
         return {"compared": False}
-    assert c.extensions == py.extensions
     assert (c.fov_passes == 1) == py.imposed
-    if py.imposed:
-        assert c.sqp_converged and c.fov_violation <= 1e-6
-    err = _rel(c.trajectory.coeffs, py.trajectory.coeffs)
-    mirrored = _rel(c.trajectory.coeffs, _mirror(py.trajectory.coeffs))
-    if _symmetric(req) and mirrored < err:
-        err = mirrored
-    assert err <= REL_TOL
-    return {"compared": True, "imposed": py.imposed, "iterations": c.sqp_iterations}
+    assert all(b.satisfied for b in check_thrust(c.trajectory, req.vehicle))
+    if not py.imposed:
+        # The convex QP of the FoV pass: a unique minimum, the same coefficients.
+        assert c.extensions == py.extensions
+        assert _rel(c.trajectory.coeffs, py.trajectory.coeffs) <= REL_TOL
+        return {"compared": True, "imposed": False}
+    assert c.sqp_converged and c.fov_violation <= 1e-6
+    cost = _certified_cost(req, prev, t, c.trajectory)
+    if c.extensions == py.extensions:
+        assert py.nlp is not None
+        assert cost <= (1.0 + COST_MARGIN) * py.nlp.snap_cost
+    return {"compared": True, "imposed": True}
 
 
 def test_sqp_matches_ipopt_over_scenarios(lib_sqp):
-    """16 first plans and 8 replans 0.3 s later (24 requests): same status, time extensions and
-    FoV decision as the Python path, the C SQP converged on every imposed cone, and the same
-    coefficients to 1e-6 (or those of the mirror-image plan on a request symmetric in y = 0,
-    where the NLP has two mirror-image minima and either solver may pick either)."""
+    """16 first plans and 8 replans 0.3 s later (24 requests): the same status and FoV decision
+    as the Python path; on the convex requests (no FoV row imposed) the same time extensions and
+    coefficients to 1e-6; on the others the C answer is a strict local minimum of the NLP it
+    solves (feasible, KKT with multipliers estimated from the point alone, positive curvature on
+    the active rows' null space), whichever minimum ipopt reaches, at most 50 % dearer than
+    ipopt's (``COST_MARGIN``)."""
     compared = imposed = 0
     for i, flags in enumerate(CODEGEN_CASES):
         sc = scenario_from_flags(**flags)
@@ -105,26 +132,76 @@ def test_sqp_matches_ipopt_over_scenarios(lib_sqp):
     assert compared >= 20 and imposed >= 15
 
 
+def test_two_local_minima_on_the_oblique_pad(lib_sqp):
+    """The 45-degree pad at azimuth 30 degrees, 2.5 m: the cone makes the coefficient NLP
+    non-convex. Whatever each solver reaches from the same start, every answer it returns is a
+    strict local minimum, and the certificate's multipliers, estimated from the point alone,
+    are ipopt's own (unique under strict complementarity and independent active gradients)."""
+    sc = scenario_from_flags(distance=2.5, incline_deg=45, azimuth_deg=30)
+    py = python_sqp_replan(sc)
+    c = lib_sqp.replan(sc)
+    assert py.status == c.status == 0 and py.imposed and py.nlp is not None
+    nlp = reference_nlp(sc, py.trajectory.durations)
+    assert nlp is not None
+    check = check_local_minimum(nlp, py.nlp.x)
+    assert check.is_strict_local_minimum(kkt_tol=KKT_CHECK_TOL)
+    assert np.max(np.abs(check.lam_g - py.nlp.lam_g)) <= 1e-6 * max(
+        1.0, float(np.max(np.abs(py.nlp.lam_g)))
+    )
+    _certified_cost(sc, None, 0.0, c.trajectory)
+
+
+def test_the_check_rejects_what_is_not_a_minimum(lib_sqp):
+    """The certificate fails a perturbed answer (infeasible, not stationary) and, on the 7.5 m
+    wall, the symmetric plan: a KKT point whose reduced Hessian has a negative eigenvalue."""
+    sc = scenario_from_flags(distance=2.5, incline_deg=45, azimuth_deg=30)
+    py = python_sqp_replan(sc)
+    assert py.nlp is not None
+    nlp = reference_nlp(sc, py.trajectory.durations)
+    assert nlp is not None
+    x = py.nlp.x + 1e-3 * np.random.default_rng(0).standard_normal(py.nlp.x.size)
+    bad = check_local_minimum(nlp, x)
+    assert not bad.is_kkt_point() and bad.violation > 1e-4
+    wall = scenario_from_flags(distance=7.5, incline_deg=90)
+    ref = python_sqp_replan(wall)
+    c = lib_sqp.replan(wall)
+    wall_nlp = reference_nlp(wall, c.trajectory.durations)
+    assert wall_nlp is not None
+    sym = solve_nlp(
+        wall_nlp,
+        "ipopt",
+        x0=wall_nlp.x_from_trajectory(_symmetrised(c.trajectory)),
+        tol=1e-10,
+        max_iter=500,
+    )
+    assert ref.status == 0
+    if sym.status.ok and sym.trajectory is not None:
+        y = sym.trajectory.evaluate(np.linspace(0.0, sym.trajectory.t_final, 400), 0)[:, 1]
+        if np.max(np.abs(y)) < 1e-6:  # ipopt stayed on the symmetry plane: the saddle
+            check = check_local_minimum(wall_nlp, sym.x)
+            assert check.is_kkt_point(kkt_tol=KKT_CHECK_TOL)
+            assert check.min_curvature < 0.0
+
+
+def _symmetrised(traj: Trajectory) -> Trajectory:
+    """The average of a plan and its mirror image in y = 0: a start on the symmetry plane."""
+    coeffs = 0.5 * (traj.coeffs + _mirror(traj.coeffs))
+    return Trajectory(durations=traj.durations, coeffs=coeffs)
+
+
 def test_sqp_leaves_the_symmetric_saddle(lib_sqp):
     """On the 7.5 m wall the symmetric plan is a KKT point with negative curvature (a saddle):
-    the C SQP leaves it and swerves; its mirror image is as feasible and as cheap."""
+    the C SQP leaves it and swerves; its answer and the answer's mirror image are both strict
+    local minima of the NLP, of the same cost."""
     sc = scenario_from_flags(distance=7.5, incline_deg=90)
     c = lib_sqp.replan(sc)
     py = python_sqp_replan(sc)
     assert c.status == py.status == 0 and c.sqp_converged
     t = np.linspace(0.0, c.trajectory.t_final, 400)
     assert np.max(np.abs(c.trajectory.evaluate(t, 0)[:, 1])) > 0.01  # m off the symmetry plane
-    ref = reference_scenario(sc)
-    ref = ref.replace(planner=dataclasses.replace(ref.planner, fov_passes=1))
-    nlp = build_coefficient_nlp(
-        ref, c.trajectory.durations, fov_targets=py.targets, thrust_samples=0
-    )
-    for coeffs in (c.trajectory.coeffs, _mirror(c.trajectory.coeffs)):
-        x = nlp.x_from_trajectory(Trajectory(durations=c.trajectory.durations, coeffs=coeffs))
-        assert max(constraint_violation(nlp, x).values()) <= 1e-7
-        assert float(nlp.function("f")(x)) * nlp.cost_scale == pytest.approx(
-            py.nlp.snap_cost, rel=1e-8
-        )
+    mirror = dataclasses.replace(c.trajectory, coeffs=_mirror(c.trajectory.coeffs))
+    costs = [_certified_cost(sc, None, 0.0, tr) for tr in (c.trajectory, mirror)]
+    assert costs[1] == pytest.approx(costs[0], rel=1e-9)
 
 
 def test_sqp_second_layout_matches_ipopt(lib_sqp_other):

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import AvpError, InfeasibleError, SolverError
-from ..formulations.nlp import FEAS_TOL, NLPResult, build_coefficient_nlp, solve_nlp
+from ..formulations.nlp import FEAS_TOL, NLPProblem, NLPResult, build_coefficient_nlp, solve_nlp
 from ..fov_planning import plan_with_fov
 from ..planner import _failure, _precheck, _solve_checked, initial_duration
 from ..scenario import Scenario
@@ -34,11 +34,11 @@ from ..solvers import SolveStatus
 from ..thrust_bounds import check_thrust
 from ..trajectory import Trajectory
 from .binding import REFERENCE_OPTIONS, status_of
-from .layout import reference_scenario
+from .layout import REFERENCE_SOLVER, reference_scenario
 
-__all__ = ["KKT_TOL", "SqpReference", "python_sqp_replan"]
+__all__ = ["IPOPT_ACCEPTABLE_KKT_TOL", "SqpReference", "python_sqp_replan"]
 
-KKT_TOL = 1e-6
+IPOPT_ACCEPTABLE_KKT_TOL = 1e-6
 """Largest KKT residual (scaled objective) of an ipopt answer accepted at "acceptable level"."""
 
 
@@ -77,8 +77,9 @@ def python_sqp_replan(
 
 
 def _solved(res: NLPResult) -> bool:
-    """Solved, or ipopt's "acceptable level" with the KKT conditions met to 1e-6 anyway (its
-    tolerance here is 1e-10, which the largest multipliers, ~1e6, keep it from reaching)."""
+    """Solved, or ipopt's "acceptable level" with the KKT conditions met to
+    :data:`IPOPT_ACCEPTABLE_KKT_TOL` anyway (its tolerance here is 1e-10, which the largest
+    multipliers, ~1e6, keep it from reaching)."""
     if res.trajectory is None:
         return False
     if res.status is SolveStatus.SOLVED:
@@ -87,29 +88,55 @@ def _solved(res: NLPResult) -> bool:
     return (
         res.status is SolveStatus.SOLVED_INACCURATE
         and res.max_violation <= FEAS_TOL
-        and max(k.stationarity, k.primal, k.dual, k.complementarity) <= KKT_TOL
+        and max(k.stationarity, k.primal, k.dual, k.complementarity) <= IPOPT_ACCEPTABLE_KKT_TOL
     )
+
+
+def _pass(
+    sc: Scenario, durations: np.ndarray, previous: Trajectory | None, t0: float
+) -> tuple[Trajectory, NLPProblem | None, np.ndarray | None]:
+    """Step 1 and the program of step 2 (module docstring) on ``durations``: the pass's plan, and
+    the coefficient NLP with the pass's targets when its FoV rows were imposed (else ``None``)."""
+    chain = (REFERENCE_SOLVER,)
+    pqp, sol, report = plan_with_fov(
+        sc,
+        durations,
+        lambda q: _solve_checked(q, chain, REFERENCE_OPTIONS),
+        previous,
+        t_start=t0 if previous is not None else None,
+    )
+    if not sol.status.ok:
+        raise _failure(pqp, chain, sol)
+    if not report.imposed:
+        return pqp.trajectory(sol.x), None, None
+    nlp = build_coefficient_nlp(sc, durations, fov_targets=report.targets, thrust_samples=0)
+    return pqp.trajectory(sol.x), nlp, report.targets
+
+
+def reference_nlp(
+    scenario: Scenario,
+    durations: np.ndarray,
+    previous: Trajectory | None = None,
+    t0: float = 0.0,
+) -> NLPProblem | None:
+    """The coefficient NLP that the C ``sqp`` formulation solves on ``durations`` (s) for this
+    request (``previous``, ``t0`` as in :func:`python_sqp_replan`), or ``None`` when its FoV
+    pass imposes no row (the plan is then the convex QP's unique answer). Its answers, from
+    any solver, are checked against it with
+    :func:`~avp_opt.formulations.nlp.certificate.check_local_minimum`."""
+    sc = reference_scenario(scenario)
+    sc = sc.replace(planner=dataclasses.replace(sc.planner, fov_passes=1))
+    return _pass(sc, np.asarray(durations, float), previous, t0)[1]
 
 
 def _plan(sc: Scenario, previous: Trajectory | None, t0: float, tol: float) -> SqpReference:
     _precheck(sc)
     pl = sc.planner
-    chain = ("proxsuite",)
     durations = np.full(pl.segments, initial_duration(sc) / pl.segments)
     for attempt in range(pl.max_extensions + 1):
-        pqp, sol, report = plan_with_fov(
-            sc,
-            durations,
-            lambda q: _solve_checked(q, chain, REFERENCE_OPTIONS),
-            previous,
-            t_start=t0 if previous is not None else None,
-        )
-        if not sol.status.ok:
-            raise _failure(pqp, chain, sol)
-        traj = pqp.trajectory(sol.x)
+        traj, nlp, targets = _pass(sc, durations, previous, t0)
         nlp_result = None
-        if report.imposed:
-            nlp = build_coefficient_nlp(sc, durations, fov_targets=report.targets, thrust_samples=0)
+        if nlp is not None:
             nlp_result = solve_nlp(
                 nlp, "ipopt", x0=nlp.x_from_trajectory(traj), tol=tol, max_iter=500
             )
@@ -121,8 +148,7 @@ def _plan(sc: Scenario, previous: Trajectory | None, t0: float, tol: float) -> S
         if all(c.satisfied for c in check_thrust(traj, sc.vehicle)):
             if t0:
                 traj = dataclasses.replace(traj, t0=float(t0))
-            targets = report.targets if report.imposed else None
-            return SqpReference(0, traj, attempt, report.imposed, targets, nlp_result, None)
+            return SqpReference(0, traj, attempt, nlp is not None, targets, nlp_result, None)
         durations = durations + pl.extension_s
     raise InfeasibleError(
         f"thrust bounds still violated after {pl.max_extensions} time extensions",

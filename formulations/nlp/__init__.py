@@ -7,11 +7,15 @@
   comparison (:mod:`.discrete`);
 * :func:`solve_nlp` / :func:`make_nlp_solver` -- CasADi ``sqpmethod`` (``qrqp`` or OSQP
   inside) and ``ipopt`` (:mod:`.solve`), each answer with status, iterations, time, cost and the
-  KKT residuals of :mod:`avp_opt.formulations.kkt`.
+  KKT residuals of :mod:`avp_opt.formulations.kkt`;
+* :func:`check_local_minimum` -- whether a point, from any solver, is a feasible KKT point and a
+  strict local minimum (:mod:`.certificate`): what every correct answer of a non-convex program
+  satisfies, whichever of its minima a solver reaches.
 
 Both take ``free_time=True`` for a time-optimal perch within the same bounds.
 """
 
+from .certificate import LocalMinimumCheck, check_local_minimum
 from .coefficients import THRUST_SAMPLES, build_coefficient_nlp
 from .discrete import build_discrete_nlp, zoh_matrices
 from .problem import NLPProblem, constraint_violation, linearised_qp, nlp_kkt_residuals
@@ -20,6 +24,8 @@ from .solve import FEAS_TOL, NLP_SOLVERS, NLPResult, NLPSolver, make_nlp_solver,
 __all__ = [
     "THRUST_SAMPLES",
     "build_coefficient_nlp",
+    "LocalMinimumCheck",
+    "check_local_minimum",
     "build_discrete_nlp",
     "zoh_matrices",
     "NLPProblem",
