@@ -4,8 +4,11 @@ gains, and what each formulation and solver takes to solve.
 Rows (one per formulation and solver; every NLP starts from the QP's solution):
 
 * ``qp``: the planner's final perception-aware QP (linearised FoV rows eq. "FoV linear" and their
-  trust region), solved again by each QP backend; ``planner``: the whole planning step of
-  :func:`avp_opt.planner.plan` (FoV-free solve, FoV pass, Sturm checks, metrics);
+  trust region; planned with :data:`~avp_opt.solvers.DEFAULT_SOLVER`), solved again by each QP
+  backend of :attr:`CompareSettings.qp_backends` (default: all of
+  :data:`avp_opt.solvers.BACKENDS`); ``planner``: the whole planning step of
+  :func:`avp_opt.planner.plan` with each of them (FoV-free solve, FoV pass, Sturm checks,
+  metrics);
 * ``coef-nlp``: the QP's variables with the *exact* cone at the QP's points and the QP's targets
   (:func:`~avp_opt.formulations.nlp.build_coefficient_nlp`): the effect of linearising alone;
   ``coef-nlp-strict``: the exact cone ``h >= 0`` at every point (the paper's intent);
@@ -37,17 +40,18 @@ from pathlib import Path
 import numpy as np
 
 from .formulations.nlp import (
+    FEAS_TOL,
     NLPProblem,
     build_coefficient_nlp,
     build_discrete_nlp,
     make_nlp_solver,
 )
-from .formulations.qp import attitude_window
+from .formulations.qp import QPData, attitude_window
 from .fov_planning import exact_cone_margin
 from .metrics import TrajectoryMetrics, compute_metrics
 from .planner import PlanResult, plan
 from .scenario import Scenario
-from .solvers import solve_qp
+from .solvers import BACKENDS, DEFAULT_SOLVER, solve_qp
 from .thrust_bounds import check_thrust
 from .trajectory import Trajectory
 
@@ -89,7 +93,9 @@ class CompareSettings:
     fine_step: float | None = 0.001
     fine_solvers: tuple[str, ...] = ("sqp-qrqp", "ipopt")
     fine_repeats: int = 1
-    qp_backends: tuple[str, ...] = ("osqp", "proxsuite", "cvxpy")
+    qp_backends: tuple[str, ...] = tuple(BACKENDS)
+    """QP backends that re-solve the final QP (``qp`` rows) and run the whole planning step
+    (``planner`` rows): every registered one by default (:data:`avp_opt.solvers.BACKENDS`)."""
     coef_solvers: tuple[str, ...] = ("sqp-qrqp", "sqp-osqp", "ipopt")
     discrete_solvers: tuple[str, ...] = ("sqp-qrqp", "ipopt")
     """No ``sqp-osqp``: OSQP rejects the indefinite Hessian of the Lagrangian that the exact
@@ -139,6 +145,12 @@ class CompareRow:
     touchdown_ok: bool
     window_violation: float
     kkt_max: float
+    violation_max: float
+    """Largest violation of any row of the solved program (rows' units: m, m/s, m/s^2, m^2/s^4)."""
+    violated: str
+    """Every constraint group violated beyond :data:`~avp_opt.formulations.nlp.FEAS_TOL`, as
+    ``group=value`` separated by ``;`` (empty when none is): a zero cone violation says nothing
+    of a row whose touchdown is violated."""
     variables: int
     note: str = ""
 
@@ -191,6 +203,19 @@ def window_violation(traj: Trajectory, scenario: Scenario, samples: int = 301) -
     return float(np.max(np.maximum(lo - acc, 0.0) + np.maximum(acc - hi, 0.0)))
 
 
+def _qp_violation(data: QPData, x: np.ndarray) -> dict[str, float]:
+    """Largest violation per group (the label before ``:`` or ``[``) of the QP's rows at ``x``."""
+    if not np.all(np.isfinite(x)):
+        return {"all": float("inf")}
+    az = data.A @ x
+    excess = np.maximum(data.l - az, 0.0) + np.maximum(az - data.u, 0.0)
+    out: dict[str, float] = {}
+    for label, e in zip(data.labels, excess, strict=True):
+        group = label.split(":", 1)[0]
+        out[group] = max(out.get(group, 0.0), float(e))
+    return out
+
+
 def _stats(times: list[float]) -> tuple[float, float]:
     arr = 1e3 * np.asarray(times)
     return float(np.median(arr)), float(np.percentile(arr, 90))
@@ -207,16 +232,23 @@ def _row(
     cost: float,
     traj: Trajectory | None,
     kkt_max: float,
+    violation: dict[str, float],
     variables: int,
     note: str = "",
 ) -> CompareRow:
     sc = report.scenario
     nan = float("nan")
     med, p90 = _stats(times) if times else (nan, nan)
+    worst = max(violation.values(), default=nan)
+    by_group: dict[str, float] = {}
+    for key, size in violation.items():  # fov[3] -> fov
+        group = key.split("[", 1)[0]
+        by_group[group] = max(by_group.get(group, 0.0), size)
+    violated = ";".join(f"{k}={e:.3g}" for k, e in sorted(by_group.items()) if e > FEAS_TOL)
     if traj is None:
         return CompareRow(
             formulation, solver, status, med, p90, 1e3 * build_s, iterations, cost, nan, nan,
-            nan, nan, False, nan, False, nan, kkt_max, variables, note,
+            nan, nan, False, nan, False, nan, kkt_max, worst, violated, variables, note,
         )  # fmt: skip
     t_pts = traj.t0 + report.fov_times * traj.duration / report.fov_total
     margin = exact_cone_margin(sc, traj, t_pts)
@@ -245,6 +277,8 @@ def _row(
         touchdown_ok=touchdown_ok(traj, sc, metrics),
         window_violation=window_violation(traj, sc),
         kkt_max=kkt_max,
+        violation_max=worst,
+        violated=violated,
         variables=variables,
         note=note,
     )
@@ -260,9 +294,10 @@ def _qp_rows(report: CompareReport, result: PlanResult, settings: CompareSetting
             times.append(time.perf_counter() - tic)
         assert sol is not None
         traj = result.qp.trajectory(sol.x) if np.all(np.isfinite(sol.x)) else None
+        kkt = sol.kkt_residuals(data)
         row = _row(
             report, "qp", backend, sol.status.value, times, 0.0, sol.iterations,
-            sol.objective, traj, sol.kkt_residuals(data).max(), data.n,
+            sol.objective, traj, kkt.max(), _qp_violation(data, sol.x), data.n,
             "linearised FoV rows + trust region",
         )  # fmt: skip
         report.rows.append(row)
@@ -293,6 +328,7 @@ def _planner_rows(
                 res.solution.objective,
                 res.trajectory,
                 res.kkt.max(),
+                _qp_violation(res.qp.data, res.solution.x),
                 res.qp.data.n,
                 f"full step: FoV pass, Sturm checks, {res.extensions} extensions",
             )  # fmt: skip
@@ -334,6 +370,7 @@ def _nlp_rows(
                 res.snap_cost,
                 traj,
                 res.kkt.max(),
+                res.violation,
                 problem.n,
                 note
                 + ("" if res.status.ok else f" ({res.native_status})")
@@ -357,7 +394,7 @@ def run_compare(
     st = settings or CompareSettings()
     say = progress or (lambda _msg: None)
     say("planning the QP")
-    result = plan(scenario, "proxsuite")
+    result = plan(scenario, DEFAULT_SOLVER)
     traj = result.trajectory
     report = CompareReport(scenario=scenario)
     fov = result.fov
@@ -374,7 +411,7 @@ def run_compare(
 
     say("QP backends")
     _qp_rows(report, result, st)
-    _planner_rows(report, st, ("osqp", "proxsuite"))
+    _planner_rows(report, st, st.qp_backends)
     D = result.qp.durations
     kw = {"time_weight": st.time_weight}
 
@@ -500,6 +537,7 @@ def _markdown(report: CompareReport) -> str:
         ("thrust_violation_N", "thrust viol. N"), ("thrust_exact_ok", "Sturm ok"),
         ("visibility", "in view"), ("touchdown_ok", "touchdown ok"),
         ("window_violation", "window viol. m/s2"), ("kkt_max", "KKT"),
+        ("violated", "violated groups"),
     ]  # fmt: skip
     lines = [
         f"# QP against SQP: {sc.target.inclination_deg:g} deg pad at "

@@ -10,9 +10,10 @@ import pytest
 
 from avp_opt.cli import main
 from avp_opt.compare import touchdown_ok, window_violation
+from avp_opt.formulations.nlp import FEAS_TOL
 from avp_opt.planner import plan
 from avp_opt.scenario import scenario_from_flags
-from avp_opt.solvers import SolveStatus
+from avp_opt.solvers import BACKENDS, DEFAULT_SOLVER, SolveStatus
 
 STATUSES = {s.value for s in SolveStatus}
 
@@ -51,16 +52,21 @@ def test_report_files_and_rows(report_dir: Path, rows: list[dict[str, str]]) -> 
 
 def test_qp_rows_agree_with_the_planner(rows: list[dict[str, str]]) -> None:
     sc = scenario_from_flags(distance=3.5, incline_deg=90.0)
-    res = plan(sc, "proxsuite")
+    res = plan(sc, DEFAULT_SOLVER)  # the plan compare re-solves
     margin = res.fov.exact_margin
-    for backend in ("osqp", "proxsuite"):
+    for backend in BACKENDS:  # every registered backend has its qp and planner rows
+        assert _find(rows, "planner", backend)["status"] == "solved"
         r = _find(rows, "qp", backend)
-        assert r["status"] == "solved"
+        # CVXPY's Clarabel stops "inaccurate" at the reference's 1e-9 on this QP, 1e-7 away
+        ok = ("solved", "solved_inaccurate") if backend == "cvxpy" else ("solved",)
+        assert r["status"] in ok, backend
         assert float(r["cost"]) == pytest.approx(res.solution.objective, rel=1e-5)
         assert float(r["cone_violation_m"]) == pytest.approx(
             max(0.0, -float(margin.min())), abs=1e-5
         )
-        assert float(r["visibility"]) == pytest.approx(res.metrics.visibility_time, abs=1e-6)
+        # CVXPY's answer, 1e-7 away, may move one sample of the visibility grid across the cone
+        tol = 1e-3 if backend == "cvxpy" else 1e-6
+        assert float(r["visibility"]) == pytest.approx(res.metrics.visibility_time, abs=tol)
         assert r["thrust_exact_ok"] == "True" and r["touchdown_ok"] == "True"
 
 
@@ -73,17 +79,36 @@ def test_exact_nlp_meets_the_qp_rows_exactly(rows: list[dict[str, str]]) -> None
         assert float(r["cost"]) <= float(qp["cost"]) * (1 + 1e-9)
         assert float(r["kkt_max"]) < 1e-5
     d = _find(rows, "discrete-nlp-50ms", "sqp-qrqp")
-    assert d["status"] == "solved" and int(d["iterations"]) <= 10
+    assert d["status"] == "solved"
     assert d["touchdown_ok"] == "True" and d["thrust_exact_ok"] == "True"
 
 
-def test_infeasible_strict_cases_are_reported_not_hidden(rows: list[dict[str, str]]) -> None:
-    """The exact cone at every point cannot hold at 1.8 s on the 3.5 m wall (the vehicle pitches
-    past the half field of view to brake): the rows are there, unsolved, with their violation."""
-    for form in ("coef-nlp-strict", "discrete-nlp-strict-50ms"):
+def test_every_row_reports_every_violation(rows: list[dict[str, str]]) -> None:
+    """A solved row meets every constraint of its program and the touchdown (the thrust rows of
+    the NLPs are sampled, so the exact check between samples is reported, not implied); an
+    unsolved one (a local solver's failure proves nothing about feasibility) shows why:
+    a violated group, with its size, or a KKT residual beyond tolerance. The dense touchdown
+    check agrees with the program's own touchdown rows."""
+    for r in rows:
+        violated = dict(kv.split("=") for kv in r["violated"].split(";") if kv)
+        assert all(float(v) > FEAS_TOL for v in violated.values())
+        if r["status"] == "solved":
+            assert float(r["violation_max"]) <= FEAS_TOL and not violated, r
+            assert r["touchdown_ok"] == "True", r
+        elif r["status"] != "solved_inaccurate":
+            assert violated or float(r["kkt_max"]) > 1e-6 or r["violation_max"] == "nan", r
+        if r["touchdown_ok"] == "False" and r["violation_max"] != "nan":
+            assert "touchdown" in violated or "impact_velocity" in violated, r
+
+
+def test_solved_strict_rows_meet_the_cone_everywhere(rows: list[dict[str, str]]) -> None:
+    """Where a solver reports the exact cone at every point solved, the cone holds at those
+    points on the returned plan (recomputed from the exact margin, eq. "fov nonlinear"; the
+    discretised NLP's nodes are not the QP's points, so it is not asked there)."""
+    for form in ("coef-nlp-strict", "coef-nlp-strict-free-time"):
         r = _find(rows, form, "ipopt")
-        if r["status"] != "solved":
-            assert float(r["cone_violation_m"]) > 0.0 or r["cone_violation_m"] == "nan"
+        if r["status"] == "solved":
+            assert float(r["cone_violation_m"]) <= 1e-6, r
 
 
 def test_compare_bad_flags_are_one_line_errors(

@@ -107,6 +107,12 @@ def _options(
             "ipopt.tol": tol,
             "ipopt.constr_viol_tol": tol,
             "ipopt.max_iter": max_iter,
+            # Every start here is a plan already (the QP's answer, a previous plan): a small
+            # initial barrier and the adaptive update keep ipopt near it. With the defaults
+            # (mu_init 0.1, monotone) it wandered off the 7.5 m wall's coefficient NLP for one
+            # cost scale and solved it for another 3e-8 away (issue 16).
+            "ipopt.mu_strategy": "adaptive",
+            "ipopt.mu_init": 1e-4,
         }
         if warm:
             opts.update(
@@ -201,7 +207,10 @@ class NLPSolver:
             elapsed = time.perf_counter() - tic
             return self._failed(str(e).strip().splitlines()[-1], elapsed)
         elapsed = time.perf_counter() - tic
-        stats = solver.stats()
+        try:
+            stats = solver.stats()
+        except RuntimeError as e:  # CasADi 3.8's sqpmethod over OSQP, after some failed solves
+            return self._failed(str(e).strip().splitlines()[-1], elapsed)
         native = str(stats.get("return_status", "unknown"))
         table = _IPOPT_STATUS if self.name == "ipopt" else _SQP_STATUS
         status = table.get(native, SolveStatus.ERROR)
@@ -230,6 +239,14 @@ class NLPSolver:
             # carry round-off; the independent KKT check decides.
             status = SolveStatus.SOLVED
         traj = p.to_trajectory(xv) if finite else None
+        if traj is not None:  # the file's solver block (avp_opt.trajectory/1)
+            traj.meta["solver"] = {
+                **traj.meta.get("solver", {}),
+                "name": self.name,
+                "status": status.value,
+                "solve_time_s": elapsed,
+                "iterations": int(stats.get("iter_count", -1)),
+            }
         return NLPResult(
             status=status,
             native_status=native,
@@ -278,8 +295,8 @@ def make_nlp_solver(
     dual stopping tolerance, ``max_iter`` the iteration limit. ``convexify`` is sqpmethod's
     ``convexify_strategy`` for an indefinite Hessian of the Lagrangian (``None``,
     ``"regularize"``, ``"eigen-reflect"``, ``"eigen-clip"``). ``"auto"``: ``"eigen-clip"`` for
-    ``sqp-osqp`` (OSQP rejects a non-convex QP; measured: solved on the 1.5, 3.5 and 7.5 m
-    coefficient NLPs in 6-13 iterations) and none for the others, which is what converged on the
+    ``sqp-osqp`` (OSQP rejects a non-convex QP; with it the 1.5, 3.5 and 7.5 m coefficient NLPs
+    are solved) and none for the others, which is what converged on the
     most paper cases (regularising stalls at the iteration limit on 10 of 18 SQP runs,
     eigen-reflect fails inside CasADi 3.8 on 5 of them; without it qrqp diverges on the 1.5 m
     discretised case, which ``avp-opt compare`` reports)."""
