@@ -210,14 +210,14 @@ def _solve_checked(
     elastic LP, the planner raises). A ``PRIMAL_INFEASIBLE`` answer goes to the next backend,
     and stands when that one does not solve either; with ``retry_infeasible=False`` it is
     returned at once (the FoV passes: their elastic LP decides, and a second backend on an
-    infeasible QP can cost 100 ms, ProxSuite running to its limit).
+    infeasible QP only costs time, ProxSuite running to its iteration limit).
 
     Raises
     ------
     SolverError
         A backend's "solved" answer was rejected and no backend of the chain gave one that
-        passes (unless a later one proved the QP infeasible with a verified Farkas
-        certificate: that answer is returned); the message names each rejection.
+        passes, nor claimed the QP infeasible (that answer is returned: the caller's elastic
+        LP decides whether the claim holds); the message names each rejection.
     """
     data = pqp.data
     retry = (*_RETRY, SolveStatus.ERROR) + ((SolveStatus.PRIMAL_INFEASIBLE,) * retry_infeasible)
@@ -242,12 +242,11 @@ def _solve_checked(
         sol = cand
         if sol.status not in retry:
             break
-    proof = (
-        sol is not None
-        and sol.status is SolveStatus.PRIMAL_INFEASIBLE
-        and (sol.certificate is not None)
-    )
-    if rejected and not proof:
+    # An infeasibility claim after a rejected answer is returned, not raised: no x of it is
+    # used, and the callers ask the elastic LP about every claim (the FoV step drops the
+    # points it names; _failure makes it an InfeasibleError only when the LP needs slack).
+    claim = sol is not None and sol.status is SolveStatus.PRIMAL_INFEASIBLE
+    if rejected and not claim:
         last = "" if sol is None else f"; {sol.solver}: {sol.status.value}"
         raise SolverError(
             "no backend of "
@@ -332,17 +331,19 @@ def plan(
         The replanning loop passes False (they cost more than the plan): the checks that decide
         (every QP row re-checked, the exact thrust and dynamic bound checks, the extensions) run
         either way, ``meta`` then has no ``metrics`` block, and :attr:`PlanResult.metrics` is
-        computed on first use.
+        computed on first use. Either way the trajectory carries ``scenario``, so that its
+        file (:meth:`~avp_opt.trajectory.Trajectory.save`) always has the ``metrics`` block:
+        computed when written, if not here.
 
     Fallback chain and re-checks
     ----------------------------
     Every QP (the FoV-free one, each FoV pass, each time extension) is solved by the chain
     ``(solver, *scenario.planner.fallback)``, duplicates dropped, in that order (default
-    ``planner.solver`` then ``("proxsuite",)``; e.g. ``PlannerSettings(solver="daqp",
-    fallback=("osqp", "proxsuite"))`` tries DAQP, then OSQP, then ProxSuite; ``fallback=()``
-    uses one backend). Every backend of the chain must be available, checked before the first
-    solve. The first backend gets ``options``, the fallbacks their accurate options. The next
-    backend is tried when an answer
+    :data:`~avp_opt.scenario.DEFAULT_SOLVER` then :data:`~avp_opt.scenario.DEFAULT_FALLBACK`;
+    e.g. ``PlannerSettings(solver="daqp", fallback=("osqp", "proxsuite"))`` tries DAQP, then
+    OSQP, then ProxSuite; ``fallback=()`` uses one backend). Every backend of the chain must be
+    available, checked before the first solve. The first backend gets ``options``, the
+    fallbacks their accurate options. The next backend is tried when an answer
 
     * has a status other than ``solved`` (``solved_inaccurate``, ``max_iter_reached``,
       ``time_limit_reached``, ``error``: its ``x`` is never used; ``primal_infeasible`` too,
@@ -409,11 +410,12 @@ def plan(
         if all(c.satisfied for c in checks) and limits.items():
             dyn = tuple(check_dynamics(traj, scenario.vehicle, limits))
         if all(c.satisfied for c in checks) and all(c.satisfied for c in dyn):
+            # the scenario goes with the trajectory: without diagnostics, its file's metrics
+            # are computed from it when it is written (Trajectory.to_dict), not here
+            traj = dataclasses.replace(traj, t0=float(t0), scenario=scenario)
             metrics = compute_metrics(traj, scenario) if diagnostics else None
             build = max(elapsed - sol.solve_time_s - sol.setup_time_s, 0.0)
             traj.meta.update(_meta(scenario, sol, build, metrics, attempt, report))
-            if t0:
-                traj = dataclasses.replace(traj, t0=float(t0))
             return PlanResult(traj, sol, pqp, checks, dyn, attempt, build, report, metrics)
         log.info(
             "attempt %d: bounds violated (%s); adding %.3f s per segment",

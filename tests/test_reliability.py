@@ -414,3 +414,54 @@ def test_a_zero_latency_floor_switches_one_step_later_and_ends() -> None:
     assert times and r.log.switch_times
     later = {round(t + FAST.dt, 9) for t in times}
     assert {round(t, 9) for t in r.log.switch_times} <= later
+
+
+def _claim_infeasible(qp: QPData, sol: Solution) -> Solution:
+    """An infeasibility claim without a certificate (what ProxSuite and OSQP say on a FoV pass
+    at the edge of feasibility that DAQP "solves" slightly off its rows)."""
+    return dataclasses.replace(
+        sol, status=SolveStatus.PRIMAL_INFEASIBLE, native_status="claimed", certificate=None
+    )
+
+
+def test_a_rejected_answer_then_an_infeasibility_claim_goes_to_the_elastic_lp(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """A first backend's "solved" answer fails the re-checks, the fallback claims the QP
+    infeasible without a certificate: the claim is returned to the caller, whose elastic LP
+    decides. On the feasible FoV-free QP that is a SolverError naming the rejection and saying
+    the QP is feasible; in a FoV pass, the FoV step records a solver failure (not a conflict)
+    and plans without the FoV rows, a plan that meets every row."""
+    bad = _register(monkeypatch, "nan_x")
+    claimed = "fake_claim"
+    module = types.ModuleType(f"avp_opt.solvers.{claimed}")
+
+    def solve(qp: QPData, options: SolverOptions) -> Solution:
+        real = solve_qp(qp, "proxsuite")
+        return dataclasses.replace(_claim_infeasible(qp, real), solver=claimed)
+
+    module.solve = solve  # type: ignore[attr-defined]
+    monkeypatch.setitem(sys.modules, module.__name__, module)
+    monkeypatch.setitem(
+        BACKENDS, claimed, Backend(claimed, claimed, "numpy", False, "test", SolverOptions())
+    )
+    sc = _scenario(bad, (claimed,), fov=False)
+    pqp = build_perching_qp(sc, [initial_duration(sc) / 2] * 2)
+    sol = planner._solve_checked(pqp, (bad, claimed), None)
+    assert sol.status is SolveStatus.PRIMAL_INFEASIBLE and sol.solver == claimed
+    with pytest.raises(SolverError, match="although it is feasible"):
+        plan(sc)
+    # In a FoV pass: the FoV-free QP gets a clean answer, the passes go through the pair.
+    real = planner.solve_qp
+    first = {"done": False}
+
+    def chain(qp: QPData, solver: str = "osqp", options: SolverOptions | None = None) -> Solution:
+        if not first["done"]:  # the FoV-free QP: a clean answer
+            first["done"] = True
+            return real(qp, "proxsuite")
+        return real(qp, solver, options)
+
+    monkeypatch.setattr(planner, "solve_qp", chain)
+    r = plan(_scenario(bad, (claimed,), fov=True))
+    assert r.fov is not None and r.fov.dropped_all and "solver failure" in r.fov.conflict
+    assert r.solution.status is SolveStatus.SOLVED
