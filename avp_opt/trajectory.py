@@ -3,6 +3,11 @@
 The exchange format is ``avp_opt.trajectory/1`` of conventions.md: monomial coefficients in each
 segment's local time in seconds (paper eq. "poly spline"), axes x, y, z, yaw (m, m, m, rad),
 ``coeffs[axis][k]`` multiplying ``t**k``.
+
+Every producer (the planner, the NLPs, the C library's binding) gives its trajectory the
+:class:`~avp_opt.scenario.Scenario` it was planned for and its ``solver`` block; the blocks that
+follow from the scenario (``vehicle``, ``target``, ``metrics``) are computed when a document is
+written and ``meta`` lacks them (:meth:`Trajectory.to_dict`), never in the replanning loop.
 """
 
 from __future__ import annotations
@@ -19,13 +24,32 @@ import numpy as np
 from numpy.polynomial import polynomial as npoly
 
 from .errors import ScenarioError, finite_number
+from .scenario import Scenario
 
-__all__ = ["SCHEMA", "Trajectory", "load_trajectory"]
+__all__ = ["SCHEMA", "Trajectory", "load_trajectory", "scenario_blocks"]
 
 SCHEMA = "avp_opt.trajectory/1"
 AXES = ("x", "y", "z", "yaw")
 REQUIRED = ("t0", "segments", "vehicle", "target", "solver", "metrics")
 """Top-level keys every ``avp_opt.trajectory/1`` document has (conventions.md)."""
+
+
+def scenario_blocks(scenario: Scenario) -> dict[str, Any]:
+    """The ``vehicle`` (kg, N) and ``target`` (m, unit axes, deg) blocks of a scenario, as the
+    planner writes them."""
+    pad = scenario.pad
+    v = scenario.vehicle
+    return {
+        "vehicle": {"mass": v.mass, "thrust_min": v.thrust_min, "thrust_max": v.thrust_max},
+        "target": {
+            "position": [float(x) for x in scenario.target.position],
+            "normal": pad.normal.tolist(),
+            "upslope": pad.upslope.tolist(),
+            "lateral": pad.lateral.tolist(),
+            "inclination_deg": scenario.target.inclination_deg,
+            "standoff": scenario.perch.standoff,
+        },
+    }
 
 
 @dataclass(frozen=True)
@@ -38,12 +62,17 @@ class Trajectory:
     coeffs : (S, 4, N+1) monomial coefficients in local time in seconds, ascending powers.
     t0 : start time, s.
     meta : the JSON's other top-level fields (vehicle, target, solver, metrics, ...).
+    scenario : the request the trajectory was planned for (``None``: unknown, e.g. a loaded
+        file); :meth:`to_dict` computes from it the ``vehicle``, ``target`` and ``metrics``
+        blocks that ``meta`` lacks. Not part of the document, nor of equality.
     """
 
     durations: np.ndarray
     coeffs: np.ndarray
     t0: float = 0.0
     meta: dict[str, Any] = field(default_factory=dict)
+    scenario: Scenario | None = field(default=None, repr=False, compare=False)
+    _metrics: dict[str, float] | None = field(default=None, init=False, repr=False, compare=False)
     _derivatives: dict[int, np.ndarray] = field(
         default_factory=dict, init=False, repr=False, compare=False
     )
@@ -156,8 +185,44 @@ class Trajectory:
         return npoly.polyder(c, order) if order else c.copy()
 
     # -- file format ----------------------------------------------------------------------
+    def metrics_block(self) -> dict[str, float]:
+        """The ``metrics`` block: ``meta["metrics"]`` when the producer filled it, else the
+        figures of :func:`~avp_opt.metrics.compute_metrics` on :attr:`scenario` (s, N, shares
+        in [0, 1], deg, m, m/s), computed on first use and kept.
+
+        Raises
+        ------
+        ScenarioError
+            Neither ``meta["metrics"]`` nor a scenario to compute them from.
+        """
+        given = self.meta.get("metrics")
+        if given is not None:
+            return dict(given)
+        if self._metrics is None:
+            if self.scenario is None:
+                raise ScenarioError(
+                    "this trajectory has no 'metrics' in meta and no scenario to compute them "
+                    "from: build it with Trajectory(..., scenario=the request it was planned for)"
+                )
+            from .metrics import compute_metrics  # here: metrics imports this module
+
+            object.__setattr__(self, "_metrics", compute_metrics(self, self.scenario).as_dict())
+        assert self._metrics is not None
+        return dict(self._metrics)
+
     def to_dict(self) -> dict[str, Any]:
-        """The ``avp_opt.trajectory/1`` document (``meta`` keys merged in)."""
+        """The ``avp_opt.trajectory/1`` document (``meta`` keys merged in).
+
+        The ``vehicle``, ``target`` and ``metrics`` blocks missing from ``meta`` are computed
+        from :attr:`scenario` (:func:`scenario_blocks`, :meth:`metrics_block`); ``meta`` itself
+        is left unchanged.
+
+        Raises
+        ------
+        ScenarioError
+            A required key (conventions.md) is in neither ``meta`` nor derivable from
+            :attr:`scenario`: a document :func:`load_trajectory` would reject is never written.
+        """
         doc: dict[str, Any] = {"schema": SCHEMA, "t0": float(self.t0)}
         doc["segments"] = [
             {"duration": float(d), "coeffs": [[float(v) for v in ax] for ax in c]}
@@ -166,10 +231,23 @@ class Trajectory:
         for key, value in self.meta.items():
             if key not in doc:
                 doc[key] = value
+        if self.scenario is not None:
+            for key, value in scenario_blocks(self.scenario).items():
+                doc.setdefault(key, value)
+            if "metrics" not in doc:
+                doc["metrics"] = self.metrics_block()
+        missing = [k for k in REQUIRED if k not in doc]
+        if missing:
+            raise ScenarioError(
+                f"this trajectory lacks the required keys {missing} of '{SCHEMA}' (required: "
+                f"{', '.join(REQUIRED)}): its producer must fill meta['solver'] and give the "
+                "scenario it was planned for (Trajectory(..., scenario=...)) or the other blocks"
+            )
         return doc
 
     def save(self, path: str | Path) -> None:
-        """Write the JSON file (schema ``avp_opt.trajectory/1``)."""
+        """Write the JSON file (schema ``avp_opt.trajectory/1``); :meth:`to_dict` raises
+        :class:`ScenarioError` before anything is written when a required key is missing."""
         p = Path(path)
         p.parent.mkdir(parents=True, exist_ok=True)
         p.write_text(json.dumps(self.to_dict(), indent=2, allow_nan=False) + "\n", "utf-8")

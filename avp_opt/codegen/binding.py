@@ -10,6 +10,7 @@ import ctypes
 import dataclasses
 import math
 import re
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -193,14 +194,29 @@ class CReplanner:
         previous_offset: float = 0.0,
         t0: float = 0.0,
     ) -> CResult:
-        """Plan with the C library; the trajectory starts at ``t0`` (s)."""
-        out = self.call(self.request(scenario, previous, previous_offset))
+        """Plan with the C library; the trajectory starts at ``t0`` (s). It carries ``scenario``
+        and a ``solver`` block (the library's formulation, its QP iterations and the wall time
+        of the call, s), so that its file has every block of ``avp_opt.trajectory/1`` (the
+        metrics are computed when it is written)."""
+        inp = self.request(scenario, previous, previous_offset)
+        tic = time.perf_counter()
+        out = self.call(inp)
+        elapsed = time.perf_counter() - tic
         traj = None
         if out.status == 0:
+            solver = {
+                "name": "c-library",
+                "formulation": self.formulation,
+                "status": "solved",
+                "solve_time_s": elapsed,
+                "iterations": int(out.qp_iterations),
+            }
             traj = Trajectory(
                 durations=np.array(out.durations[:]),
                 coeffs=np.array(out.coeffs[:]).reshape(self.segments, 4, self.degree + 1),
                 t0=float(t0),
+                meta={"solver": solver},
+                scenario=scenario,
             )
         return CResult(
             status=int(out.status),

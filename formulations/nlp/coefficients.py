@@ -194,7 +194,10 @@ def build_coefficient_nlp(
         c = coeffs_of(xv).reshape(S, 4, N + 1)
         d = D * scale_of(xv)
         secs = np.stack([to_seconds(c[i], d[i]) for i in range(S)])
-        return Trajectory(durations=d, coeffs=secs)
+        # the backend's name, status and time are the NLPResult's; the file's metrics, vehicle
+        # and target blocks are computed from the scenario when it is written
+        solver = {"name": "casadi", "problem": "coefficients"}
+        return Trajectory(durations=d, coeffs=secs, meta={"solver": solver}, scenario=scenario)
 
     snap_fn = ca.Function("snap", [x], [snap])
     pinv_T = np.linalg.pinv(red.T)

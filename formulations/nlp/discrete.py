@@ -255,7 +255,10 @@ def build_discrete_nlp(
             base = states[axis * 4 : axis * 4 + 4, :K].T  # (K, 4) derivative values
             coeffs[:, axis, :4] = base / fact
             coeffs[:, axis, 4] = inputs[axis] / 24.0
-        return Trajectory(durations=hh, coeffs=coeffs)
+        # the backend's name, status and time are the NLPResult's; the file's metrics, vehicle
+        # and target blocks are computed from the scenario when it is written
+        solver = {"name": "casadi", "problem": "discrete"}
+        return Trajectory(durations=hh, coeffs=coeffs, meta={"solver": solver}, scenario=scenario)
 
     def x_from_trajectory(traj: Trajectory) -> np.ndarray:
         """Setpoints sampled from a trajectory; the input of each step is the snap at its
