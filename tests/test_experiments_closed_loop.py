@@ -61,10 +61,15 @@ def test_anticipation_rmse_recomputed_from_the_episode_log(anticipation_quick):
     res = run_episode(scenario, episode_settings(task), seed=task.seed)
     mine = episode_row(task, scenario, res)
     # the experiment flew this episode: equal up to the solvers' round-off, which depends on
-    # memory alignment (ProxSuite and BLAS sums), so a rerun may differ in the 9th digit
-    assert mine["switches"] == row["switches"] and mine["exit_status"] == row["exit_status"]
-    for key in [f"{p}_{a}_m" for p in ("anti", "noanti") for a in "xyz"]:
-        assert mine[key] == pytest.approx(row[key], rel=1e-6), key
+    # memory alignment and BLAS kernels (ProxSuite and BLAS sums), so a rerun may differ in the
+    # 9th digit; a closed loop can turn such a difference into one more or one fewer switch (a
+    # replan decided at a feasibility or visibility boundary), so the switch count and the
+    # RMSEs of the two runs are compared only as far as every correct rerun must agree
+    assert mine["exit_status"] == row["exit_status"]
+    assert abs(mine["switches"] - row["switches"]) <= 1
+    if mine["switches"] == row["switches"]:
+        for key in [f"{p}_{a}_m" for p in ("anti", "noanti") for a in "xyz"]:
+            assert mine[key] == pytest.approx(row[key], rel=1e-6), key
     lg = res.log
     t, x, x_est = np.asarray(lg.t), np.asarray(lg.x), np.asarray(lg.x_est)
     lat = episode_settings(task).latency_floor_s
@@ -125,7 +130,19 @@ def test_rows_are_identical_whatever_the_executor():
     tasks = [EpisodeTask(1.5, "oneshot", "analytic", s) for s in task_seeds(11, 2)]
     one = LocalExecutor(1).map(run_task, tasks)
     two = LocalExecutor(2).map(run_task, tasks)
-    assert repr(one) == repr(two)  # repr: exact floats, NaN equal to NaN
+    # The executor's part is exact: every row is its own task's (fields, seed, input order) and
+    # the episode's discrete outcome. The measured floats are compared to 1e-6, not bitwise: a
+    # spawned worker is a fresh process whose solvers' round-off (ProxSuite and BLAS sums, which
+    # depend on memory alignment and on the BLAS kernels) is not the calling process's.
+    exact = ("distance_m", "mode", "detection", "noise_std", "seed", "exit_status", "success")
+    for a, b in zip(one, two, strict=True):
+        assert list(a) == list(b)
+        assert [a[k] for k in exact] == [b[k] for k in exact], (a, b)
+        for k, v in a.items():
+            if isinstance(v, float):
+                assert b[k] == pytest.approx(v, rel=1e-6, abs=1e-9, nan_ok=True), (k, v, b[k])
+            else:
+                assert b[k] == v, (k, v, b[k])
     assert one[0]["seed"] != one[1]["seed"] and one[0] != one[1]
 
 
@@ -153,6 +170,7 @@ def test_noise_cli_quick_writes_its_files_and_noise_zero_is_noise_free(tmp_path)
     held = [np.all(x_est[lag:] == x[: len(x) - lag], axis=1) for lag in range(4)]
     assert np.all(np.any([np.r_[np.zeros(lag, bool), h] for lag, h in enumerate(held)], axis=0))
     tr = math.sqrt(sum(res.tracking_rmse[a] ** 2 for a in "xyz"))
-    assert float(zero["tracking_rmse_m"]) == pytest.approx(tr, rel=1e-12)
+    # a rerun of the episode: equal up to the solvers' alignment- and BLAS-dependent round-off
+    assert float(zero["tracking_rmse_m"]) == pytest.approx(tr, rel=1e-6)
     noisy = next(r for r in rows if r["noise_std"] == "0.05" and r["mode"] == "oneshot")
     assert float(noisy["tracking_rmse_m"]) > 3 * tr

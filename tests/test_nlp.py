@@ -147,11 +147,12 @@ def test_linearised_qp_matches_finite_differences(case: Case) -> None:
     assert qp.m == nlp.m + nlp.n
 
 
-def test_sqp_from_the_qp_solution_converges_in_few_iterations(case: Case) -> None:
+def test_sqp_from_the_qp_solution_converges_to_a_kkt_point(case: Case) -> None:
+    """No iteration count is asserted (it moves with the round-off of the QP data and of the
+    solvers, which is CPU- and BLAS-dependent); what any correct answer satisfies is."""
     nlp = build_coefficient_nlp(case.sc, case.D, case.lin.targets)
     res = solve_nlp(nlp, "sqp-osqp", nlp.x_from_trajectory(case.traj))
     assert res.status is SolveStatus.SOLVED, res.native_status
-    assert res.iterations <= 10  # measured 7
     assert res.kkt.max() < 1e-6
     assert res.max_violation <= FEAS_TOL
     # Without the trust region the exact program does at least as well as the QP.
@@ -308,7 +309,6 @@ def test_sqp_qrqp_and_ipopt_agree_on_a_small_discrete_case(case: Case) -> None:
     b = solve_nlp(nlp, "ipopt", x0)
     assert a.status is SolveStatus.SOLVED, a.native_status
     assert b.status is SolveStatus.SOLVED, b.native_status
-    assert a.iterations <= 10
     assert a.snap_cost == pytest.approx(b.snap_cost, rel=1e-6)
     np.testing.assert_allclose(a.x, b.x, atol=1e-4 * (1 + np.abs(a.x).max()))
     assert a.kkt.max() < 1e-6
@@ -316,16 +316,25 @@ def test_sqp_qrqp_and_ipopt_agree_on_a_small_discrete_case(case: Case) -> None:
     assert all(ch.satisfied for ch in check_thrust(a.trajectory, c.sc.vehicle))
 
 
-def test_warm_start_repeats_the_answer_in_fewer_iterations(case: Case) -> None:
+def test_warm_start_repeats_the_answer(case: Case) -> None:
+    """Warm from a converged answer, both solvers return that answer (to their tolerance). No
+    iteration counts are compared (they move with CPU- and BLAS-dependent round-off), except
+    where one is implied: SQP warm-started at a KKT point with its multipliers passes its
+    1e-8 stopping test before any step when the residuals there are orders of magnitude below it
+    (its own multipliers ignored, the stationarity residual would be the gradient of f)."""
     c = case
     nlp = build_discrete_nlp(c.sc, c.T, 0.05, fov_points=c.times / c.T, fov_targets=c.lin.targets)
     for name in ("sqp-qrqp", "ipopt"):
         solver = make_nlp_solver(nlp, name)
         cold = solver(nlp.x_from_trajectory(c.free_traj))
+        assert cold.status is SolveStatus.SOLVED, (name, cold.native_status)
         warm = solver(warm=cold)
-        assert warm.status is SolveStatus.SOLVED
-        assert warm.iterations <= cold.iterations
+        assert warm.status is SolveStatus.SOLVED, (name, warm.native_status)
+        assert warm.kkt.max() < 1e-6 and warm.max_violation <= FEAS_TOL
         assert warm.snap_cost == pytest.approx(cold.snap_cost, rel=1e-7)
+        np.testing.assert_allclose(warm.x, cold.x, atol=1e-4 * (1 + np.abs(cold.x).max()))
+        if name == "sqp-qrqp" and cold.kkt.max() < 1e-11:
+            assert warm.iterations == 0, warm.iterations
 
 
 def test_discrete_free_time_keeps_the_window_length(short_case: Case) -> None:

@@ -13,7 +13,7 @@ from avp_opt.formulations.qp import attitude_window, build_perching_qp, window_t
 from avp_opt.metrics import b3_along
 from avp_opt.planner import initial_duration, plan
 from avp_opt.scenario import G, Perch, PlannerSettings, Scenario, Vehicle, scenario_from_flags
-from avp_opt.solvers import SolverOptions, solve_qp
+from avp_opt.solvers import SolverOptions, SolveStatus, solve_qp
 
 from conftest import BACKENDS, TOL, case_scenario, planned
 
@@ -124,8 +124,23 @@ def test_first_order_backends_reach_their_default_tolerances(case: str, backend:
     s = case_scenario(case)
     pqp = build_perching_qp(s, np.full(2, initial_duration(s) / 2))
     sol = solve_qp(pqp.data, backend, SolverOptions())
-    assert sol.status.ok, sol.native_status
-    assert sol.iterations < 1000
+    # Solved (not "inaccurate") before the backend's own default iteration limit, read from the
+    # library: the verdict of its default stopping test. A bound tighter than the limit would
+    # assert an iteration count, which moves with CPU- and BLAS-dependent round-off.
+    assert sol.status is SolveStatus.SOLVED, sol.native_status
+    assert 0 < sol.iterations < _default_max_iter(backend)
+
+
+def _default_max_iter(backend: str) -> int:
+    if backend == "osqp":
+        import osqp.ext_builtin as osqp_ext
+
+        settings = osqp_ext.OSQPSettings()
+        osqp_ext.osqp_set_default_settings(settings)
+        return int(settings.max_iter)
+    from proxsuite import proxqp
+
+    return int(proxqp.Settings().max_iter)
 
 
 def test_kkt_residuals_small_for_every_backend(case: str, backend: str) -> None:

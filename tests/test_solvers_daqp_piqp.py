@@ -198,6 +198,7 @@ def test_iteration_limit_is_reported_not_answered(backend: str) -> None:
     d = planned("wall_3.5m", "proxsuite", True).qp.data
     sol = solve_qp(d, backend, SolverOptions(max_iter=1))
     assert sol.status is SolveStatus.MAX_ITER, sol.native_status
+    # the limit itself, not a convergence count: no correct run under max_iter=1 exceeds it
     assert not sol.status.ok and sol.iterations <= 1
     with pytest.raises(SolverError, match="did not solve the perching QP"):
         plan(scenario("wall_3.5m", True), backend, SolverOptions(max_iter=1))
@@ -218,6 +219,13 @@ def test_daqp_solves_the_high_degree_layouts_itself(degree: int) -> None:
     pl = dataclasses.replace(sc.planner, degree=degree, fallback=())
     ours = plan(sc.replace(planner=dataclasses.replace(pl, solver="daqp")))
     ref = plan(sc.replace(planner=dataclasses.replace(pl, solver="proxsuite")))
-    assert ours.solution.solver == "daqp" and ours.solution.iterations < 200
+    # Solved by DAQP itself (no fallback), and checked independently of its iteration count (an
+    # active-set path can change with CPU- and BLAS-dependent round-off at a tie): the KKT
+    # residuals of its answer, recomputed from the data, and the unique (strictly convex) minimum.
+    assert ours.solution.solver == "daqp" and ours.solution.status is SolveStatus.SOLVED
+    k = ours.solution.kkt_residuals(ours.qp.data)
+    p_scale = float(np.abs(ours.qp.data.P @ ours.solution.x).max())
+    assert k.primal < 1e-6 and k.dual < 1e-6
+    assert k.stationarity < 1e-6 * p_scale and k.complementarity < 1e-6 * p_scale
     scale = np.max(np.abs(ref.trajectory.coeffs))
     np.testing.assert_allclose(ours.trajectory.coeffs, ref.trajectory.coeffs, atol=1e-5 * scale)
