@@ -31,6 +31,8 @@ else:  # pragma: no cover - exercised on Python 3.10 only
     import tomli as tomllib
 
 __all__ = [
+    "DEFAULT_FALLBACK",
+    "DEFAULT_SOLVER",
     "G",
     "Target",
     "Start",
@@ -148,6 +150,26 @@ class Camera:
     """Image width and height, px."""
 
 
+DEFAULT_SOLVER = "daqp"
+"""The planner's default QP backend, named once (re-exported as ``avp_opt.solvers.DEFAULT_SOLVER``;
+defined here because the solvers import this module): :attr:`PlannerSettings.solver`, the
+replanning loop's :attr:`avp_opt.avp.settings.AvpSettings.solver`, ``avp-opt plan --solver``,
+``compare``'s reference plan, the experiments and the benchmarks. DAQP, the dense dual
+active-set solver: on the reduced perching QPs it stops after a few dozen iterations at an exact
+active set, where OSQP's ADMM needs thousands at the planner's tolerances, and it was the
+fastest backend on the replanning step (``benchmarks/replan.py``), also in the tail. Known
+weakness (robustness campaign): on a FoV pass at the edge of feasibility, which OSQP and
+ProxSuite report infeasible, DAQP, like PIQP, can return "optimal" at a point that fails the
+planner's row re-check; the answer is refused, the fallback's infeasibility claim goes to the
+elastic LP like any other, and the FoV step reports what it decided. Any name of
+:data:`avp_opt.solvers.BACKENDS` may be chosen instead."""
+
+DEFAULT_FALLBACK: tuple[str, ...] = ("proxsuite",)
+"""The default of :attr:`PlannerSettings.fallback`, the backends tried after the first one when
+its answer cannot be used: ProxSuite, a proximal augmented Lagrangian, another algorithm than
+:data:`DEFAULT_SOLVER`'s active set, so that one method's failure is not repeated."""
+
+
 @dataclass(frozen=True)
 class PlannerSettings:
     """Spline parameterisation, cost and solver choice (eqs. "poly spline", "cost integral")."""
@@ -172,10 +194,10 @@ class PlannerSettings:
     perching QPs); "drop-relaxed" drops every point the first elastic LP relaxes (one LP, about
     2 ms: the replanning loop's choice; it may drop more points than needed); "drop-all" (the
     paper's policy) drops every FoV row."""
-    solver: str = "osqp"
-    """QP backend: "osqp" (the default), "proxsuite", "daqp" (the fastest), "piqp" or "cvxpy"
-    (the reference): a name of :data:`avp_opt.solvers.BACKENDS`."""
-    fallback: tuple[str, ...] = ("proxsuite",)
+    solver: str = DEFAULT_SOLVER
+    """QP backend: a name of :data:`avp_opt.solvers.BACKENDS`, "osqp", "proxsuite", "daqp",
+    "piqp" or "cvxpy" (the reference); default :data:`DEFAULT_SOLVER`."""
+    fallback: tuple[str, ...] = DEFAULT_FALLBACK
     """Backends tried in order when ``solver``'s answer cannot be used: an iteration or time
     limit, an inaccurate answer, an error, a "solved" answer that fails the planner's re-checks
     (rows, KKT residuals, finiteness), or an infeasibility claim on the FoV-free QP (it stands

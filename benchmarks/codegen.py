@@ -6,8 +6,10 @@ machine in the same run:
 * **C**: ``avp_replan`` called in a loop inside ``avp_example --bench N`` (clock_gettime per
   call, no Python in the loop), for a first plan and for a replan 0.3 s later around the first
   plan, in both formulations (``qp``: the linearised QP; ``sqp``: SQP on the exact cone);
-* **Python**: :func:`avp_opt.planner.plan` on the same requests, with ProxSuite (the C library's
-  reference) and OSQP (the planner's default backend), and, for ``sqp``, its reference
+* **Python**: :func:`avp_opt.planner.plan` on the same requests, with every QP backend of
+  :data:`avp_opt.solvers.BACKENDS` (:data:`~avp_opt.codegen.layout.REFERENCE_SOLVER` is the C
+  library's reference, :data:`~avp_opt.solvers.DEFAULT_SOLVER` the planner's default), and, for
+  ``sqp``, its reference
   :func:`avp_opt.codegen.sqp_reference.python_sqp_replan` (the coefficient NLP by ipopt, NLP
   construction included, as a user of the Python path pays it).
 
@@ -33,6 +35,7 @@ from avp_opt.codegen.layout import reference_scenario
 from avp_opt.codegen.sqp_reference import python_sqp_replan
 from avp_opt.planner import plan
 from avp_opt.scenario import scenario_from_flags
+from avp_opt.solvers import BACKENDS
 from benchmarks.timing import median_p99, timed
 
 FULL = {"c_runs": 2000, "py_runs": 60, "nlp_runs": 10}
@@ -90,7 +93,8 @@ def run(cfg: dict[str, int]) -> dict[str, dict[str, float]]:
     return results
 
 
-PY_SOLVERS = ("proxsuite", "osqp")
+PY_SOLVERS = tuple(BACKENDS)
+"""Backends of the Python path timed beside the C library's ``qp`` formulation: all of them."""
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -84,7 +84,13 @@ from avp_opt.formulations.qp import build_perching_qp  # noqa: E402
 from avp_opt.planner import plan  # noqa: E402
 from avp_opt.scenario import Scenario, scenario_from_flags  # noqa: E402
 from avp_opt.sim.detection import PadObservation  # noqa: E402
-from avp_opt.solvers import BACKENDS, SolverOptions, available_backends, solve_qp  # noqa: E402
+from avp_opt.solvers import (  # noqa: E402
+    BACKENDS,
+    DEFAULT_SOLVER,
+    SolverOptions,
+    available_backends,
+    solve_qp,
+)
 from avp_opt.thrust_bounds import check_thrust  # noqa: E402
 from benchmarks import timing  # noqa: E402
 
@@ -157,7 +163,7 @@ def stats(times: list[float]) -> dict[str, float]:
 
 
 def step_case(
-    scenario: Scenario, settings: AvpSettings, perturbed: bool = False, first: str = "proxsuite"
+    scenario: Scenario, settings: AvpSettings, perturbed: bool = False, first: str = DEFAULT_SOLVER
 ) -> ReplanInputs:
     """The step 0.3 s into the loop's first plan of ``scenario`` (made with backend
     ``first``): from the plan's own state towards the true pad (``perturbed=False``), or with a
@@ -425,7 +431,7 @@ def scaling_outputs(rows: list[dict[str, Any]], backend: str, directory: Path) -
         "One parameter varied at a time around 2 segments, 8 FoV points, degree 9; the 3.5 m",
         "90-degree case; `python -m benchmarks.replan`. Medians and p99 in ms. Where fewer FoV",
         "points are kept than requested, a pass conflicted and the elastic LP ran: that, more",
-        "than the size, sets the cost (about 3 ms of LP).",
+        "than the size, sets the cost.",
         "",
     ]
     fig, axes = plt.subplots(1, 3, figsize=(12, 3.6), sharey=True)
@@ -502,7 +508,7 @@ def _run(
     replan: dict[str, dict[str, Any]] = time_steps(case, names, cfg)
     case_b = step_case(sc, AvpSettings(), perturbed=True)
     perturbed = time_steps(case_b, names, cfg)
-    ref_step = case.run(settings_for("proxsuite" if "proxsuite" in names else names[0]))
+    ref_step = case.run(settings_for(DEFAULT_SOLVER if DEFAULT_SOLVER in names else names[0]))
     ref = ref_step.attempt.result
     if ref is None:
         raise RuntimeError(f"the reference step failed: {ref_step.attempt.error}")

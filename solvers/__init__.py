@@ -5,11 +5,23 @@
 ['cvxpy', 'daqp', 'osqp', 'piqp', 'proxsuite']
 
 A backend is imported only when first used; an unknown name or a missing package raises
-:class:`~avp_opt.errors.SolverNotFound` saying what to install. OSQP, ProxSuite and PIQP receive
-the equality-eliminated, whitened problem (:mod:`avp_opt.formulations.reduce`); DAQP (dual active
-set) receives the full problem, its equality rows flagged as such (it eliminates them itself and
-is then about ten times faster than through the reduction, equally accurate); CVXPY, the
-reference, receives the full problem.
+:class:`~avp_opt.errors.SolverNotFound` saying what to install. OSQP, ProxSuite, DAQP and PIQP
+receive the equality-eliminated, whitened problem (:mod:`avp_opt.formulations.reduce`: identity
+Hessian, no equality rows), :attr:`Backend.eliminate_equalities` being set for all four; CVXPY,
+the reference, receives the full problem. (DAQP's backend can pass equality rows with DAQP's
+equality flag, but through :func:`solve_qp` it never sees any: on the full problem it stalls at
+its iteration limit from degree 11, on the reduced one it does not; see
+:mod:`avp_opt.solvers.daqp_backend`.)
+
+The planner's default backend is :data:`DEFAULT_SOLVER` and its fallback chain
+:data:`DEFAULT_FALLBACK`, named once (defined in :mod:`avp_opt.scenario`, beside the
+:class:`~avp_opt.scenario.PlannerSettings` fields they are the defaults of, since the solvers
+import that module; re-exported here): :class:`~avp_opt.scenario.PlannerSettings`, the
+replanning loop, ``avp-opt plan``, ``compare``, the experiments and the benchmarks take them from
+here. The choice rests on measurements (the replanning step of ``benchmarks/replan.py`` per
+backend, and the robustness campaign's scenarios planned by each backend alone); every backend of
+:data:`BACKENDS` stays selectable by name, and ``compare`` and the ``solver-timing`` experiment
+time all of them.
 
 On a primal infeasible problem :attr:`Solution.certificate` carries the backend's Farkas
 certificate, mapped to the rows of the full problem
@@ -30,11 +42,14 @@ from ..errors import SolverNotFound
 from ..formulations.kkt import check_farkas, polish_certificate
 from ..formulations.qp import QPData
 from ..formulations.reduce import eliminate_equalities
+from ..scenario import DEFAULT_FALLBACK, DEFAULT_SOLVER
 from .base import Solution, SolverOptions, SolveStatus
 
 __all__ = [
     "Backend",
     "BACKENDS",
+    "DEFAULT_FALLBACK",
+    "DEFAULT_SOLVER",
     "Solution",
     "SolveStatus",
     "SolverOptions",
@@ -136,7 +151,9 @@ def available_backends() -> list[str]:
     return names
 
 
-def solve_qp(qp: QPData, solver: str = "osqp", options: SolverOptions | None = None) -> Solution:
+def solve_qp(
+    qp: QPData, solver: str = DEFAULT_SOLVER, options: SolverOptions | None = None
+) -> Solution:
     """Solve ``qp`` with backend ``solver``; the answer is always in the full variables of ``qp``
     (primal and one dual per row), whatever the backend saw. ``options=None`` uses the backend's
     :attr:`Backend.accurate` options; pass ``SolverOptions()`` for the backend's own defaults.

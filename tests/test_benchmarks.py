@@ -24,9 +24,11 @@ def test_conditioning_quick_shows_why_equalities_are_eliminated() -> None:
 @pytest.mark.skipif(shutil.which("cc") is None or shutil.which("make") is None, reason="no cc")
 def test_codegen_quick_times_every_path_of_both_formulations() -> None:
     res = codegen.run(codegen.QUICK)
-    paths = ("c-qp", "python-proxsuite", "python-osqp", "c-sqp", "python-ipopt-nlp")
+    qp_paths = ("c-qp", *(f"python-{s}" for s in codegen.PY_SOLVERS))
+    assert {"python-proxsuite", "python-osqp", "python-daqp"} <= set(qp_paths)  # every backend
+    paths = (*qp_paths, "c-sqp", "python-ipopt-nlp")
     assert set(res) == {f"{p} {r}" for p in paths for r in ("first plan", "replan")}
     for key, v in res.items():
         assert 0.0 < v["median_ms"] <= v["p99_ms"] < 60_000.0, key
-        c = res[("c-qp " if key.split()[0] in paths[:3] else "c-sqp ") + key.split(" ", 1)[1]]
+        c = res[("c-qp " if key.split()[0] in qp_paths else "c-sqp ") + key.split(" ", 1)[1]]
         assert v["vs_c"] == pytest.approx(v["median_ms"] / c["median_ms"]), key

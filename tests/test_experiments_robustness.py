@@ -12,10 +12,12 @@ import pytest
 
 from avp_opt.cli import main
 from avp_opt.dynamic_bounds.quantities import dynamic_quantities
+from avp_opt.errors import ScenarioError
 from avp_opt.experiments import LocalExecutor, RunConfig, get_experiment
 from avp_opt.experiments import robustness as rb
+from avp_opt.experiments.executor import task_seeds
 from avp_opt.planner import plan
-from avp_opt.scenario import Perch, PlannerSettings, Vehicle, scenario_from_flags
+from avp_opt.scenario import LIMITS, Perch, PlannerSettings, Start, Vehicle, scenario_from_flags
 from avp_opt.trajectory import Trajectory
 
 matplotlib.use("Agg")
@@ -153,6 +155,7 @@ def test_untyped_errors_and_weak_motors_become_typed_or_bug_rows(monkeypatch):
         "Perch": Perch,
         "Vehicle": Vehicle,
         "PlannerSettings": PlannerSettings,
+        "Start": Start,
     }
     rebuilt = eval(weak["reproducer"], names)
     assert rebuilt == rb.scenario_of(rb.draw(rb.Case(0, seed, weak=True)))
@@ -167,3 +170,39 @@ def test_untyped_errors_and_weak_motors_become_typed_or_bug_rows(monkeypatch):
         "untyped ZeroDivisionError",
         "boom",
     )
+
+
+def test_start_yaw_velocity_and_azimuth_are_drawn_varied_in_range_and_from_the_seed():
+    seeds = [int(s) for s in task_seeds(0, 40)]
+    draws = [rb.draw(rb.Case(i, s)) for i, s in enumerate(seeds)]
+    assert draws == [rb.draw(rb.Case(i, s)) for i, s in enumerate(seeds)]  # the seed alone
+    new = ("azimuth_deg", "start_yaw_deg", "start_vx_mps", "start_vy_mps", "start_vz_mps")
+    for key, limit in zip(
+        new,
+        ("target.azimuth_deg", "start.yaw_deg", *["start.velocity"] * 3),
+        strict=True,
+    ):
+        values = np.array([p[key] for p in draws])
+        assert np.unique(values).size == values.size and np.ptp(values) > 0.0, key
+        assert np.all(np.abs(values) <= LIMITS[limit][0]), key
+    assert np.ptp([p["azimuth_deg"] for p in draws]) > 180.0
+    assert np.ptp([p["start_yaw_deg"] for p in draws]) > 180.0
+    # the scenario carries them, and the reproducer rebuilds it
+    p = next(q for q in draws if _valid(q))
+    sc = rb.scenario_of(p)
+    assert sc.target.azimuth_deg == p["azimuth_deg"] and sc.start.yaw_deg == p["start_yaw_deg"]
+    assert sc.start.velocity == (p["start_vx_mps"], p["start_vy_mps"], p["start_vz_mps"])
+    names = {"scenario_from_flags": scenario_from_flags, "Perch": Perch, "Vehicle": Vehicle}
+    names |= {"PlannerSettings": PlannerSettings, "Start": Start}
+    assert eval(rb.reproducer(p), names) == sc
+    # another seed, other values
+    other = rb.draw(rb.Case(0, seeds[0] + 1))
+    assert all(other[k] != draws[0][k] for k in new)
+
+
+def _valid(p):
+    try:
+        rb.scenario_of(p)
+    except ScenarioError:
+        return False
+    return True

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from avp_opt import ScenarioError, load_scenario, scenario_from_flags
-from avp_opt.scenario import PadFrame, Scenario, Vehicle
+from avp_opt.scenario import DEFAULT_FALLBACK, DEFAULT_SOLVER, PadFrame, Scenario, Vehicle
+from avp_opt.solvers import BACKENDS
 
 DATA = Path(__file__).parent / "data"
 
@@ -20,7 +21,8 @@ def test_conventions_example_loads_with_its_values() -> None:
     assert s.perch.v_in == 0.3 and s.perch.v_slope == -2.0
     assert s.vehicle.inertia == (6.0e-4, 6.0e-4, 1.1e-3)
     assert s.camera.resolution == (640, 480)
-    assert s.planner.degree == 9 and s.planner.solver == "osqp"
+    assert s.planner.degree == 9 and s.planner.solver == "osqp"  # named in the file
+    assert s.planner.fallback == DEFAULT_FALLBACK  # not named: the default
 
 
 @pytest.mark.parametrize(
@@ -142,3 +144,13 @@ def test_huge_integers_and_wrong_section_types_in_a_mapping() -> None:
         scenario_from_mapping({"camera": [1, 2]})
     with pytest.raises(ScenarioError, match="Scenario.planner must be a PlannerSettings"):
         Scenario(planner={"degree": 9})  # type: ignore[arg-type]
+
+
+def test_the_default_backend_is_named_once_and_used_by_the_planner_and_the_loop():
+    import avp_opt.solvers as solvers
+    from avp_opt.avp.settings import AvpSettings
+
+    assert solvers.DEFAULT_SOLVER is DEFAULT_SOLVER and solvers.DEFAULT_FALLBACK is DEFAULT_FALLBACK
+    assert {DEFAULT_SOLVER, *DEFAULT_FALLBACK} <= set(BACKENDS)
+    assert DEFAULT_SOLVER not in DEFAULT_FALLBACK
+    assert AvpSettings().solver == DEFAULT_SOLVER

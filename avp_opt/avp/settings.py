@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import ScenarioError, UnknownSolverError
+from ..scenario import DEFAULT_SOLVER
 from ..sim.detection import MODES as DETECTION_MODES
 from ..sim.estimator import EstimatorNoise
 
@@ -98,11 +99,10 @@ class AvpSettings:
     """Sensor noise of the rendered frames, grey levels."""
     motion_blur: bool = True
     """Blur the rendered frames by the body rate over the exposure."""
-    solver: str | None = "daqp"
-    """QP backend of the replanning; ``None`` takes the scenario's. DAQP by default: the fastest
-    backend that agrees with the others to 1e-6 (``benchmarks/replan.py``: 4-8 ms a step against
-    7-28 ms with ProxSuite, which runs to its iteration limit, about 100 ms, on an infeasible FoV
-    pass). The experiments of ``docs/results.md`` ran with ProxSuite and keep it."""
+    solver: str | None = DEFAULT_SOLVER
+    """QP backend of the replanning; ``None`` takes the scenario's ``planner.solver``. Default
+    :data:`avp_opt.scenario.DEFAULT_SOLVER`, the planner's (its docstring says why;
+    ``benchmarks/replan.py`` times the step with every backend)."""
     fov_fallback: str = "drop-relaxed"
     """``planner.fov_fallback`` used inside the loop (one elastic LP instead of several)."""
     keep_frames: int = 6

@@ -26,7 +26,16 @@ from dataclasses import dataclass
 from ..errors import CodegenError
 from ..scenario import Scenario
 
-__all__ = ["INPUTS", "ReplanLayout", "layout_of", "reference_scenario"]
+__all__ = ["INPUTS", "REFERENCE_SOLVER", "ReplanLayout", "layout_of", "reference_scenario"]
+
+REFERENCE_SOLVER = "proxsuite"
+"""QP backend of the Python reference the C library is compared with (:func:`reference_scenario`,
+:mod:`avp_opt.codegen.sqp_reference`), on purpose not the planner's default
+(:data:`avp_opt.scenario.DEFAULT_SOLVER`, DAQP): the C library's solver is a dual active set
+(Goldfarb-Idnani) like DAQP, so a reference of that family could share its failure modes, while
+ProxSuite's proximal augmented Lagrangian is another method; its tolerances
+(:data:`avp_opt.codegen.binding.REFERENCE_OPTIONS`, with ProxSuite's inner-iteration and
+duality-gap settings) are tightened so that a comparison at 1e-6 measures the C code."""
 
 INPUTS: tuple[tuple[str, str, str], ...] = (
     ("position", "3", "start position, m (world frame)"),
@@ -109,9 +118,9 @@ def layout_of(scenario: Scenario) -> ReplanLayout:
 
 def reference_scenario(scenario: Scenario) -> Scenario:
     """The scenario whose Python plan the C library reproduces: the FoV fallback is "drop-all"
-    (the C library does not carry the elastic LP), and the backend is ProxSuite (the most
-    accurate of the Python backends, so that the comparison measures the C code)."""
+    (the C library does not carry the elastic LP), and the backend is :data:`REFERENCE_SOLVER`
+    alone (no fallback)."""
     pl = dataclasses.replace(
-        scenario.planner, fov_fallback="drop-all", solver="proxsuite", fallback=()
+        scenario.planner, fov_fallback="drop-all", solver=REFERENCE_SOLVER, fallback=()
     )
     return scenario.replace(planner=pl)

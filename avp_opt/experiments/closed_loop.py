@@ -68,10 +68,9 @@ def scenario_for(task: EpisodeTask) -> Scenario:
 
 
 def episode_settings(task: EpisodeTask) -> AvpSettings:
-    """The task's :class:`AvpSettings`: the defaults with its mode, detection and noise, no
-    frames kept, and ProxSuite in the loop (the backend the runs of ``docs/results.md`` used,
-    kept so that they reproduce; the loop's default is now DAQP)."""
-    s = AvpSettings(mode=task.mode, detection=task.detection, keep_frames=0, solver="proxsuite")
+    """The task's :class:`AvpSettings`: the defaults with its mode, detection and noise and no
+    frames kept (the loop's backend is the default, :data:`avp_opt.scenario.DEFAULT_SOLVER`)."""
+    s = AvpSettings(mode=task.mode, detection=task.detection, keep_frames=0)
     if task.noise_std is not None:
         s = dataclasses.replace(s, noise=EstimatorNoise.scaled(task.noise_std))
     return s

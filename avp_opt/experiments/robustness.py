@@ -1,10 +1,15 @@
 """Experiment ``robustness``: a randomised campaign of the one-shot planner (no paper table).
 
 Each task draws one scenario from its own seed (:func:`~avp_opt.experiments.executor.task_seeds`)
-and plans it with :func:`avp_opt.planner.plan` (the default backend chain, OSQP then ProxSuite):
+and plans it with :func:`avp_opt.planner.plan` (the default backend chain,
+:data:`~avp_opt.scenario.DEFAULT_SOLVER` then :data:`~avp_opt.scenario.DEFAULT_FALLBACK`):
 
 * geometry: horizontal distance 1..8 m, inclination 0..90 deg, lateral offset -4..4 m, height
-  -1..1 m (a floor-like pad above the start is "behind" it: a :class:`ScenarioError`);
+  -1..1 m (a floor-like pad above the start is "behind" it: a :class:`ScenarioError`), approach
+  azimuth -180..180 deg;
+* start state: yaw -180..180 deg, velocity -2..2 m/s along each horizontal axis and -1..1 m/s
+  vertically (acceleration and higher derivatives zero), all well inside
+  :data:`avp_opt.scenario.LIMITS`;
 * touchdown: ``v_in`` 0..1 m/s, ``v_slope`` -3..1 m/s or free (25 %);
 * vehicle: mass 0.15..0.6 kg, ``thrust_max`` 1.3..4.5 ``m g``, ``thrust_min`` 0..4.4 ``m``
   (N; above ``m alpha`` = 4 ``m`` the touchdown thrust is out of range), weak motors
@@ -38,7 +43,17 @@ from numpy.polynomial import polynomial as npoly
 
 from ..errors import AvpError, InfeasibleError, ScenarioError, SolverError
 from ..planner import ROW_TOL, PlanResult, plan
-from ..scenario import G, Perch, PlannerSettings, Scenario, Vehicle, scenario_from_flags
+from ..scenario import (
+    DEFAULT_FALLBACK,
+    DEFAULT_SOLVER,
+    G,
+    Perch,
+    PlannerSettings,
+    Scenario,
+    Start,
+    Vehicle,
+    scenario_from_flags,
+)
 from ..trajectory import Trajectory
 from .base import Comparison, Experiment, ExperimentOutput, RunConfig
 from .executor import task_seeds
@@ -127,12 +142,24 @@ def draw(case: Case) -> dict[str, Any]:
         value = float(rng.uniform(lo, hi))
         p[name] = value if rng.random() < share else None
     p["fov"] = bool(rng.random() < 0.75)
+    # drawn last, so that the fields above keep the values of the campaigns without them
+    p["azimuth_deg"] = float(rng.uniform(-180.0, 180.0))
+    p["start_yaw_deg"] = float(rng.uniform(-180.0, 180.0))
+    p["start_vx_mps"] = float(rng.uniform(-2.0, 2.0))
+    p["start_vy_mps"] = float(rng.uniform(-2.0, 2.0))
+    p["start_vz_mps"] = float(rng.uniform(-1.0, 1.0))
     return p
 
 
 def scenario_of(p: dict[str, Any]) -> Scenario:
     """The :class:`Scenario` of drawn parameters (may raise :class:`ScenarioError`)."""
-    return scenario_from_flags(**_flag_kwargs(p))
+    sc = scenario_from_flags(**_flag_kwargs(p))
+    return sc.replace(start=_start(p, sc.start.position))
+
+
+def _start(p: dict[str, Any], position: tuple[float, float, float]) -> Start:
+    velocity = (p["start_vx_mps"], p["start_vy_mps"], p["start_vz_mps"])
+    return Start(position=position, velocity=velocity, yaw_deg=p["start_yaw_deg"])
 
 
 def _flag_kwargs(p: dict[str, Any]) -> dict[str, Any]:
@@ -141,6 +168,7 @@ def _flag_kwargs(p: dict[str, Any]) -> dict[str, Any]:
         "incline_deg": p["incline_deg"],
         "lateral": p["lateral_m"],
         "height": p["height_m"],
+        "azimuth_deg": p["azimuth_deg"],
         "perch": Perch(v_in=p["v_in_mps"], v_slope=p["v_slope_mps"]),
         "vehicle": Vehicle(
             mass=p["mass_kg"],
@@ -155,12 +183,16 @@ def _flag_kwargs(p: dict[str, Any]) -> dict[str, Any]:
 def reproducer(p: dict[str, Any]) -> str:
     """Python source that rebuilds the scenario (``from avp_opt.scenario import *``)."""
     dyn = "".join(f", {k}={p[k]!r}" for k in _DYN_NAMES if p[k] is not None)
+    start = _start(p, Start().position)
     return (
         f"scenario_from_flags(distance={p['distance_m']!r}, incline_deg={p['incline_deg']!r}, "
         f"lateral={p['lateral_m']!r}, height={p['height_m']!r}, "
+        f"azimuth_deg={p['azimuth_deg']!r}, "
         f"perch=Perch(v_in={p['v_in_mps']!r}, v_slope={p['v_slope_mps']!r}), "
         f"vehicle=Vehicle(mass={p['mass_kg']!r}, thrust_min={p['thrust_min_N']!r}, "
         f"thrust_max={p['thrust_max_N']!r}{dyn}), planner=PlannerSettings(fov={p['fov']!r}))"
+        f".replace(start=Start(position={start.position!r}, velocity={start.velocity!r}, "
+        f"yaw_deg={start.yaw_deg!r}))"
     )
 
 
@@ -391,7 +423,11 @@ def _reason(e: AvpError) -> str:
             return "thrust_max <= thrust_min"
         return msg.split(" ")[0]
     if isinstance(e, SolverError):
-        return "backends failed" if "did not solve" in msg else msg[:40]
+        if "did not solve" in msg:
+            return "backends failed"
+        if "passes the re-checks" in msg:
+            return "answers rejected by the re-checks"
+        return msg[:40]
     return type(e).__name__
 
 
@@ -543,7 +579,7 @@ def run(config: RunConfig) -> ExperimentOutput:
             "quick": config.quick,
             "tolerance": TOL,
             "thrust_samples_per_segment": THRUST_SAMPLES,
-            "backends": "osqp, proxsuite (default chain)",
+            "backends": ", ".join((DEFAULT_SOLVER, *DEFAULT_FALLBACK)) + " (default chain)",
             "executor": getattr(config.executor, "name", ""),
         },
     )

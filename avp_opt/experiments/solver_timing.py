@@ -45,7 +45,7 @@ from ..compare import PAPER_SOLVING_TIME_MS
 from ..formulations.nlp import build_discrete_nlp, make_nlp_solver
 from ..planner import PlanResult, plan
 from ..scenario import Scenario, scenario_from_flags
-from ..solvers import BACKENDS, solve_qp
+from ..solvers import BACKENDS, DEFAULT_SOLVER, solve_qp
 from .base import Comparison, Experiment, ExperimentOutput, RunConfig
 
 __all__ = [
@@ -222,7 +222,7 @@ def time_solvers(spec: TimingSpec) -> TimingResult:
     experiment's single executor task)."""
     before = machine()
     sc = spec.scenario()
-    ref = plan(sc, "proxsuite")
+    ref = plan(sc, DEFAULT_SOLVER)
     data = ref.qp.data
     rows: list[TimedRow] = []
     for backend in BACKENDS:
@@ -336,12 +336,12 @@ def _comparisons(rows: list[dict[str, Any]]) -> list[Comparison]:
                 comp(r, f"generated C, {r['kind'][2:]}", board,
                      f"paper: {what}; ours on this x86 machine")
             )  # fmt: skip
-    qp = next(r for r in rows if r["kind"] == "qp" and r["solver"] == "proxsuite")
+    qp = next(r for r in rows if r["kind"] == "qp" and r["solver"] == DEFAULT_SOLVER)
     if sqp:
         fine = sqp[-1]
         out.append(
             Comparison(
-                f"SQP ({_step(fine)}) over QP (proxsuite) median",
+                f"SQP ({_step(fine)}) over QP ({DEFAULT_SOLVER}) median",
                 fine["median_ms"] / qp["median_ms"],
                 sqp_i5 / qp_i5,
                 "x",
@@ -393,8 +393,14 @@ def _order(ratio: float) -> str:
 
 def _summary(rows: list[dict[str, Any]], mach: dict[str, Any]) -> str:
     by = {(r["kind"], r["solver"]): r for r in rows}
-    px, osqp, cvx = by[("qp", "proxsuite")], by[("qp", "osqp")], by[("qp", "cvxpy")]
-    step = by[("planner", "proxsuite")]
+    qps = [by[("qp", b)] for b in BACKENDS if ("qp", b) in by]
+    px = by[("qp", DEFAULT_SOLVER)]
+    step = by[("planner", DEFAULT_SOLVER)]
+    name = DEFAULT_SOLVER
+    each = ", ".join(
+        f"{r['median_ms']:.1f} ms by {r['solver']} ({r['iterations']} iterations)" for r in qps
+    )
+    slowest = max(qps, key=lambda r: r["median_ms"])
     sqp = [r for r in rows if r["kind"].startswith("discrete-sqp")]
     fine = sqp[-1] if sqp else None
     c = by.get(("c-qp", "generated C (dual active set)"))
@@ -403,12 +409,11 @@ def _summary(rows: list[dict[str, Any]], mach: dict[str, Any]) -> str:
         f"Timed on {mach['cpu']} ({mach['cpus']} CPUs, shared; 1-minute load "
         f"{mach['load_1min']:.1f} before and {mach['load_1min_after']:.1f} after), all loops in "
         "one process one after the other, medians quoted because the machine is noisy. "
-        f"The linearised QP is solved in {px['median_ms']:.1f} ms by ProxSuite, "
-        f"{osqp['median_ms']:.1f} ms by OSQP and {cvx['median_ms']:.1f} ms by CVXPY (Clarabel), "
-        f"against OOQP's 11 ms on an i5-9300H ({_order(px['median_ms'] / 11.0)} for ProxSuite); "
-        f"the whole planning step takes {step['median_ms']:.0f} ms with ProxSuite. The spread "
-        "between our backends (OSQP's ADMM needs thousands of iterations at the planner's tight "
-        "tolerances, ProxSuite a few dozen) and between repeats on this loaded machine is as "
+        f"The linearised QP is solved in {each}, against OOQP's 11 ms on an i5-9300H "
+        f"({_order(px['median_ms'] / 11.0)} for {name}, the planner's default backend); the "
+        f"whole planning step takes {step['median_ms']:.0f} ms with {name}. The spread "
+        f"between our backends (a factor {slowest['median_ms'] / px['median_ms']:.3g} from "
+        f"{name} to the slowest) and between repeats on this loaded machine is as "
         "large as any gap to the paper's number, and the CPUs differ, so only the order of "
         "magnitude is comparable."
     ]
@@ -417,7 +422,7 @@ def _summary(rows: list[dict[str, Any]], mach: dict[str, Any]) -> str:
             f" The SQP is where we differ: on {_step(fine)} setpoints CasADi's "
             f"sqpmethod with qrqp takes {fine['median_ms']:.0f} ms "
             f"{'in its one solve ' if fine['repeats'] == 1 else ''}"
-            f"({fine['median_ms'] / px['median_ms']:.3g} times the ProxSuite QP; "
+            f"({fine['median_ms'] / px['median_ms']:.3g} times the {name} QP; "
             f"{fine['variables']} variables, {fine['iterations']} iterations), against ACADOS's "
             "13 ms (1.2 times OOQP). The difference is the solver, not SQP: ACADOS exploits "
             "the stage structure of a discrete-time optimal control problem (HPIPM's Riccati "

@@ -89,13 +89,13 @@ def thrust_row(scenario: Scenario, acc: ca.SX) -> tuple[ca.SX, float, float]:
 
 
 def reference_cost(scenario: Scenario, durations: np.ndarray) -> float:
-    """Optimal snap cost of the FoV-free perching QP on ``durations`` (ProxSuite), at least 1:
-    the cost scale of both NLPs."""
-    from ...solvers import solve_qp
+    """Optimal snap cost of the FoV-free perching QP on ``durations`` (the default backend,
+    :data:`~avp_opt.solvers.DEFAULT_SOLVER`), at least 1: the cost scale of both NLPs."""
+    from ...solvers import DEFAULT_SOLVER, solve_qp
     from ..qp import build_perching_qp
 
     qp = build_perching_qp(scenario, list(durations))
-    sol = solve_qp(qp.data, "proxsuite")
+    sol = solve_qp(qp.data, DEFAULT_SOLVER)
     value = float(sol.objective)
     return max(1.0, value) if np.isfinite(value) else 1.0
 
