@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint typecheck bench clean
+.PHONY: demo test lint typecheck bench results clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -36,6 +36,11 @@ bench: $(STAMP)
 	$(BIN)/python -m benchmarks.detection
 	$(BIN)/python -m benchmarks.avp_campaign
 	$(BIN)/python -m benchmarks.codegen
+
+# Every experiment at full settings, seed 0 (long; not part of `make test`): docs/results.md,
+# generated (its header names the commit and the machine), with NAME.csv/.md/.png beside it.
+results: $(STAMP)
+	$(BIN)/python -m avp_opt.experiments.results_doc --out docs/results.md
 
 clean:
 	rm -rf $(VENV) demo build *.egg-info
