@@ -716,7 +716,7 @@ def check_upper_bound(
         ``max_value`` / ``t_at_max`` (messages) and to pick the point of step 3.
     float_prefilter : bool, default False
         First try the float proof of :mod:`avp_opt.bounds_float` (method
-        ``"bernstein-float"``, about 30 us) when every coefficient, the bound and the interval
+        ``"bernstein-float"``, much cheaper) when every coefficient, the bound and the interval
         are exactly binary64 values. It can only prove the bound; whatever it does not prove
         is decided by steps 1-4 as without it, so the decision is the same either way.
 

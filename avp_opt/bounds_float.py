@@ -2,9 +2,9 @@ r"""Float prefilter of the global bound check (GBC, Algorithm 1 of Mao et al., "
 Perching", eq. "global constraint") with a rigorous a-priori rounding-error bound.
 
 The exact check of :mod:`avp_opt.bounds` proves :math:`H(t) < b` on :math:`[t_0, t_1]` in
-rational arithmetic; for the planner's thrust polynomial (degree 14) that costs milliseconds,
-mostly to *form* the exact coefficients. In the common case the bound holds with a visible
-margin and the convex-hull property of the Bernstein coefficients proves it. This module
+rational arithmetic; for the planner's thrust polynomial (degree 14) that is the dominant cost
+of the check, mostly to *form* the exact coefficients. In the common case the bound holds with a
+visible margin and the convex-hull property of the Bernstein coefficients proves it. This module
 computes those coefficients in IEEE-754 binary64 (numpy, vectorised over segments) together with
 a rigorous upper bound of their rounding error, so that
 

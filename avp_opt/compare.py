@@ -105,8 +105,8 @@ class CompareSettings:
     free_time_solvers: tuple[str, ...] = ("ipopt",)
     time_weight: float = 100.0
     max_iter: int = 50
-    """Iteration limit of the SQP solvers (the solved cases take at most 15; a diverging SQP on
-    the 1.5 m case costs about 0.8 s per iteration)."""
+    """Iteration limit of the SQP solvers (the solved cases take far fewer; a diverging SQP on
+    the 1.5 m case spends long iterations until the limit)."""
     max_iter_ipopt: int = 200
     """Iteration limit of ipopt (the solved cases take up to 70)."""
 

@@ -8,9 +8,13 @@ For one time allocation:
    the FoV rows and their trust regions;
 3. when a pass is infeasible, an elastic relaxation of the FoV groups alone
    (:func:`~avp_opt.formulations.elastic.conflicting_groups`) names the points that conflict with
-   the perching constraints; with ``fov_fallback = "drop-conflicting"`` those points are dropped
-   and the pass is solved again, with ``"drop-all"`` (the paper's policy, section "Feasibility
-   Conditions") every FoV row is dropped. The report records what happened.
+   the perching constraints; with ``fov_fallback = "drop-conflicting"`` those points (an
+   irreducible conflict, found by a deletion filter over several LPs) are dropped and the pass is
+   solved again, with ``"drop-relaxed"`` (the replanning loop's default,
+   :attr:`avp_opt.avp.AvpSettings.fov_fallback`) every point whose FoV or trust-region rows need
+   slack in the first elastic LP is dropped (one LP; it may drop more points than needed), with
+   ``"drop-all"`` (the paper's policy, section "Feasibility Conditions") every FoV row is
+   dropped. The report records what happened.
 """
 
 from __future__ import annotations

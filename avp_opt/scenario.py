@@ -190,10 +190,10 @@ class PlannerSettings:
     """"progressive" or "strict" (the paper's); see :mod:`avp_opt.formulations.fov`."""
     fov_fallback: str = "drop-conflicting"
     """When the FoV rows are infeasible: "drop-conflicting" drops the points of an irreducible
-    conflict named by the elastic relaxation and re-solves (several LPs, about 25 ms on the
-    perching QPs); "drop-relaxed" drops every point the first elastic LP relaxes (one LP, about
-    2 ms: the replanning loop's choice; it may drop more points than needed); "drop-all" (the
-    paper's policy) drops every FoV row."""
+    conflict named by the elastic relaxation and re-solves (a deletion filter: several LPs);
+    "drop-relaxed" drops every point the first elastic LP relaxes (one LP: the replanning loop's
+    choice; it may drop more points than needed); "drop-all" (the paper's policy) drops every
+    FoV row. ``benchmarks/replan.py`` times both."""
     solver: str = DEFAULT_SOLVER
     """QP backend: a name of :data:`avp_opt.solvers.BACKENDS`, "osqp", "proxsuite", "daqp",
     "piqp" or "cvxpy" (the reference); default :data:`DEFAULT_SOLVER`."""

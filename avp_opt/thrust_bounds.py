@@ -14,8 +14,9 @@ violated.
 Two stages decide it (Algorithm "GBC"):
 
 1. *Float prefilter* (:func:`avp_opt.bounds_float.thrust_float_proof`, all segments at once in
-   numpy, some 50 us for a planner trajectory): the Bernstein coefficients of ``H - tau_max^2``
-   and ``tau_min^2 - H`` on every segment in binary64 with a rigorous a-priori bound of their
+   numpy, far cheaper than the exact path; ``python -m benchmarks.sturm`` times both): the
+   Bernstein coefficients of ``H - tau_max^2`` and ``tau_min^2 - H`` on every segment in
+   binary64 with a rigorous a-priori bound of their
    rounding error (the error analysis is in :mod:`avp_opt.bounds_float`). If they are all
    negative even after adding the error bound, the exact coefficients are negative and the bound
    holds (method ``"bernstein-float"``). It can only prove, never refute.

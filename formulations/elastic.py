@@ -31,13 +31,11 @@ raw perching rows have entries from 1e-20 to 1e4), by HiGHS's dual simplex calle
 ``highspy`` (:func:`scipy.optimize.linprog` when it is missing or reports an error; vertex
 solutions: exact zeros in the slacks, small dual supports), with the fallbacks of
 :func:`~avp_opt.formulations.kkt.lp_attempts` (dual simplex with presolve, HiGHS interior point,
-Clarabel through CVXPY). On the FoV conflicts of the 3.5 m and 7.5 m walls and of the 35
-conflicting steps of a 3.5 m episode (80 variables, 158 rows) one LP costs about 1.8 ms of CPU
-time (1.3 ms of it HiGHS's 140 to 180 iterations; 3.4 ms through linprog), a call with
-``minimal=False`` about 2.4 ms (3.9 ms through linprog) and one with the deletion filter 24 to
-30 ms (44 ms through linprog, 116 to 139 ms with the CVXPY model before it; medians on a shared
-2-core machine, linprog and highspy interleaved); no CVXPY import unless a fallback reaches
-Clarabel. Only a failed solve needs this.
+Clarabel through CVXPY). A call with ``minimal=False`` solves one LP; the deletion filter
+solves one more per group it leaves out, so a call with ``minimal=True`` costs several times as
+much (``highspy`` is faster than linprog, and both than the CVXPY model used before;
+``python -m benchmarks.replan`` times the LP inside the replanning step). No CVXPY import unless
+a fallback reaches Clarabel. Only a failed solve needs this.
 """
 
 from __future__ import annotations

@@ -282,7 +282,7 @@ def solve_lp(problem: Any, solver: str | None = None, **options: Any) -> str:
     A :class:`LinearProgram` gets its answer stored on it. With ``solver="HIGHS"`` (the default,
     :func:`lp_solver`) it goes to HiGHS (:func:`_solve_highs`): ``method`` (``"highs-ds"``, the
     default dual simplex, or ``"highs-ipm"``, ``"highs"``) and ``presolve`` (default False:
-    HiGHS's presolve costs more than it saves on these small LPs, about 1 ms of the 2) are read
+    HiGHS's presolve costs more than it saves on these small LPs) are read
     from ``options``, the rest are HiGHS options (``dual_feasibility_tolerance``, ...; linprog's
     own names such as ``maxiter`` send the LP through linprog). Any other name is a CVXPY
     solver (``"CLARABEL"``): the LP is modelled in CVXPY and ``options`` go to that solver; a
@@ -325,8 +325,8 @@ def _solve_highs(
 def _solve_linprog(
     lp: LinearProgram, method: str = "highs-ds", presolve: bool = False, **options: Any
 ) -> None:
-    """``lp`` solved by :func:`scipy.optimize.linprog` (about 1 ms of per-call overhead on the
-    perching LPs: input checks, option validation, the copy into scipy's HiGHS)."""
+    """``lp`` solved by :func:`scipy.optimize.linprog` (slower than ``highspy`` on the perching
+    LPs by its per-call overhead: input checks, option validation, the copy into scipy's HiGHS)."""
     from scipy.optimize import linprog
 
     lb, ub = lp.bounds()
@@ -360,7 +360,7 @@ _HIGHS_METHOD = {"highs-ds": "simplex", "highs-ipm": "ipm", "highs": "choose"}
 
 _HIGHS_LOCAL = threading.local()
 """One ``highspy.Highs`` per thread, reused (its options reset and the model replaced on each
-LP; about 50 us saved per LP against a new object)."""
+LP; cheaper than a new object per LP)."""
 
 _HIGHSPY_MISSING = False
 
@@ -386,7 +386,8 @@ def _highs_instance() -> Any:
 def _lp_columns(lp: LinearProgram) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
     """The rows ``[A_ub; A_eq]`` (linprog's order) as CSC arrays for HiGHS: ``(rows, start,
     index, value)``, explicit zeros dropped and row indices ascending in each column, exactly as
-    linprog's ``csc_array`` gives them (a dense matrix directly: 3 times faster)."""
+    linprog's ``csc_array`` gives them (a dense matrix directly, faster than through
+    ``csc_array``)."""
     n = lp.size
     blocks = [M for M in (lp.A_ub, lp.A_eq) if M is not None]
     if not blocks:
@@ -412,14 +413,14 @@ def _solve_highspy(lp: LinearProgram, method: str, presolve: bool, options: dict
     """``lp`` solved through ``highspy``, the same options and the same reading of the answer as
     :func:`scipy.optimize.linprog` (``res.eqlin.marginals`` / ``res.ineqlin.marginals`` are
     HiGHS's ``row_dual``, ``res.fun`` its objective value). The model goes in through
-    ``Highs.passModel``'s array form (the CSC arrays, bounds and costs as numpy buffers: about
-    30 us, against 0.2 ms to fill a ``highspy.HighsLp`` element by element). False, with
+    ``Highs.passModel``'s array form (the CSC arrays, bounds and costs as numpy buffers: much
+    faster than filling a ``highspy.HighsLp`` element by element). False, with
     ``lp`` untouched, when there is no ``highspy``, the method is not one of HiGHS's, an option
     is not a HiGHS option or value, or HiGHS returns an error: then linprog answers. Except
     for "Solve error", the simplex or interior point giving up: that is the answer
     (``"solver_error"``, for :func:`lp_attempts` to try the next setting), since linprog would
     run the same algorithm from the same start (the one LP of the perching filters where the
-    unpresolved dual simplex does so fails there too, after 3.4 ms)."""
+    unpresolved dual simplex does so fails there too)."""
     h = _highs_instance() if method in _HIGHS_METHOD else None
     if h is None:
         return False
@@ -506,7 +507,7 @@ _HIGHSPY_STATUS = {
 
 
 def _solve_cvxpy(lp: LinearProgram, solver: str, **options: Any) -> None:
-    """``lp`` modelled in CVXPY (the fallback: about 10 ms of modelling per LP)."""
+    """``lp`` modelled in CVXPY (the last fallback: the modelling costs more than the LP)."""
     import cvxpy as cp
 
     x = cp.Variable(lp.size)
@@ -573,7 +574,7 @@ def equilibrate(A: sp.spmatrix) -> tuple[sp.csr_matrix, np.ndarray, np.ndarray]:
     """Rows of ``A`` to unit 2-norm, then columns: ``D_r^{-1} A D_c^{-1}`` with the row norms
     ``D_r`` and the column norms ``D_c`` of the row-scaled matrix (zero norms taken as 1).
     Returns the scaled matrix, the row norms and the column norms. (Computed on the CSR arrays
-    directly: about 50 us on the perching rows, against 0.7 ms through sparse products.)"""
+    directly, which is faster than through sparse products.)"""
     A = sp.csr_matrix(A, dtype=float, copy=True)
     A.sum_duplicates()
     m, n = A.shape
@@ -630,7 +631,7 @@ def lp_attempts(first: str | None = None) -> list[tuple[str, dict[str, Any]]]:
 
     Why presolve comes second: on one LP of the deletion filter of the 3.5 m wall's FoV conflict
     (80 rows, 198 columns, 49 of them free) the unpresolved dual simplex stops with "Solve
-    error" at its first iteration; presolved, it solves in 78 iterations."""
+    error" at its first iteration; presolved, it solves."""
     out: list[tuple[str, dict[str, Any]]] = []
     if (first or lp_solver()) == "HIGHS":
         out += [
@@ -663,10 +664,9 @@ def infeasibility_certificate(qp: QPData, tol: float = 1e-7) -> np.ndarray | Non
     ``max |y_i| = 1``; it is returned only if :func:`check_farkas` accepts it.
 
     Solved by HiGHS's dual simplex through ``highspy`` (80 rows and about 220 columns on the
-    FoV perching QPs: about 1.8 ms of CPU time on a shared 2-core machine, 1.3 ms of it HiGHS's
-    iterations; 3.4 ms through :func:`scipy.optimize.linprog`, which stays the fallback; 15 to
-    17 ms with the CVXPY model before it), then the fallbacks of :func:`lp_attempts` if that
-    gives no answer.
+    FoV perching QPs; faster than :func:`scipy.optimize.linprog`, which stays the fallback, and
+    than the CVXPY model before it), then the fallbacks of :func:`lp_attempts` if that gives no
+    answer.
 
     Raises
     ------

@@ -7,11 +7,10 @@ optimal is exact up to round-off and the tolerances ``primal_tol`` (how far a ro
 violated) and ``dual_tol`` (how negative a multiplier may be). Equality rows (``l == u``) are
 passed with DAQP's equality sense flag (5), but through :func:`avp_opt.solvers.solve_qp` it gets
 the equality-eliminated, whitened problem of :mod:`avp_opt.formulations.reduce` (identity
-Hessian, no equalities), as OSQP and ProxSuite do. On the full problem DAQP is as fast at degree
-9 (0.25 ms on the FoV QP of the 3.5 m wall) but stalls at its 1000-iteration limit from degree
-11 (measured on the 3.5 m wall: 16-19 ms, then the fallback backend), while on the reduced one it
-solves degrees 9 to 12 in 24 to 33 iterations, 0.5-0.8 ms with the reduction's equality part
-cached for the step, within 2e-6 of ProxSuite.
+Hessian, no equalities), as OSQP and ProxSuite do. On the full problem DAQP stalls at its
+iteration limit from degree 11 on the 3.5 m wall (then the fallback backend answers), while it
+solves the reduced one at every degree the tests use, within 2e-6 of ProxSuite
+(``tests/test_solvers_daqp_piqp.py``; timings in ``benchmarks/replan.py``).
 
 Options: ``eps_abs`` is DAQP's ``primal_tol`` and ``max_iter`` its ``iter_limit``; ``eps_rel``,
 ``polish``, ``check_duality_gap`` and ``max_inner_iter`` have no DAQP counterpart and are ignored,

@@ -5,8 +5,8 @@ point method on the proximal-method-of-multipliers regularisation of the problem
 handles a singular ``P``). Equality rows (``l == u``) go to its
 equality block, the others to ``G`` with their (possibly infinite) bounds. Through
 :func:`avp_opt.solvers.solve_qp` it gets the equality-eliminated, whitened problem: on the full
-perching QP (entries from 1e-17 to 5e3, singular ``P``) it needs about 110 iterations, on the
-reduced one about 10.
+perching QP (entries from 1e-17 to 5e3, singular ``P``) it needs an order of magnitude more
+iterations than on the reduced one.
 
 Options (``None`` keeps PIQP's default; ``eps_primal_inf``, below, is the exception):
 ``eps_abs``/``eps_rel`` are PIQP's ``eps_abs``/``eps_rel`` and, since PIQP also stops on the
@@ -33,8 +33,8 @@ dropped, so :attr:`~avp_opt.solvers.base.Solution.certificate` is either verifie
 PIQP's infeasibility tolerance ``eps_primal_inf`` is always set to 1e-6 (:data:`EPS_PRIMAL_INF`),
 the one departure from its defaults: at its default 1e-4 it stops as soon as ``|A'y|`` is below
 1e-4 of the terms, and the candidate then fails the 1e-6 check (on the hand-made problem of the
-tests); at 1e-6 it runs 5 to 14 iterations instead of 2 to 3 and every candidate of the tests
-passes. A tighter test can only delay a claim of infeasibility, never make one.
+tests); at 1e-6 it runs a few more iterations and every candidate of the tests passes. A
+tighter test can only delay a claim of infeasibility, never make one.
 """
 
 from __future__ import annotations

@@ -213,8 +213,8 @@ def run_episode(
     -----
     The episode runs with BLAS limited to one thread (``threadpoolctl``): the loop's matrices are
     small, and a multi-threaded BLAS spends more on waking its threads than on the arithmetic
-    (measured on the 3.5 m demo episode: median replanning step 21 ms with OpenBLAS's default
-    threads, 10.6 ms with one). The limit is lifted when the episode ends.
+    (on the 3.5 m demo episode the replanning step is about twice as fast with one thread as
+    with OpenBLAS's default threads). The limit is lifted when the episode ends.
     """
     with threadpool_limits(limits=1, user_api="blas"):
         return _run_episode(scenario, settings, seed, gains, progress, detector, on_replan)

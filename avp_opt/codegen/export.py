@@ -14,10 +14,10 @@ The directory holds:
 * ``example.c`` and ``example_input.txt``: a program that reads a request and prints the plan;
 * ``Makefile`` and ``CMakeLists.txt`` (static and shared library, example); ``README.md``.
 
-Only libc and libm are needed at run time. CasADi's own QP solvers were measured and rejected
-for the solve: ``qrqp`` cycles until its 1000-iteration limit on a 3.5 m FoV QP (60-degree pad)
-and on the equality-reduced FoV-free QP, and ``ipqp`` stops on a singular KKT matrix; the dense
-dual active-set method solves them in a few dozen active-set changes (38 on that FoV QP).
+Only libc and libm are needed at run time. CasADi's own QP solvers were tried and rejected for
+the solve: ``qrqp`` cycles until its 1000-iteration limit on a 3.5 m FoV QP (60-degree pad) and
+on the equality-reduced FoV-free QP, and ``ipqp`` stops on a singular KKT matrix; the dense dual
+active-set method solves them in a few dozen active-set changes.
 """
 
 from __future__ import annotations

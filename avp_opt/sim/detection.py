@@ -33,22 +33,23 @@ axes in the world are therefore ``R_world_cam pose_R = [l | u | -n]``: the outwa
 
 Detector settings. ``quad_decimate = 1`` (full-resolution quads: decimating by 2 loses the 30 deg
 pad beyond about 5 m with the default camera -- detection rate 0.7 at 5 m, about 0.5 at 6.5 to
-7.5 m -- to save about 1 ms), ``quad_sigma = 0`` (a segmentation blur of 0.8 px doubles the range
-bias at 7.5 m), ``refine_edges = 1`` (without it the range error at 5 m triples),
+7.5 m -- for a small saving of time), ``quad_sigma = 0`` (a segmentation blur of 0.8 px doubles
+the range bias at 7.5 m), ``refine_edges = 1`` (without it the range error at 5 m triples),
 ``decode_sharpening = 0.25``, ``nthreads = 1`` (deterministic; parallelise across runs instead).
 Two work-arounds of pupil-apriltags 1.0.4: its constructor truncates ``decode_sharpening`` to an
 integer (0.25 becomes 0), so we write the field after construction; and it does not expose
 ``min_white_black_diff``, the contrast below which a tile is not segmented. With the default of
 5 grey levels, sensor noise on the uniform background makes every tile a candidate and the
-detection takes about 40 ms per 640x480 frame; we set it to ``10 noise_std`` (at least 5, at most
-60; 20 for the default noise), which gives the same detections in about 2 ms. The field is
+detection is many times slower; we set it to ``10 noise_std`` (at least 5, at most 60; 20 for
+the default noise), which gives the same detections at a fraction of the cost
+(``python -m benchmarks.detection`` times a frame). The field is
 reached through the library's C struct; its layout is verified against the library's defaults
 first, and the setting is skipped with a warning if it does not match. In nearly fronto-parallel
 views the C library may print "Error, more than one new minima found." on stderr (its pose
 ambiguity solver); it is harmless.
 
-Measured with the default camera and tag (``python -m benchmarks.detection``): a frame takes
-about 4.5 ms to render and 7 ms to render and detect; the rendered tag is found in at least half
+Measured with the default camera and tag (``python -m benchmarks.detection``, which also times
+rendering and detection per frame): the rendered tag is found in at least half
 of the frames up to about 14.5 m facing a wall, 14.5 m at 60 deg and 8.5 m at 30 deg (calibration
 geometry, noise 2 grey levels). The detector's range estimate is biased short, by about 0.7 %
 at 7.5 m facing a wall (its corners fall slightly outside the true ones), and a
@@ -181,7 +182,7 @@ class ErrorModel:
         return self.angle0 + self.angle2 * np.square(d)
 
 
-# Obtained with (about 15 s on one core; pose jitter and noise seeded, detector single-threaded):
+# Obtained with (pose jitter and noise seeded, detector single-threaded):
 #     calibrate_error_model(Scenario(), distances=(1.0, 1.5, 2.5, 3.5, 5.0, 6.5, 7.5),
 #                           inclinations_deg=(90.0, 60.0, 30.0), trials=100, seed=0)
 # i.e. the default camera (640x480, 70 deg) and 0.3 m tag, noise 2 grey levels, no blur, and
