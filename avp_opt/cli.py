@@ -15,8 +15,9 @@ from pathlib import Path
 
 from . import __version__
 from .errors import EXIT_CODES, AvpError, ScenarioError
+from .formulations.fov import PROGRESS_SHARE
 from .scenario import Perch, PlannerSettings, Scenario, load_scenario, scenario_from_flags
-from .solvers import BACKENDS
+from .solvers import BACKENDS, DEFAULT_FALLBACK, DEFAULT_SOLVER
 
 __all__ = ["main", "build_parser"]
 
@@ -244,7 +245,8 @@ def _add_scenario_flags(p: argparse.ArgumentParser, backend_flag: bool = True) -
     if backend_flag:
         p.add_argument(
             "--solver",
-            help="QP backend (default osqp): "
+            help=f"QP backend (default {DEFAULT_SOLVER}; planner.fallback, default "
+            f"{', '.join(DEFAULT_FALLBACK)}, takes over when its answer cannot be used): "
             + "; ".join(f"{b.name}: {b.description}" for b in BACKENDS.values()),
         )
     p.add_argument(
@@ -261,13 +263,15 @@ def _add_scenario_flags(p: argparse.ArgumentParser, backend_flag: bool = True) -
         "--fov-policy",
         choices=("progressive", "strict"),
         help="strict: h_lin >= 0 at every point (the paper); progressive (default): points out "
-        "of view must improve by half of what the trust region allows",
+        f"of view must raise their linearised margin by {PROGRESS_SHARE:g} times the most the "
+        "trust region allows",
     )
     p.add_argument(
         "--fov-fallback",
         choices=("drop-conflicting", "drop-relaxed", "drop-all"),
         help="when FoV rows are infeasible: drop the points of an irreducible conflict "
-        "(default), those the first elastic LP relaxes (faster), or all (paper)",
+        "(the planner's default), those the first elastic LP relaxes (one LP; the default of "
+        "simulate's replanning loop), or all (paper)",
     )
 
 
@@ -356,6 +360,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         extra["noise"] = dataclasses.replace(VIO_NOISE, drift_rate=args.drift)
     if getattr(args, "solver", None):  # the loop's backend (AvpSettings.solver wins otherwise)
         extra["solver"] = args.solver
+    if getattr(args, "fov_fallback", None):  # likewise (AvpSettings.fov_fallback wins otherwise)
+        extra["fov_fallback"] = args.fov_fallback
     settings = AvpSettings(
         mode=args.mode,
         detection=args.detection,

@@ -164,3 +164,42 @@ def test_infeasible_qp_exits_3_naming_groups(
     )
     assert code == 3 and err.count("\n") == 1
     assert "attitude_window" in err and "start" in err
+
+
+def test_fov_policy_help_states_the_progress_share() -> None:
+    import argparse
+
+    from avp_opt.cli import build_parser
+    from avp_opt.formulations.fov import PROGRESS_SHARE
+
+    parser = build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    for name in ("plan", "simulate"):
+        helps = {o: a.help or "" for a in sub.choices[name]._actions for o in a.option_strings}
+        assert f"by {PROGRESS_SHARE:g} times the most" in helps["--fov-policy"]
+
+
+def test_simulate_passes_fov_fallback_to_the_loop(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import avp_opt.avp
+    from avp_opt.avp import AvpSettings
+
+    seen: list[AvpSettings] = []
+
+    class _Result:
+        def table(self) -> str:
+            return "episode"
+
+    def fake_run_episode(scenario: object, settings: AvpSettings, seed: int = 0) -> _Result:
+        seen.append(settings)
+        return _Result()
+
+    monkeypatch.setattr(avp_opt.avp, "run_episode", fake_run_episode)
+    for argv, expected in (
+        ([], "drop-relaxed"),  # the loop's default
+        (["--fov-fallback", "drop-all"], "drop-all"),
+    ):
+        code, out, _ = _run(["simulate", "--distance", "3.5", *argv], capsys)
+        assert code == 0 and "episode" in out
+        assert seen[-1].fov_fallback == expected
