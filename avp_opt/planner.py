@@ -36,7 +36,7 @@ from .metrics import TrajectoryMetrics, compute_metrics
 from .scenario import G, Scenario
 from .solvers import Solution, SolverOptions, SolveStatus, get_backend, solve_qp
 from .thrust_bounds import ThrustCheck, check_thrust
-from .trajectory import Trajectory
+from .trajectory import Trajectory, scenario_blocks
 
 __all__ = [
     "A_REF",
@@ -468,18 +468,8 @@ def _meta(
     ext: int,
     fov: FovReport,
 ) -> dict:
-    pad = scenario.pad
-    v = scenario.vehicle
     return {
-        "vehicle": {"mass": v.mass, "thrust_min": v.thrust_min, "thrust_max": v.thrust_max},
-        "target": {
-            "position": [float(x) for x in scenario.target.position],
-            "normal": pad.normal.tolist(),
-            "upslope": pad.upslope.tolist(),
-            "lateral": pad.lateral.tolist(),
-            "inclination_deg": scenario.target.inclination_deg,
-            "standoff": scenario.perch.standoff,
-        },
+        **scenario_blocks(scenario),
         "solver": {
             "name": sol.solver,
             "status": sol.status.value,
