@@ -164,10 +164,13 @@ planner's row re-check; the answer is refused, the fallback's infeasibility clai
 elastic LP like any other, and the FoV step reports what it decided. Any name of
 :data:`avp_opt.solvers.BACKENDS` may be chosen instead."""
 
-DEFAULT_FALLBACK: tuple[str, ...] = ("proxsuite",)
+DEFAULT_FALLBACK: tuple[str, ...] = ("proxsuite", "osqp")
 """The default of :attr:`PlannerSettings.fallback`, the backends tried after the first one when
-its answer cannot be used: ProxSuite, a proximal augmented Lagrangian, another algorithm than
-:data:`DEFAULT_SOLVER`'s active set, so that one method's failure is not repeated."""
+its answer cannot be used: ProxSuite (a proximal augmented Lagrangian), then OSQP (ADMM), other
+algorithms than :data:`DEFAULT_SOLVER`'s active set, so that one method's failure is not
+repeated. OSQP is last: it is slow on the FoV QPs, but in the robustness campaign it planned the
+requests on which DAQP's answer failed the row re-check and ProxSuite stopped at its iteration
+limit."""
 
 
 @dataclass(frozen=True)
