@@ -15,6 +15,8 @@ Rows (one per formulation and solver; every NLP starts from the QP's solution):
 * ``discrete-nlp``: flat-state setpoints at a step ``h`` (the paper's ACADOS comparison,
   :func:`~avp_opt.formulations.nlp.build_discrete_nlp`) with the QP's FoV rows;
   ``discrete-nlp-strict``: the exact cone at every node of the FoV span;
+* ``scp``: sequential convex programming (SCvx) on the exact cone made elastic, at dense points
+  (:func:`avp_opt.formulations.scp.solve_scp`), the perching rows exact;
 * ``*-free-time``: the same with a free final time (time-weighted snap, duration within
   ``[T/3, 3T]``): ``coef-nlp-strict-free-time`` asks whether more (or less) time makes the exact
   cone at every point feasible.
@@ -47,6 +49,7 @@ from .formulations.nlp import (
     make_nlp_solver,
 )
 from .formulations.qp import QPData, attitude_window
+from .formulations.scp import solve_scp
 from .fov_planning import exact_cone_margin
 from .metrics import TrajectoryMetrics, compute_metrics
 from .planner import PlanResult, plan
@@ -103,6 +106,9 @@ class CompareSettings:
     strict_solvers: tuple[str, ...] = ("sqp-osqp", "ipopt")
     discrete_strict_solvers: tuple[str, ...] = ("sqp-qrqp", "ipopt")
     free_time_solvers: tuple[str, ...] = ("ipopt",)
+    scp: bool = True
+    """Add the ``scp`` row: sequential convex programming on the exact cone made elastic
+    (:func:`avp_opt.formulations.scp.solve_scp`, SCvx) at the QP's durations."""
     time_weight: float = 100.0
     max_iter: int = 50
     """Iteration limit of the SQP solvers (the solved cases take far fewer; a diverging SQP on
@@ -424,6 +430,9 @@ def run_compare(
             _nlp_rows(report, name, problem, (solver_name,), traj, repeats, note, draw, limit)
 
     fine_tag = "none" if st.fine_step is None else f"{1e3 * st.fine_step:g}ms"
+    if st.scp:
+        say("sequential convex programming")
+        _scp_row(report, scenario, D, st.repeats)
     say("coefficient NLP")
     match = build_coefficient_nlp(scenario, D, targets)
     nlp_rows("coef-nlp", match, st.coef_solvers, "QP's FoV rows, exact cone", draw=True)
@@ -483,6 +492,48 @@ def run_compare(
         t = path.t0 + report.fov_times * path.duration / total
         report.margins[name] = exact_cone_margin(scenario, path, t)
     return report
+
+
+_SCP_STATUS = {
+    "converged": "solved",
+    "radius_min": "solved_inaccurate",
+    "max_iter": "max_iter_reached",
+}
+"""SCvx's stop -> a :class:`~avp_opt.solvers.SolveStatus` value: a stop on the predicted
+decrease is a stationary point of the exact-penalty problem; a trust region shrunk to its floor
+is not proven stationary."""
+
+
+def _scp_row(
+    report: CompareReport, scenario: Scenario, durations: np.ndarray, repeats: int
+) -> None:
+    """The ``scp`` row: SCvx from the FoV-free optimum (the elastic cone at dense points, the
+    perching rows exact); ``kkt_max`` is its last predicted decrease (scaled cost)."""
+    times, res = [], None
+    for _ in range(min(repeats, SLOW_REPEATS)):
+        res = solve_scp(scenario, durations)
+        times.append(res.wall_time_s)
+    assert res is not None
+    report.rows.append(
+        _row(
+            report,
+            "scp",
+            "scvx",
+            _SCP_STATUS.get(res.status, "error"),
+            times,
+            0.0,
+            res.iterations,
+            res.snap_cost,
+            res.trajectory,
+            res.predicted_decrease,
+            _qp_violation(res.qp.data, res.z),
+            int(res.z.size),
+            f"exact cone elastic at {res.times.size} points, weight {res.weight:g}; "
+            f"{res.accepted} accepted steps, stop: {res.status}",
+        )  # fmt: skip
+    )
+    if res.status in _SCP_STATUS and "scp" not in report.paths:
+        report.paths["scp"] = res.trajectory
 
 
 def _active_fov_rows(result: PlanResult, n_p: int) -> np.ndarray:

@@ -130,3 +130,14 @@ def test_touchdown_and_window_checks_detect_violations() -> None:
     assert not touchdown_ok(traj, faster)
     harder = sc.replace(perch=dataclasses.replace(sc.perch, alpha=6.0))
     assert window_violation(traj, harder) > 1.0
+
+
+def test_scp_row_keeps_the_tag_in_view_longer(rows: list[dict[str, str]]) -> None:
+    """The SCvx row meets every perching row, the touchdown and the exact thrust check, and sees
+    the tag longer than the linearised QP on the 3.5 m wall (measured +15 pp; asserted +7 pp)."""
+    r = _find(rows, "scp", "scvx")
+    qp = _find(rows, "qp", "daqp")
+    assert r["status"] == "solved", r
+    assert float(r["violation_max"]) <= 1e-6 and not r["violated"]
+    assert r["touchdown_ok"] == "True" and r["thrust_exact_ok"] == "True"
+    assert float(r["visibility"]) >= float(qp["visibility"]) + 0.07
