@@ -53,6 +53,7 @@ __all__ = [
     "FovLinearization",
     "fov_times",
     "linearize_fov",
+    "margin_and_gradient",
     "trust_half_widths",
 ]
 
@@ -119,6 +120,23 @@ def flat_state(traj: Trajectory, t: np.ndarray) -> np.ndarray:
     return np.column_stack([pos[:, :4], acc[:, :3]])
 
 
+def margin_and_gradient(scenario: Scenario, xi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The smooth FoV margin ``h`` (m, shape (K,)) of eq. "fov nonlinear" at the flat states
+    ``xi`` ((K, 7): x, y, z, psi, a_x, a_y, a_z) and its gradient in ``xi`` ((K, 7))."""
+    cam = scenario.camera
+    h, g = evaluate_many(
+        fov_linearization_function(),
+        xi[:, :3],
+        xi[:, 3],
+        xi[:, 4:],
+        np.asarray(scenario.target.position, float),
+        np.asarray(cam.offset, float),
+        math.radians(cam.tilt_deg),
+        math.tan(math.radians(cam.fov_deg) / 2.0),
+    )
+    return np.atleast_1d(h), np.atleast_2d(g)
+
+
 def linearize_fov(
     scenario: Scenario,
     previous: Trajectory,
@@ -131,19 +149,7 @@ def linearize_fov(
     ``"progressive"`` or ``"strict"`` (module docstring)."""
     t_abs = (previous.t0 if t_start is None else t_start) + np.asarray(times, float)
     xi0 = flat_state(previous, t_abs)
-    cam = scenario.camera
-    h0, grad = evaluate_many(
-        fov_linearization_function(),
-        xi0[:, :3],
-        xi0[:, 3],
-        xi0[:, 4:],
-        np.asarray(scenario.target.position, float),
-        np.asarray(cam.offset, float),
-        math.radians(cam.tilt_deg),
-        math.tan(math.radians(cam.fov_deg) / 2.0),
-    )
-    h0 = np.atleast_1d(h0)
-    grad = np.atleast_2d(grad)
+    h0, grad = margin_and_gradient(scenario, xi0)
     if policy == "strict":
         targets = np.zeros_like(h0)
     elif policy == "progressive":

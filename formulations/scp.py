@@ -87,11 +87,11 @@ import scipy.sparse as sp
 
 from ..errors import SolverError
 from ..fov_planning import exact_cone_margin
-from ..models import evaluate_many, fov_linearization_function
 from ..scenario import Scenario
 from ..solvers import DEFAULT_SOLVER, SolveStatus, solve_qp
 from ..spline import derivative_rows
 from ..trajectory import Trajectory
+from .fov import margin_and_gradient
 from .qp import PerchingQP, QPData, _locate_many, build_perching_qp
 
 __all__ = [
@@ -217,22 +217,6 @@ def flat_state_map(pqp: PerchingQP, times: np.ndarray) -> np.ndarray:
     return out
 
 
-def _margin_and_gradient(scenario: Scenario, xi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Smooth cone margin ``h`` (m, (K,)) and its gradient in ``xi`` ((K, 7))."""
-    cam = scenario.camera
-    h, g = evaluate_many(
-        fov_linearization_function(),
-        xi[:, :3],
-        xi[:, 3],
-        xi[:, 4:],
-        np.asarray(scenario.target.position, float),
-        np.asarray(cam.offset, float),
-        math.radians(cam.tilt_deg),
-        math.tan(math.radians(cam.fov_deg) / 2.0),
-    )
-    return np.atleast_1d(h), np.atleast_2d(g)
-
-
 def _subproblem(
     base: QPData,
     P_scaled: sp.csc_matrix,
@@ -314,7 +298,7 @@ def solve_scp(
 
     def exact(zv: np.ndarray) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
         xi = np.einsum("kin,n->ki", M, zv)
-        h, g = _margin_and_gradient(scenario, xi)
+        h, g = margin_and_gradient(scenario, xi)
         return snap(zv) + penalty(h), xi, h, g
 
     J, xi, h, g = exact(z)
