@@ -210,16 +210,13 @@ def window_violation(traj: Trajectory, scenario: Scenario, samples: int = 301) -
 
 
 def _qp_violation(data: QPData, x: np.ndarray) -> dict[str, float]:
-    """Largest violation per group (the label before ``:`` or ``[``) of the QP's rows at ``x``."""
+    """Largest violation per group (:meth:`~avp_opt.formulations.qp.QPData.groups`) of the QP's
+    rows at ``x``, in the rows' units."""
     if not np.all(np.isfinite(x)):
         return {"all": float("inf")}
     az = data.A @ x
     excess = np.maximum(data.l - az, 0.0) + np.maximum(az - data.u, 0.0)
-    out: dict[str, float] = {}
-    for label, e in zip(data.labels, excess, strict=True):
-        group = label.split(":", 1)[0]
-        out[group] = max(out.get(group, 0.0), float(e))
-    return out
+    return {name: float(excess[idx].max()) for name, idx in data.groups().items()}
 
 
 def _stats(times: list[float]) -> tuple[float, float]:
