@@ -33,7 +33,16 @@ from . import EXPERIMENT_NAMES, get_experiment
 from .base import RunConfig, markdown, write_outputs
 from .executor import make_executor
 
-__all__ = ["SEED", "ExperimentRun", "build", "git_commit", "machine_info", "main", "render"]
+__all__ = [
+    "SEED",
+    "ExperimentRun",
+    "build",
+    "cpu_model",
+    "git_commit",
+    "machine_info",
+    "main",
+    "render",
+]
 
 SEED = 0
 """The seed of every run of the document."""
@@ -93,7 +102,9 @@ def git_commit(source: Path | None = None, exclude: Path | None = None) -> str:
     return f"{head}-dirty" if status else head
 
 
-def _cpu_model() -> str:
+def cpu_model() -> str:
+    """The CPU's model name from ``/proc/cpuinfo`` (``model name``, or ``Processor`` /
+    ``Hardware`` on ARM), else ``platform.processor()``."""
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
             key, _, value = line.partition(":")
@@ -146,7 +157,7 @@ def machine_info() -> dict[str, str]:
     except (OSError, AttributeError):
         load = "load average unknown"
     return {
-        "CPU": _cpu_model(),
+        "CPU": cpu_model(),
         "cores": f"{cores}; {load}",
         "OS": platform.platform(),
         "Python": platform.python_version(),

@@ -47,6 +47,7 @@ from ..planner import PlanResult, plan
 from ..scenario import Scenario, scenario_from_flags
 from ..solvers import BACKENDS, DEFAULT_SOLVER, solve_qp
 from .base import Comparison, Experiment, ExperimentOutput, RunConfig
+from .results_doc import cpu_model
 
 __all__ = [
     "EXPERIMENT",
@@ -117,18 +118,10 @@ class TimingResult:
 
 
 def machine() -> dict[str, Any]:
-    """CPU model (``/proc/cpuinfo``, else ``platform.processor()``), processor, CPU count and
+    """CPU model (:func:`~avp_opt.experiments.results_doc.cpu_model`), processor, CPU count and
     the 1-minute load average of the machine this runs on."""
-    model = platform.processor() or "unknown"
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                model = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
     return {
-        "cpu": model,
+        "cpu": cpu_model(),
         "platform": f"{platform.system()} {platform.machine()}",
         "processor": platform.processor() or platform.machine(),
         "cpus": os.cpu_count(),
