@@ -255,6 +255,23 @@ def _add_scenario_flags(p: argparse.ArgumentParser, backend_flag: bool = True) -
         default=None,
         help="impose the linearised field-of-view constraint (default on)",
     )
+    p.add_argument(
+        "--fov-method",
+        choices=("passes", "scp"),
+        help="passes (default): the paper's linearised rows at n_p points; scp: the exact cone "
+        "as an L1 penalty at dense points, SCvx to a stationary point (tag in view far longer)",
+    )
+    p.add_argument(
+        "--fov-weight",
+        type=float,
+        help="scp: weight of the view deficit, per m s on the FoV-free-scaled snap (default 20)",
+    )
+    p.add_argument(
+        "--fov-view",
+        choices=("image", "cone"),
+        help="scp: keep the tag's bounding sphere in the image's inscribed cone (default) or "
+        "the pad centre in the paper's cone",
+    )
     p.add_argument("--fov-points", type=int, help="number n_p of FoV points (default 8)")
     p.add_argument(
         "--fov-passes", type=int, help="sequential FoV re-linearisations K (default 1, the paper)"
@@ -314,6 +331,9 @@ def _scenario_from_args(args: argparse.Namespace) -> Scenario:
             ("cost_derivative", "cost_derivative"),
             ("solver", "solver"),
             ("fov", "fov"),
+            ("fov_method", "fov_method"),
+            ("fov_weight", "fov_weight"),
+            ("fov_view", "fov_view"),
             ("fov_points", "fov_points"),
             ("fov_passes", "fov_passes"),
             ("fov_policy", "fov_policy"),

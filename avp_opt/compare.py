@@ -49,7 +49,7 @@ from .formulations.nlp import (
     make_nlp_solver,
 )
 from .formulations.qp import QPData, attitude_window
-from .formulations.scp import solve_scp
+from .formulations.scp import ScpSettings, solve_scp
 from .fov_planning import exact_cone_margin
 from .metrics import TrajectoryMetrics, compute_metrics
 from .planner import PlanResult, plan
@@ -493,6 +493,7 @@ def run_compare(
 
 _SCP_STATUS = {
     "converged": "solved",
+    "stalled": "solved_inaccurate",
     "radius_min": "solved_inaccurate",
     "max_iter": "max_iter_reached",
 }
@@ -525,8 +526,8 @@ def _scp_row(
             res.predicted_decrease,
             _qp_violation(res.qp.data, res.z),
             int(res.z.size),
-            f"exact cone elastic at {res.times.size} points, weight {res.weight:g}; "
-            f"{res.accepted} accepted steps, stop: {res.status}",
+            f"exact cone elastic at {res.times.size} points, view {ScpSettings().view}, weight "
+            f"{res.weight:g}; {res.accepted} accepted steps, stop: {res.status}",
         )  # fmt: skip
     )
     if res.status in _SCP_STATUS and "scp" not in report.paths:

@@ -68,6 +68,13 @@ class FovReport:
     """Share of a dense grid over ``[t_1, t_np]`` with the tag inside the exact cone."""
     dense_min_margin: float = float("nan")
     """Smallest exact cone margin on that grid, m."""
+    method: str = "passes"
+    """``planner.fov_method`` that made the plan: ``"passes"`` (this module) or ``"scp"``
+    (:mod:`avp_opt.fov_elastic`; then ``passes`` counts accepted SCP steps and ``times`` are
+    its penalty points, all kept)."""
+    scp: dict[str, object] = field(default_factory=dict)
+    """``"scp"``: the iteration's figures (status, subproblems, accepted steps, final trust
+    radius, criticality, weight, warm start, snap cost and its ratio to the FoV-free plan)."""
 
     @property
     def imposed(self) -> bool:
@@ -77,6 +84,8 @@ class FovReport:
     def as_dict(self) -> dict[str, object]:
         return {
             "requested": self.requested,
+            "method": self.method,
+            **({"scp": dict(self.scp)} if self.scp else {}),
             "imposed": self.imposed,
             "passes": self.passes,
             "points": len(self.times),

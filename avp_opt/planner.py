@@ -23,6 +23,7 @@ import logging
 import math
 import time
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -31,6 +32,7 @@ from .errors import AvpError, InfeasibleError, SolverError
 from .formulations.elastic import conflicting_groups
 from .formulations.kkt import KKTResiduals
 from .formulations.qp import PerchingQP, QPData
+from .fov_elastic import plan_with_scp
 from .fov_planning import FovReport, plan_with_fov
 from .metrics import TrajectoryMetrics, compute_metrics
 from .scenario import G, Scenario
@@ -260,6 +262,14 @@ def _solve_checked(
     return sol
 
 
+def _available(backend: str) -> bool:
+    try:
+        get_backend(backend)
+    except AvpError:
+        return False
+    return True
+
+
 def _touchdown_defect(pqp: PerchingQP, traj: Trajectory) -> str | None:
     """Which touchdown condition the trajectory of a checked answer misses at ``t_f`` beyond
     :data:`TOUCHDOWN_TOL` (``None``: all hold), in the trajectory as returned."""
@@ -379,6 +389,10 @@ def plan(
     chain = (name, *(b for b in pl.fallback if b != name))
     for backend in chain:  # an unknown or missing backend fails now, not when first needed
         get_backend(backend)
+    # SCP subproblems: PIQP second. Near convergence the trust box is small and many of its rows
+    # and the slack rows are active together; there DAQP's answer can miss a box row by a few
+    # 1e-6 and ProxSuite's a slack row by 1e-4, while the interior point method stays accurate.
+    sub_chain = (name, *(b for b in ("piqp", *chain[1:]) if b != name and _available(b)))
     total = initial_duration(scenario)
     durations = np.full(pl.segments, total / pl.segments)
     v = scenario.vehicle
@@ -386,15 +400,26 @@ def plan(
     dyn: tuple[DynamicCheck, ...] = ()
     for attempt in range(pl.max_extensions + 1):
         tic = time.perf_counter()
-        pqp, sol, report = plan_with_fov(
-            scenario,
-            durations,
-            lambda q: _solve_checked(q, chain, options),
-            previous,
-            t_start=t0 if previous is not None else None,
-            diagnostics=diagnostics,
-            solve_pass=lambda q: _solve_checked(q, chain, options, retry_infeasible=False),
-        )
+        if pl.fov and pl.fov_method == "scp":
+            pqp, sol, report = plan_with_scp(
+                scenario,
+                durations,
+                lambda q: _solve_checked(q, chain, options),
+                previous,
+                t0 if previous is not None else None,
+                diagnostics,
+                lambda q: _solve_checked(q, sub_chain, options),
+            )
+        else:
+            pqp, sol, report = plan_with_fov(
+                scenario,
+                durations,
+                lambda q: _solve_checked(q, chain, options),
+                previous,
+                t_start=t0 if previous is not None else None,
+                diagnostics=diagnostics,
+                solve_pass=lambda q: _solve_checked(q, chain, options, retry_infeasible=False),
+            )
         elapsed = time.perf_counter() - tic
         if not sol.status.ok:
             raise _failure(pqp, chain, sol)
@@ -482,7 +507,9 @@ def _meta(
         "planner": {
             "time_extensions": ext,
             "fov_constraint": fov.imposed,
-            "cost": sol.objective,
+            "fov_method": fov.method if fov.requested else None,
+            # the snap cost (eq. "cost integral"): an SCP answer's objective also has the penalty
+            "cost": fov.scp["snap_cost"] if fov.scp else sol.objective,
             "cost_derivative": scenario.planner.cost_derivative,
             "degree": scenario.planner.degree,
         },
@@ -525,6 +552,18 @@ def _fov_line(fov: FovReport) -> str:
         return "off (--no-fov)"
     n = len(fov.times)
     in_view = int(np.sum(fov.exact_margin >= 0.0))
+    if fov.scp:
+        s: dict[str, Any] = fov.scp
+        crit = s["criticality"]
+        return (
+            f"elastic exact cone (SCP, view '{s['view']}', weight {s['weight']:g} per m s) at "
+            f"{n} points every "
+            f"{1e3 * float(s['spacing_s']):.0f} ms: {s['status']} after {s['subproblems']} "
+            f"subproblems ({s['accepted']} steps"
+            + (f", criticality {float(crit):.1e}" if isinstance(crit, float) else "")
+            + f"); {in_view}/{n} points in view; snap cost x{float(s['snap_cost_ratio']):.2f} "
+            "the FoV-free plan's"
+        )
     if not fov.imposed:
         return f"DROPPED (incompatible with the perching constraints); {in_view}/{n} points in view"
     err = fov.as_dict()["linearisation_error_max_m"]

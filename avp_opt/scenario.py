@@ -173,6 +173,10 @@ requests on which DAQP's answer failed the row re-check and ProxSuite stopped at
 limit."""
 
 
+FOV_METHODS = ("scp", "passes")
+"""The values of ``planner.fov_method`` (:class:`PlannerSettings`)."""
+
+
 @dataclass(frozen=True)
 class PlannerSettings:
     """Spline parameterisation, cost and solver choice (eqs. "poly spline", "cost integral")."""
@@ -184,11 +188,37 @@ class PlannerSettings:
     cost_derivative: int = 4
     """Order ``j`` of the minimised derivative: 4 = snap, 3 = jerk, 2 = acceleration."""
     fov: bool = True
-    """Impose the field-of-view constraint (linearised cone, eq. "FoV linear")."""
+    """Make the plan perception-aware (the field-of-view constraint, eq. "fov nonlinear")."""
+    fov_method: str = "passes"
+    """How: ``"passes"`` (default) is the paper's: ``fov_passes`` QPs with the cone linearised
+    at ``fov_points`` points inside the small trust region of eq. "FoV region", rows dropped on
+    a conflict (:mod:`avp_opt.fov_planning`; the C export implements this one). ``"scp"`` keeps
+    the exact cone as an exact L1 penalty at dense points and iterates convex subproblems to a
+    stationary point (SCvx, :mod:`avp_opt.fov_elastic`, :mod:`avp_opt.formulations.scp`): the
+    tag is kept in view where the perch allows, and out of view as little as it allows; it
+    keeps the tag in view far longer, for more snap and 0.5 to 5 s per one-shot plan."""
+    fov_weight: float = 20.0
+    """``"scp"``: weight ``w`` of the view deficit ``int max(0, -h) dt`` (m s) against the
+    snap cost scaled by the FoV-free optimum, (m s)^-1. The default 20 = 1 / (0.05 m x 1 s):
+    one second with the pad 5 cm outside the cone costs as much as the whole FoV-free plan
+    (:data:`avp_opt.formulations.scp.DEFAULT_WEIGHT`). Larger keeps the tag in view longer for
+    more snap."""
+    fov_view: str = "image"
+    """``"scp"``: what the penalty keeps in view (:func:`avp_opt.formulations.fov.view_cone`):
+    ``"image"`` (default) the tag's bounding sphere inside the cone inscribed in the camera
+    image, which the detector needs; ``"cone"`` the pad centre inside the paper's circular cone
+    of the full horizontal field of view (eq. "fov nonlinear"), which reaches beyond a
+    landscape image at its top and bottom."""
+    fov_spacing: float = 0.015
+    """``"scp"``: largest spacing of the penalty points, s (the share of them in view then
+    agrees with a 10 ms check of the exact cone to well under 1 pp)."""
+    fov_iterations: int = 60
+    """``"scp"``: most convex subproblems per time allocation (the replanning loop caps it:
+    :attr:`avp_opt.avp.AvpSettings.fov_iterations`)."""
     fov_points: int = 8
-    """Number ``n_p`` of points that carry the FoV constraint."""
+    """``"passes"``: number ``n_p`` of points that carry the linearised FoV rows."""
     fov_passes: int = 1
-    """Sequential re-linearisations ``K`` of the FoV constraint (the paper: 1)."""
+    """``"passes"``: sequential re-linearisations ``K`` of the FoV rows (the paper: 1)."""
     fov_policy: str = "progressive"
     """"progressive" or "strict" (the paper's); see :mod:`avp_opt.formulations.fov`."""
     fov_fallback: str = "drop-conflicting"
@@ -404,6 +434,22 @@ class Scenario:
         _int_in("planner.fov_points", pl.fov_points, 0, 64)
         _int_in("planner.max_extensions", pl.max_extensions, 0, 100)
         _int_in("planner.fov_passes", pl.fov_passes, 1, 100)
+        _int_in("planner.fov_iterations", pl.fov_iterations, 1, 1000)
+        if pl.fov_method not in FOV_METHODS:
+            raise ScenarioError(
+                f"planner.fov_method must be one of {', '.join(map(repr, FOV_METHODS))}, "
+                f"got {pl.fov_method!r}"
+            )
+        if pl.fov_view not in ("image", "cone"):
+            raise ScenarioError(f"planner.fov_view must be 'image' or 'cone', got {pl.fov_view!r}")
+        _check_finite("planner.fov_weight", pl.fov_weight)
+        _positive("planner.fov_weight", pl.fov_weight, "(m s)^-1", "the default is 20")
+        _check_finite("planner.fov_spacing", pl.fov_spacing)
+        if not 1e-3 <= pl.fov_spacing <= 0.2:
+            raise ScenarioError(
+                f"planner.fov_spacing = {pl.fov_spacing:g} s must lie in [0.001, 0.2] s "
+                "(the default is 0.015)"
+            )
         if pl.fov_policy not in ("progressive", "strict"):
             raise ScenarioError(
                 f"planner.fov_policy must be 'progressive' or 'strict', got {pl.fov_policy!r}"

@@ -41,7 +41,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..models import evaluate_many, fov_linearization_function
+from ..models import evaluate_many, fov_hessian_function, fov_linearization_function
 from ..scenario import Scenario
 from ..trajectory import Trajectory
 
@@ -54,6 +54,9 @@ __all__ = [
     "fov_times",
     "linearize_fov",
     "margin_and_gradient",
+    "margin_curvature",
+    "view_cone",
+    "VIEWS",
     "trust_half_widths",
 ]
 
@@ -120,10 +123,48 @@ def flat_state(traj: Trajectory, t: np.ndarray) -> np.ndarray:
     return np.column_stack([pos[:, :4], acc[:, :3]])
 
 
-def margin_and_gradient(scenario: Scenario, xi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The smooth FoV margin ``h`` (m, shape (K,)) of eq. "fov nonlinear" at the flat states
-    ``xi`` ((K, 7): x, y, z, psi, a_x, a_y, a_z) and its gradient in ``xi`` ((K, 7))."""
+VIEWS = ("image", "cone")
+"""What a planned view keeps the tag inside (:func:`view_cone`)."""
+
+
+def view_cone(scenario: Scenario, view: str = "cone") -> tuple[float, float]:
+    """The cone ratio ``r/h`` and the margin ``c`` (m) that a view asks of the smooth margin,
+    ``h >= c``.
+
+    ``"cone"``: the paper's cone of eq. "fov nonlinear", ``r/h = tan(fov/2)``, ``c = 0``: the
+    pad *centre* inside a circular cone of the full field of view.
+
+    ``"image"``: what the camera can detect. ``camera.fov_deg`` is the horizontal field of view
+    (:class:`avp_opt.sim.camera.Camera`), so a circular cone of that angle leaves the image at
+    the top and bottom of a landscape frame (640 x 480 at 70 deg: a vertical half-angle of 27.7
+    deg against the cone's 35); and the detector needs the tag's four corners in the image, not
+    its centre. The view is the cone inscribed in the image, ``r/h = tan(fov/2) min(W, H) / W``,
+    holding the tag's bounding sphere (radius ``rho`` = half the tag's diagonal,
+    ``target.size / sqrt 2``): the distance from the centre to the cone's surface,
+    ``h / sqrt(1 + (r/h)^2)``, at least ``rho``, i.e. ``c = rho sqrt(1 + (r/h)^2)``. Inside it
+    the tag is in the image whatever its orientation (a sufficient condition: conservative by
+    the image's corners and the sphere's slack around a flat tag).
+    """
     cam = scenario.camera
+    ratio = math.tan(math.radians(cam.fov_deg) / 2.0)
+    if view == "cone":
+        return ratio, 0.0
+    if view != "image":
+        raise ValueError(f"view must be one of {VIEWS}, got {view!r}")
+    w, h = cam.resolution
+    ratio *= min(w, h) / w
+    rho = scenario.target.size / math.sqrt(2.0)
+    return ratio, rho * math.sqrt(1.0 + ratio**2)
+
+
+def margin_and_gradient(
+    scenario: Scenario, xi: np.ndarray, view: str = "cone"
+) -> tuple[np.ndarray, np.ndarray]:
+    """The smooth FoV margin ``h - c`` (m, shape (K,)) of eq. "fov nonlinear" for a ``view``
+    (:func:`view_cone`; ``"cone"``: the paper's, ``c = 0``) at the flat states ``xi`` ((K, 7):
+    x, y, z, psi, a_x, a_y, a_z) and its gradient in ``xi`` ((K, 7))."""
+    cam = scenario.camera
+    ratio, c = view_cone(scenario, view)
     h, g = evaluate_many(
         fov_linearization_function(),
         xi[:, :3],
@@ -132,9 +173,28 @@ def margin_and_gradient(scenario: Scenario, xi: np.ndarray) -> tuple[np.ndarray,
         np.asarray(scenario.target.position, float),
         np.asarray(cam.offset, float),
         math.radians(cam.tilt_deg),
-        math.tan(math.radians(cam.fov_deg) / 2.0),
+        ratio,
     )
-    return np.atleast_1d(h), np.atleast_2d(g)
+    return np.atleast_1d(h) - c, np.atleast_2d(g)
+
+
+def margin_curvature(scenario: Scenario, xi: np.ndarray, view: str = "cone") -> np.ndarray:
+    """The Hessian of the smooth margin in ``xi`` at the flat states ``xi`` ((K, 7) -> (K, 7,
+    7), per m, rad and m/s^2 as ``xi``); ``c`` of the view is a constant and drops out."""
+    cam = scenario.camera
+    ratio, _ = view_cone(scenario, view)
+    _, _, H = evaluate_many(
+        fov_hessian_function(),
+        xi[:, :3],
+        xi[:, 3],
+        xi[:, 4:],
+        np.asarray(scenario.target.position, float),
+        np.asarray(cam.offset, float),
+        math.radians(cam.tilt_deg),
+        ratio,
+    )
+    H = np.asarray(H, float).reshape(-1, 7, 7)
+    return 0.5 * (H + np.transpose(H, (0, 2, 1)))
 
 
 def linearize_fov(

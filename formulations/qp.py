@@ -124,8 +124,10 @@ class PerchingQP:
     degree: int
 
     def normalised_coeffs(self, z: np.ndarray) -> np.ndarray:
-        """``z`` as an array (segments, 4, N+1) of normalised-time coefficients."""
-        return np.asarray(z, float).reshape(len(self.durations), 4, self.degree + 1)
+        """``z`` as an array (segments, 4, N+1) of normalised-time coefficients; variables after
+        the coefficients (the slacks of an elastic formulation, :mod:`.scp`) are ignored."""
+        size = len(self.durations) * 4 * (self.degree + 1)
+        return np.asarray(z, float)[:size].reshape(len(self.durations), 4, self.degree + 1)
 
     def trajectory(self, z: np.ndarray, meta: dict | None = None) -> Trajectory:
         """The trajectory of a solution ``z``, in the monomial-in-seconds exchange basis."""

@@ -71,15 +71,44 @@ is the stronger the larger the final radius (:attr:`ScpResult.radius`), which is
 reported. The iteration also stops at ``max_iter`` subproblems, or when the radius falls below
 ``r_min``.
 
+Second-order model (:attr:`ScpSettings.second_order`, on by default). The linear model of a
+strongly curved cone overpredicts (measured: on the 60-degree pad the trust radius shrank to
+0.02 of its base before the first-order iteration stopped), so the subproblem also carries the
+curvature the penalty sees, ``1/2 sum_k lam_k dxi_k' [-hess h_k]_+ dxi_k`` with ``lam_k`` in
+``[0, w dt_k]`` the multiplier of point ``k``'s cone row in the last accepted subproblem (``w
+dt_k`` where the iterate is out of view) and ``[.]_+`` the positive semidefinite part, point by
+point: the model of Fletcher's Sl1QP (R. Fletcher, "Practical Methods of Optimization", 2nd ed.,
+section 14.4), kept convex. ``L`` includes the term, so the ratio test is unchanged.
+
+Stationarity. A stop on a small predicted decrease says little when the radius is small (the
+model's decrease shrinks with the radius), so a converged run is confirmed by the criticality
+measure :attr:`ScpResult.criticality`: the decrease of the *first-order* model ``L`` within the
+trust box of radius 1 (the paper's radii). It is zero exactly at a stationary point of the
+exact-penalty problem whatever the radius (``L`` is convex, and ``z_i`` minimises it iff ``z_i``
+is stationary); above ``tol`` the status is ``"stalled"`` instead of ``"converged"``.
+
+View. ``h_k`` is the margin of :func:`~avp_opt.formulations.fov.view_cone` for
+:attr:`ScpSettings.view`: by default ``"image"``, the tag's bounding sphere inside the cone
+inscribed in the camera image (what the detector needs); ``"cone"`` is the paper's cone of
+eq. "fov nonlinear" for the pad centre. The reported margins and shares are always those of the
+paper's exact cone.
+
+Warm start. With ``previous`` (replanning), the iteration starts from the request's plan nearest
+to the previous plan at the penalty points (a QP under the same linear rows), when that has the
+lower ``J``: each replan continues the iteration of the plan being flown.
+
 The penalty carries the same ``(mu / 2) max(0, -h_k)^2`` term as the subproblem, in ``J`` and in
-``L`` alike, so that the ratio test compares like with like (with ``mu`` = 1e-6 it changes ``J``
-by less than 1e-5 of the FoV-free cost at margins of 1 m).
+``L`` alike, so that the ratio test compares like with like (it changes ``J``
+by 5e-3 of the FoV-free cost per metre-squared of deficit: ``mu`` = 1e-2 rather than smaller,
+because the equality elimination whitens the slack columns by ``1 / sqrt(mu)``; with ``mu`` =
+1e-6 DAQP's answers to the replanning subproblems missed slack and cone rows by up to 6e-4).
 """
 
 from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -88,10 +117,10 @@ import scipy.sparse as sp
 from ..errors import SolverError
 from ..fov_planning import exact_cone_margin
 from ..scenario import Scenario
-from ..solvers import DEFAULT_SOLVER, SolveStatus, solve_qp
+from ..solvers import DEFAULT_SOLVER, Solution, SolveStatus, solve_qp
 from ..spline import derivative_rows
 from ..trajectory import Trajectory
-from .fov import margin_and_gradient
+from .fov import margin_and_gradient, margin_curvature
 from .qp import PerchingQP, QPData, _locate_many, build_perching_qp
 
 __all__ = [
@@ -113,9 +142,9 @@ DEFAULT_WEIGHT = 1.0 / (0.05 * 1.0)
 """``w`` of the exact penalty, (m s)^-1 on the scaled cost (module docstring: 1 s with the pad
 5 cm outside the cone costs the FoV-free snap cost)."""
 
-SLACK_REGULARISATION = 1e-6
+SLACK_REGULARISATION = 1e-2
 """``mu`` of the subproblem, m^-2 on the scaled cost (per slack, squared): positive definiteness
-on the slack columns (module docstring)."""
+on the slack columns, and their conditioning after the whitening (module docstring)."""
 
 TRUST_BASE = np.array([0.05, 0.05, 0.05, 0.1, 0.2, 0.2, 0.2])
 """Unit trust box on ``xi = (x, y, z, psi, a_x, a_y, a_z)``: m, rad, m/s^2 (eq. "FoV region")."""
@@ -129,7 +158,9 @@ class ScpSettings:
     spacing: float = DEFAULT_SPACING
     radius0: float = 4.0
     """Initial trust radius, in units of :data:`TRUST_BASE` (0.2 m, 0.4 rad, 0.8 m/s^2)."""
-    radius_min: float = 1e-3
+    radius_min: float = 1e-2
+    """Smallest trust radius (0.5 mm, 1 mrad, 2 mm/s^2): below it a rejected step comes from
+    the subproblem's round-off, not from the linearisation."""
     radius_max: float = 100.0
     rho0: float = 0.0
     rho1: float = 0.25
@@ -145,6 +176,15 @@ class ScpSettings:
     """Backends tried in turn when a subproblem is not solved (DAQP's active set can reach its
     iteration limit when many trust-box and slack rows are active at once; PIQP, an interior
     point method, does not depend on the number of active rows)."""
+    view: str = "image"
+    """The cone the penalty keeps the tag in (:func:`~avp_opt.formulations.fov.view_cone`):
+    ``"image"`` (the tag's bounding sphere inside the cone inscribed in the image) or
+    ``"cone"`` (the pad centre inside the paper's cone of eq. "fov nonlinear")."""
+    second_order: bool = True
+    """Add the cone's curvature to the model (module docstring, "Second-order model")."""
+    criticality: bool = True
+    """After convergence with a radius below 1, solve one more subproblem at radius 1 (the
+    paper's trust region) to report :attr:`ScpResult.criticality`."""
 
 
 @dataclass(frozen=True)
@@ -152,9 +192,12 @@ class ScpResult:
     """Outcome of :func:`solve_scp`.
 
     ``z`` the coefficients, ``trajectory`` its trajectory; ``status`` is ``"converged"``
-    (predicted decrease below ``tol``), ``"max_iter"``, ``"radius_min"`` (trust region
-    collapsed) or ``"solver_failed"`` (a subproblem not solved; the last accepted iterate is
-    returned). ``J_history`` holds ``J`` at the start point and after each accepted step;
+    (predicted decrease below ``tol``, and :attr:`criticality` too when computed),
+    ``"stalled"`` (the predicted decrease fell below ``tol``, but the first-order model at
+    radius 1 still promises more than ``tol``: not shown stationary),
+    ``"max_iter"``, ``"radius_min"`` (trust region collapsed) or ``"solver_failed"`` (a
+    subproblem not solved; the last accepted iterate is returned). ``J_history`` holds ``J``
+    at the start point and after each accepted step;
     ``times`` are the penalty points (s from the start), ``margin`` the exact cone margin
     ``min(front, cone)`` of eq. "fov nonlinear" there (m, negative = out of view) and
     ``share_in_view`` the share of the points with ``margin >= 0``.
@@ -182,6 +225,19 @@ class ScpResult:
     radius_history: np.ndarray = field(default_factory=lambda: np.zeros(0))
     solvers: tuple[str, ...] = ()
     """The backend that solved each subproblem."""
+    final_qp: QPData | None = None
+    """The subproblem whose answer is :attr:`z` (its first ``n`` variables), or the FoV-free QP
+    when no step was accepted."""
+    final_solution: Solution | None = None
+    """That QP's solution (``x = (z, s)``), whose KKT residuals certify the last step."""
+    criticality: float = float("nan")
+    """Model decrease ``J(z) - min L`` over the trust box of radius ``max(radius, 1)`` around
+    the final iterate (dimensionless, a share of the FoV-free cost): 0 exactly at a stationary
+    point of the exact-penalty problem (``L`` is its convex first-order model), whatever the
+    radius; NaN when not computed (:attr:`ScpSettings.criticality`)."""
+    warm_start: str = "fov-free"
+    """Where the iteration started: ``"fov-free"`` (the FoV-free optimum) or ``"previous"``
+    (the previous plan projected onto this request's rows, when its ``J`` was lower)."""
 
     @property
     def converged(self) -> bool:
@@ -226,8 +282,11 @@ def _subproblem(
     grad: np.ndarray,
     weight_dt: float,
     half: np.ndarray,
+    curvature: np.ndarray | None = None,
+    z0: np.ndarray | None = None,
 ) -> QPData:
-    """The convex subproblem of the module docstring on ``(z, s)``."""
+    """The convex subproblem of the module docstring on ``(z, s)``; ``curvature`` (n, n), PSD,
+    adds ``1/2 (z - z0)' curvature (z - z0)`` (the second-order term)."""
     K = M.shape[0]
     n = base.n
     cone = np.einsum("ki,kin->kn", grad, M)  # (K, n)
@@ -255,18 +314,68 @@ def _subproblem(
         + tuple(f"scp_cone[{k}]:linear" for k in range(K))
         + tuple(f"scp_trust[{k}]:{x}" for k in range(K) for x in names)
     )
-    P = sp.block_diag([P_scaled, SLACK_REGULARISATION * I_K], format="csc")
-    q = np.concatenate([np.zeros(n), np.full(K, weight_dt)])
+    q_z = np.zeros(n)
+    P_z = P_scaled
+    if curvature is not None and z0 is not None:
+        P_z = sp.csc_matrix(P_scaled + sp.csc_matrix(curvature))
+        q_z = -(curvature @ z0)
+    P = sp.block_diag([P_z, SLACK_REGULARISATION * I_K], format="csc")
+    q = np.concatenate([q_z, np.full(K, weight_dt)])
     return QPData(P=P, q=q, A=A, l=lo, u=hi, labels=labels)
+
+
+QPSolve = Callable[[QPData], Solution]
+"""Solves a QP and returns its :class:`~avp_opt.solvers.Solution` whatever the status."""
+
+
+def _chain(st: ScpSettings) -> QPSolve:
+    """``st.solver`` then ``st.fallback``, the first answer with status solved."""
+
+    def run(qp: QPData) -> Solution:
+        sol = solve_qp(qp, st.solver)
+        for backend in st.fallback:
+            if sol.status is SolveStatus.SOLVED:
+                break
+            sol = solve_qp(qp, backend)
+        return sol
+
+    return run
+
+
+def _projection(base: QPData, P_scaled: sp.csc_matrix, M: np.ndarray, target: np.ndarray) -> QPData:
+    """The QP ``min (1/K) sum_k |(xi_k(z) - target_k) / TRUST_BASE|^2 + 1e-6 snap(z)/S`` under the
+    linear perching rows: the request's plan nearest (in trust-box units, at the penalty points)
+    to the flat states ``target`` (K, 7) of a previous plan."""
+    K, _, n = M.shape
+    W = (1.0 / TRUST_BASE) ** 2
+    Ms = M * np.sqrt(W)[None, :, None] / math.sqrt(K)
+    flat = Ms.reshape(K * 7, n)
+    goal = (target * np.sqrt(W)[None, :] / math.sqrt(K)).ravel()
+    P = sp.csc_matrix(2.0 * flat.T @ flat) + 1e-6 * P_scaled
+    q = -2.0 * flat.T @ goal
+    return QPData(P=P, q=q, A=base.A, l=base.l, u=base.u, labels=base.labels)
 
 
 def solve_scp(
     scenario: Scenario,
     durations: np.ndarray,
     settings: ScpSettings | None = None,
+    *,
+    solve: QPSolve | None = None,
+    free: tuple[PerchingQP, Solution] | None = None,
+    previous: Trajectory | None = None,
+    t_start: float | None = None,
 ) -> ScpResult:
     """Run SCvx on the exact-penalty problem of the module docstring for one time allocation
-    (one duration per segment, s), from the FoV-free optimum.
+    (one duration per segment, s).
+
+    ``solve`` solves each QP (default: ``settings.solver`` then ``settings.fallback``); the
+    planner passes its re-checked fallback chain. ``free`` is the FoV-free QP and its solved
+    answer when the caller has them. The iteration starts from the FoV-free optimum, or, with
+    ``previous`` (a plan on the absolute clock, e.g. the one being flown), from the request's
+    plan nearest to ``previous`` at ``t_start + t_k`` (s; default ``previous.t0``) when that
+    start has the lower ``J``: a replan then continues the previous plan's iteration instead
+    of starting over (the replanning loop caps :attr:`ScpSettings.max_iter`).
 
     Raises
     ------
@@ -274,14 +383,19 @@ def solve_scp(
         The FoV-free QP (the start point and the cost scale ``S``) is not solved.
     """
     st = settings or ScpSettings()
+    run = solve or _chain(st)
     tic = time.perf_counter()
-    pqp = build_perching_qp(scenario, list(np.asarray(durations, float)))
+    if free is None:
+        pqp = build_perching_qp(scenario, list(np.asarray(durations, float)))
+        free_sol = run(pqp.data)
+    else:
+        pqp, free_sol = free
     base = pqp.data
-    free = solve_qp(base, st.solver)
-    if free.status is not SolveStatus.SOLVED:
-        raise SolverError(f"the FoV-free QP is not solved ({free.status.value})")
-    z = np.asarray(free.x, float)
-    value = float(base.objective(z))
+    if free_sol.status is not SolveStatus.SOLVED:
+        raise SolverError(f"the FoV-free QP is not solved ({free_sol.status.value})")
+    n = base.n
+    z_free = np.asarray(free_sol.x[:n], float)
+    value = float(base.objective(z_free))
     S = max(1.0, value) if np.isfinite(value) else 1.0
     P_scaled = sp.csc_matrix(base.P / S)
     total = float(np.sum(pqp.durations))
@@ -298,10 +412,34 @@ def solve_scp(
 
     def exact(zv: np.ndarray) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
         xi = np.einsum("kin,n->ki", M, zv)
-        h, g = margin_and_gradient(scenario, xi)
+        h, g = margin_and_gradient(scenario, xi, st.view)
         return snap(zv) + penalty(h), xi, h, g
 
+    def attempt(sub: QPData) -> Solution | None:
+        try:
+            sol = run(sub)
+        except SolverError:  # a re-checked chain refusing every answer: a failed subproblem
+            return None
+        return sol if sol.status is SolveStatus.SOLVED else None
+
+    z = z_free
     J, xi, h, g = exact(z)
+    final_qp, final_sol = base, free_sol
+    start = "fov-free"
+    if previous is not None:
+        t_prev = (previous.t0 if t_start is None else float(t_start)) + times
+        t_prev = np.clip(t_prev, previous.t0, previous.t_final)
+        pos = np.asarray(previous.evaluate(t_prev, 0), float)
+        acc = np.asarray(previous.evaluate(t_prev, 2), float)
+        target = np.column_stack([pos[:, :4], acc[:, :3]])
+        proj_qp = _projection(base, P_scaled, M, target)
+        proj = attempt(proj_qp)
+        if proj is not None:
+            z_p = np.asarray(proj.x[:n], float)
+            J_p, xi_p, h_p, g_p = exact(z_p)
+            if J_p < J:
+                z, J, xi, h, g = z_p, J_p, xi_p, h_p, g_p
+                final_qp, final_sol, start = proj_qp, proj, "previous"
     history = [J]
     rhos: list[float] = []
     solvers_used: list[str] = []
@@ -310,24 +448,47 @@ def solve_scp(
     status = "max_iter"
     pred = math.inf
     iterations = accepted = 0
-    n = base.n
-    while iterations < st.max_iter:
-        iterations += 1
-        radii.append(r)
-        sub = _subproblem(base, P_scaled, M, xi, h, g, wdt, r * TRUST_BASE)
-        for backend in (st.solver, *st.fallback):
-            sol = solve_qp(sub, backend)
-            if sol.status is SolveStatus.SOLVED:
-                break
-        if sol.status is not SolveStatus.SOLVED:
-            status = "solver_failed"
-            break
-        solvers_used.append(backend)
+
+    K = times.size
+    lam = np.where(h < 0.0, wdt, 0.0)  # the cone rows' multipliers, first guess
+
+    def curvature_at(zv: np.ndarray, xiv: np.ndarray) -> np.ndarray | None:
+        """``sum_k lam_k M_k' [-H_k]_+ M_k`` (n, n): the PSD part of the penalty's curvature."""
+        if not st.second_order or not np.any(lam > 0.0):
+            return None
+        act = np.flatnonzero(lam > 0.0)
+        Hk = margin_curvature(scenario, xiv, st.view)[act]  # all K: one mapped function
+        w_, V = np.linalg.eigh(-Hk)
+        B = (V * (np.maximum(w_, 0.0) * lam[act, None])[:, None, :]) @ np.transpose(V, (0, 2, 1))
+        Ma = M[act]
+        BM = B @ Ma  # (k, 7, n)
+        return Ma.reshape(-1, n).T @ BM.reshape(-1, n)
+
+    def step(
+        radius: float, second: bool = True
+    ) -> tuple[QPData, Solution, np.ndarray, np.ndarray, float] | None:
+        C = curvature_at(z, xi) if second else None
+        sub = _subproblem(base, P_scaled, M, xi, h, g, wdt, radius * TRUST_BASE, C, z)
+        sol = attempt(sub)
+        if sol is None:
+            return None
         z_new = np.asarray(sol.x[:n], float)
         xi_new = np.einsum("kin,n->ki", M, z_new)
         h_lin = h + np.einsum("ki,ki->k", g, xi_new - xi)
-        L_new = snap(z_new) + penalty(h_lin)
-        pred = J - L_new
+        quad = 0.0 if C is None else 0.5 * float((z_new - z) @ C @ (z_new - z))
+        return sub, sol, z_new, xi_new, J - (snap(z_new) + penalty(h_lin) + quad)
+
+    while iterations < st.max_iter:
+        iterations += 1
+        radii.append(r)
+        out = step(r)
+        if out is None:
+            status = "solver_failed"
+            break
+        sub, sol, z_new, xi_new, pred = out
+        solvers_used.append(sol.solver)
+        m0 = base.m + K  # the cone rows follow the base rows and the slack rows
+        y_cone = np.asarray(sol.y[m0 : m0 + K], float)
         if pred <= st.tol:
             status = "converged"
             break
@@ -337,17 +498,31 @@ def solve_scp(
         rhos.append(rho)
         if rho >= st.rho0:
             z, J, xi, h, g = z_new, J_new, xi_n, h_n, g_n
+            final_qp, final_sol = sub, sol
             history.append(J)
             accepted += 1
+            # multipliers of the accepted step's cone rows (a lower bound: y <= 0), plus the
+            # full weight where the new iterate left the cone
+            lam = np.clip(-y_cone, 0.0, wdt)
+            lam = np.where(h < 0.0, np.maximum(lam, wdt), lam)
         if rho < st.rho1:
             # shrink from the step actually taken: a radius above it gives the same step again
-            step = float(np.max(np.abs(xi_new - xi_old) / TRUST_BASE))
-            r = min(r, step) / st.alpha
+            step_size = float(np.max(np.abs(xi_new - xi_old) / TRUST_BASE))
+            r = min(r, step_size) / st.alpha
         elif rho >= st.rho2:
             r = min(st.beta * r, st.radius_max)
         if r < st.radius_min:
             status = "radius_min"
             break
+    criticality = math.nan
+    if status == "converged":
+        criticality = max(pred, 0.0)
+        if (r < 1.0 or st.second_order) and st.criticality:
+            out = step(1.0, second=False)
+            if out is not None:
+                criticality = max(out[4], 0.0)
+            if not criticality <= st.tol:  # the small radius hid a decrease: not stationary
+                status = "stalled"
     traj = pqp.trajectory(z)
     margin = exact_cone_margin(scenario, traj, traj.t0 + times)
     return ScpResult(
@@ -367,8 +542,12 @@ def solve_scp(
         snap_cost=snap(z) * S,
         reference_cost=S,
         weight=st.weight,
-        z_free=np.asarray(free.x, float),
+        z_free=z_free,
         rho_history=np.array(rhos),
         radius_history=np.array(radii),
         solvers=tuple(solvers_used),
+        final_qp=final_qp,
+        final_solution=final_sol,
+        criticality=float(criticality),
+        warm_start=start,
     )

@@ -104,7 +104,15 @@ class AvpSettings:
     :data:`avp_opt.scenario.DEFAULT_SOLVER`, the planner's (its docstring says why;
     ``benchmarks/replan.py`` times the step with every backend)."""
     fov_fallback: str = "drop-relaxed"
-    """``planner.fov_fallback`` used inside the loop (one elastic LP instead of several)."""
+    """``planner.fov_fallback`` used inside the loop by ``planner.fov_method = "passes"`` (one
+    elastic LP instead of several)."""
+    fov_iterations: int = 1
+    """``planner.fov_iterations`` of a replan with ``planner.fov_method = "scp"``: convex
+    subproblems per replan, each replan continuing from the plan being flown (the first plan
+    keeps the scenario's cap and runs to convergence)."""
+    fov_spacing: float = 0.05
+    """``planner.fov_spacing`` of a replan with ``"scp"``, s: coarser than a one-shot plan's so
+    that a replan fits the 30 Hz period."""
     keep_frames: int = 6
     """Rendered frames kept for the camera strip (evenly spread over the episode); 0: none."""
     dt: float = 1e-3
@@ -156,6 +164,16 @@ class AvpSettings:
             raise ScenarioError(
                 f"fov_fallback must be one of {', '.join(FOV_FALLBACKS)}, got {self.fov_fallback!r}"
             )
+        if (
+            isinstance(self.fov_iterations, bool)
+            or not isinstance(self.fov_iterations, (int, np.integer))
+            or not 1 <= self.fov_iterations <= 1000
+        ):
+            raise ScenarioError(
+                f"fov_iterations must be an integer in [1, 1000], got {self.fov_iterations!r}"
+            )
+        if not 1e-3 <= _number(self, "fov_spacing") <= 0.2:
+            raise ScenarioError(f"fov_spacing must lie in [0.001, 0.2] s, got {self.fov_spacing!r}")
         if (
             isinstance(self.keep_frames, bool)
             or not isinstance(self.keep_frames, (int, np.integer))

@@ -7,8 +7,10 @@ The step (paper section "Active Visual Perching"):
    plan being flown (eq. "anti", :func:`~avp_opt.avp.anticipation.anticipate`);
 2. aim at the latest pad estimate (:func:`~avp_opt.avp.pad_estimate.target_from_observation`)
    with the time left to the planned touchdown;
-3. plan (:func:`avp_opt.planner.plan`): the FoV rows re-linearised around the plan being flown
-   at the anticipated times (eq. "FoV linear"), the QP built and solved, every row re-checked,
+3. plan (:func:`avp_opt.planner.plan`): the FoV step continued from the plan being flown at the
+   anticipated times (``"scp"``: a few SCvx subproblems from that plan projected onto the new
+   request; ``"passes"``: the rows of eq. "FoV linear" re-linearised around it), every QP
+   re-checked,
    the exact thrust check (Algorithm "GBC") and the time extensions; the reports that decide
    nothing are left out (``diagnostics=False``);
 4. reject a plan whose sampled body rate exceeds ``settings.max_body_rate``.
@@ -46,9 +48,10 @@ __all__ = [
 ]
 
 
-def loop_request(scenario: Scenario, settings: AvpSettings) -> Scenario:
+def loop_request(scenario: Scenario, settings: AvpSettings, replan: bool = False) -> Scenario:
     """``scenario`` with the loop's solver and FoV fallback, and the standoff that aims the
-    contact patch at the pad centre (``settings.contact_offset``, m)."""
+    contact patch at the pad centre (``settings.contact_offset``, m); a ``replan`` also gets
+    the loop's SCP budget (``settings.fov_iterations``, ``settings.fov_spacing``)."""
     pl = scenario.planner
     solver = settings.solver or pl.solver
     perch = dataclasses.replace(scenario.perch, standoff=settings.contact_offset)
@@ -58,6 +61,10 @@ def loop_request(scenario: Scenario, settings: AvpSettings) -> Scenario:
         fallback=tuple(b for b in pl.fallback if b != solver),
         fov_fallback=settings.fov_fallback,
     )
+    if replan:
+        planner = dataclasses.replace(
+            planner, fov_iterations=settings.fov_iterations, fov_spacing=settings.fov_spacing
+        )
     return scenario.replace(planner=planner, perch=perch)
 
 
@@ -178,7 +185,7 @@ def replan_step(
         target = target_from_observation(observation.position, observation.normal, scenario.target)
         pl = dataclasses.replace(scenario.planner, duration=current.t_final - t_ex)
         request = loop_request(
-            scenario.replace(target=target, start=ant.start(), planner=pl), settings
+            scenario.replace(target=target, start=ant.start(), planner=pl), settings, replan=True
         )
     except AvpError as e:
         # e.g. a noisy estimate anticipating a start behind the estimated pad plane: no request

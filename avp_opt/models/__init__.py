@@ -14,7 +14,12 @@ from .flatness import (
     rotation_function,
     thrust_function,
 )
-from .fov import fov_function, fov_linearization_function, fov_margin_function
+from .fov import (
+    fov_function,
+    fov_hessian_function,
+    fov_linearization_function,
+    fov_margin_function,
+)
 
 __all__ = [
     "evaluate_many",
@@ -24,5 +29,6 @@ __all__ = [
     "thrust_function",
     "fov_function",
     "fov_margin_function",
+    "fov_hessian_function",
     "fov_linearization_function",
 ]

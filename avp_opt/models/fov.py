@@ -26,7 +26,13 @@ import casadi as ca
 
 from .flatness import rotation_sx
 
-__all__ = ["FOV_EPS", "fov_function", "fov_margin_function", "fov_linearization_function"]
+__all__ = [
+    "FOV_EPS",
+    "fov_function",
+    "fov_hessian_function",
+    "fov_margin_function",
+    "fov_linearization_function",
+]
 
 FOV_EPS = 1e-3
 """Smoothing length of the FoV margin, m."""
@@ -87,3 +93,15 @@ def fov_linearization_function() -> ca.Function:
     h = _margin_sx(*syms)
     grad = ca.jacobian(h, ca.vertcat(x, psi, a))
     return ca.Function("fov_linearization", list(syms), [h, grad.T], _NAMES, ["h", "grad"])
+
+
+@functools.lru_cache(maxsize=1)
+def fov_hessian_function() -> ca.Function:
+    """``h``, its gradient and its Hessian with respect to ``xi = (x, psi, a)`` (7 and 7 x 7):
+    the curvature of the cone that the SCP's second-order model uses
+    (:mod:`avp_opt.formulations.scp`)."""
+    x, psi, a, s, offset, tilt, ratio = syms = _symbols()
+    h = _margin_sx(*syms)
+    xi = ca.vertcat(x, psi, a)
+    H, grad = ca.hessian(h, xi)
+    return ca.Function("fov_hessian", list(syms), [h, grad, H], _NAMES, ["h", "grad", "H"])
