@@ -257,9 +257,10 @@ def _add_scenario_flags(p: argparse.ArgumentParser, backend_flag: bool = True) -
     )
     p.add_argument(
         "--fov-method",
-        choices=("passes", "scp"),
+        choices=("passes", "scp", "look-at"),
         help="passes (default): the paper's linearised rows at n_p points; scp: the exact cone "
-        "as an L1 penalty at dense points, SCvx to a stationary point (tag in view far longer)",
+        "as an L1 penalty at dense points, SCvx to a stationary point (tag in view far longer); "
+        "look-at: the FoV-free path, yaw tracking the bearing to the pad (a baseline)",
     )
     p.add_argument(
         "--fov-weight",

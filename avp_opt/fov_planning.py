@@ -69,12 +69,13 @@ class FovReport:
     dense_min_margin: float = float("nan")
     """Smallest exact cone margin on that grid, m."""
     method: str = "passes"
-    """``planner.fov_method`` that made the plan: ``"passes"`` (this module) or ``"scp"``
+    """``planner.fov_method`` that made the plan: ``"passes"`` (this module), ``"scp"``
     (:mod:`avp_opt.fov_elastic`; then ``passes`` counts accepted SCP steps and ``times`` are
-    its penalty points, all kept)."""
+    its penalty points, all kept) or ``"look-at"`` (:mod:`avp_opt.fov_lookat`, no FoV row)."""
     scp: dict[str, object] = field(default_factory=dict)
     """``"scp"``: the iteration's figures (status, subproblems, accepted steps, final trust
-    radius, criticality, weight, warm start, snap cost and its ratio to the FoV-free plan)."""
+    radius, criticality, weight, warm start, snap cost and its ratio to the FoV-free plan);
+    ``"look-at"``: its weight, snap cost and ratio, and the rms yaw error to the bearing."""
 
     @property
     def imposed(self) -> bool:

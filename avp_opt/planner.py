@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from .dynamic_bounds import DynamicCheck, DynamicLimits, check_dynamics
 from .errors import AvpError, InfeasibleError, SolverError
@@ -33,6 +34,7 @@ from .formulations.elastic import conflicting_groups
 from .formulations.kkt import KKTResiduals
 from .formulations.qp import PerchingQP, QPData
 from .fov_elastic import plan_with_scp
+from .fov_lookat import plan_with_look_at
 from .fov_planning import FovReport, plan_with_fov
 from .metrics import TrajectoryMetrics, compute_metrics
 from .scenario import G, Scenario
@@ -382,7 +384,26 @@ def plan(
         No backend of the chain gave an answer that passes the re-checks (the message names
         the residual or status), the trajectory misses a touchdown condition, or a backend is
         not available.
+
+    Notes
+    -----
+    Runs with BLAS limited to one thread (``threadpoolctl``), as the episode does: the matrices
+    are small (at most a few hundred rows), and a multi-threaded BLAS on a busy machine spends
+    more on its threads than on the arithmetic (measured: an SVD of 49 x 80 took 1 ms with one
+    thread and up to 69 ms with OpenBLAS's default threads while another process ran).
     """
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _plan(scenario, solver, options, previous, t0, diagnostics)
+
+
+def _plan(
+    scenario: Scenario,
+    solver: str | None,
+    options: SolverOptions | None,
+    previous: Trajectory | None,
+    t0: float,
+    diagnostics: bool,
+) -> PlanResult:
     _precheck(scenario)
     name = solver or scenario.planner.solver
     pl = scenario.planner
@@ -400,8 +421,9 @@ def plan(
     dyn: tuple[DynamicCheck, ...] = ()
     for attempt in range(pl.max_extensions + 1):
         tic = time.perf_counter()
-        if pl.fov and pl.fov_method == "scp":
-            pqp, sol, report = plan_with_scp(
+        if pl.fov and pl.fov_method in ("scp", "look-at"):
+            step = plan_with_scp if pl.fov_method == "scp" else plan_with_look_at
+            pqp, sol, report = step(
                 scenario,
                 durations,
                 lambda q: _solve_checked(q, chain, options),
@@ -552,6 +574,11 @@ def _fov_line(fov: FovReport) -> str:
         return "off (--no-fov)"
     n = len(fov.times)
     in_view = int(np.sum(fov.exact_margin >= 0.0))
+    if fov.method == "look-at" and fov.scp:
+        return (
+            f"look-at yaw baseline (FoV-free path, yaw tracking the bearing to the pad, rms "
+            f"{fov.scp['yaw_rms_error_rad']:.2f} rad off it); {in_view}/{n} points in view"
+        )
     if fov.scp:
         s: dict[str, Any] = fov.scp
         crit = s["criticality"]

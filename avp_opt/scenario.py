@@ -173,7 +173,7 @@ requests on which DAQP's answer failed the row re-check and ProxSuite stopped at
 limit."""
 
 
-FOV_METHODS = ("scp", "passes")
+FOV_METHODS = ("passes", "scp", "look-at")
 """The values of ``planner.fov_method`` (:class:`PlannerSettings`)."""
 
 
@@ -196,7 +196,9 @@ class PlannerSettings:
     the exact cone as an exact L1 penalty at dense points and iterates convex subproblems to a
     stationary point (SCvx, :mod:`avp_opt.fov_elastic`, :mod:`avp_opt.formulations.scp`): the
     tag is kept in view where the perch allows, and out of view as little as it allows; it
-    keeps the tag in view far longer, for more snap and 0.5 to 5 s per one-shot plan."""
+    keeps the tag in view far longer, for more snap and 0.5 to 5 s per one-shot plan.
+    ``"look-at"`` is a baseline: the FoV-free path with the yaw tracking the bearing to the pad
+    (:mod:`avp_opt.fov_lookat`)."""
     fov_weight: float = 20.0
     """``"scp"``: weight ``w`` of the view deficit ``int max(0, -h) dt`` (m s) against the
     snap cost scaled by the FoV-free optimum, (m s)^-1. The default 20 = 1 / (0.05 m x 1 s):

@@ -150,7 +150,14 @@ def _compute_equality_part(
     qp: QPData, P: np.ndarray, E: np.ndarray, b: np.ndarray, eq: np.ndarray
 ) -> _EqualityPart:
     if eq.size:
-        z0, *_ = np.linalg.lstsq(E, b, rcond=None)
+        # Variables that no equality row touches (e.g. the slacks of an elastic formulation)
+        # are free: the null space is block diagonal, ker E = ker E1 (+) those coordinates,
+        # and only E1 (the columns the equalities use) needs the SVD and the pseudo-inverse.
+        used = np.flatnonzero(np.any(E != 0.0, axis=0))
+        free_cols = np.setdiff1d(np.arange(qp.n), used)
+        E1 = E[:, used]
+        z0 = np.zeros(qp.n)
+        z0[used] = np.linalg.lstsq(E1, b, rcond=None)[0]
         resid = float(np.max(np.abs(E @ z0 - b)))
         scale = 1.0 + float(np.max(np.abs(b)))
         if resid > 1e-8 * scale:
@@ -164,8 +171,12 @@ def _compute_equality_part(
                 "raise planner.degree or planner.segments",
                 {"residual": resid, "row": worst, "certificate": cert},
             )
-        N = sla.null_space(E, rcond=1e-12)
-        pinv_t = np.linalg.pinv(E.T)
+        N1 = sla.null_space(E1, rcond=1e-12)
+        N = np.zeros((qp.n, N1.shape[1] + free_cols.size))
+        N[used, : N1.shape[1]] = N1
+        N[free_cols, N1.shape[1] + np.arange(free_cols.size)] = 1.0
+        pinv_t = np.zeros((eq.size, qp.n))
+        pinv_t[:, used] = np.linalg.pinv(E1.T)
     else:
         z0 = np.zeros(qp.n)
         N = np.eye(qp.n)

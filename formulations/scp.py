@@ -133,6 +133,7 @@ __all__ = [
     "penalty_points",
     "flat_state_map",
     "solve_scp",
+    "trust_points",
 ]
 
 DEFAULT_SPACING = 0.015
@@ -180,6 +181,9 @@ class ScpSettings:
     """The cone the penalty keeps the tag in (:func:`~avp_opt.formulations.fov.view_cone`):
     ``"image"`` (the tag's bounding sphere inside the cone inscribed in the image) or
     ``"cone"`` (the pad centre inside the paper's cone of eq. "fov nonlinear")."""
+    trust_stride: int = 3
+    """The trust box holds at every ``trust_stride``-th penalty point and the last
+    (:func:`trust_points`)."""
     second_order: bool = True
     """Add the cone's curvature to the model (module docstring, "Second-order model")."""
     criticality: bool = True
@@ -253,6 +257,14 @@ def penalty_points(total: float, spacing: float = DEFAULT_SPACING) -> tuple[np.n
     return dt * np.arange(1, parts), dt
 
 
+def trust_points(K: int, stride: int) -> np.ndarray:
+    """Indices of the penalty points that carry the trust box: every ``stride``-th and the last.
+    Still a norm on the step: with 45 ms between boxed points (15 ms spacing, stride 3) a
+    segment of 0.9 s has 20 of them, each fixing 4 flat outputs and 3 accelerations, against
+    the 10 coefficients per axis and segment; the spline cannot move far between them."""
+    return np.unique(np.append(np.arange(0, K, max(1, stride)), K - 1))
+
+
 def flat_state_map(pqp: PerchingQP, times: np.ndarray) -> np.ndarray:
     """Linear map from ``z`` to the flat states at ``times`` (s from the start): an array
     ``(K, 7, n)`` with ``xi_k = M[k] @ z``, ``xi = (x, y, z, psi, a_x, a_y, a_z)``."""
@@ -282,6 +294,7 @@ def _subproblem(
     grad: np.ndarray,
     weight_dt: float,
     half: np.ndarray,
+    trusted: np.ndarray,
     curvature: np.ndarray | None = None,
     z0: np.ndarray | None = None,
 ) -> QPData:
@@ -293,18 +306,20 @@ def _subproblem(
     rhs = np.einsum("ki,ki->k", grad, xi0) - h0
     I_K = sp.identity(K, format="csc")
     zeros_nK = sp.csc_matrix((base.m, K))
-    trust = sp.csc_matrix(M.reshape(K * 7, n))
+    Mt = M[trusted]
+    Kt = trusted.size
+    trust = sp.csc_matrix(Mt.reshape(Kt * 7, n))
     A = sp.vstack(
         [
             sp.hstack([base.A, zeros_nK]),
             sp.hstack([sp.csc_matrix((K, n)), I_K]),
             sp.hstack([sp.csc_matrix(cone), I_K]),
-            sp.hstack([trust, sp.csc_matrix((K * 7, K))]),
+            sp.hstack([trust, sp.csc_matrix((Kt * 7, K))]),
         ],
         format="csc",
     )
-    box_lo = (xi0 - half).ravel()
-    box_hi = (xi0 + half).ravel()
+    box_lo = (xi0[trusted] - half).ravel()
+    box_hi = (xi0[trusted] + half).ravel()
     lo = np.concatenate([base.l, np.zeros(K), rhs, box_lo])
     hi = np.concatenate([base.u, np.full(K, np.inf), np.full(K, np.inf), box_hi])
     names = ("x", "y", "z", "yaw", "ax", "ay", "az")
@@ -312,7 +327,7 @@ def _subproblem(
         base.labels
         + tuple(f"scp_slack[{k}]:nonneg" for k in range(K))
         + tuple(f"scp_cone[{k}]:linear" for k in range(K))
-        + tuple(f"scp_trust[{k}]:{x}" for k in range(K) for x in names)
+        + tuple(f"scp_trust[{k}]:{x}" for k in trusted for x in names)
     )
     q_z = np.zeros(n)
     P_z = P_scaled
@@ -450,6 +465,7 @@ def solve_scp(
     iterations = accepted = 0
 
     K = times.size
+    trusted = trust_points(K, st.trust_stride)
     lam = np.where(h < 0.0, wdt, 0.0)  # the cone rows' multipliers, first guess
 
     def curvature_at(zv: np.ndarray, xiv: np.ndarray) -> np.ndarray | None:
@@ -468,7 +484,7 @@ def solve_scp(
         radius: float, second: bool = True
     ) -> tuple[QPData, Solution, np.ndarray, np.ndarray, float] | None:
         C = curvature_at(z, xi) if second else None
-        sub = _subproblem(base, P_scaled, M, xi, h, g, wdt, radius * TRUST_BASE, C, z)
+        sub = _subproblem(base, P_scaled, M, xi, h, g, wdt, radius * TRUST_BASE, trusted, C, z)
         sol = attempt(sub)
         if sol is None:
             return None
@@ -507,7 +523,7 @@ def solve_scp(
             lam = np.where(h < 0.0, np.maximum(lam, wdt), lam)
         if rho < st.rho1:
             # shrink from the step actually taken: a radius above it gives the same step again
-            step_size = float(np.max(np.abs(xi_new - xi_old) / TRUST_BASE))
+            step_size = float(np.max(np.abs(xi_new[trusted] - xi_old[trusted]) / TRUST_BASE))
             r = min(r, step_size) / st.alpha
         elif rho >= st.rho2:
             r = min(st.beta * r, st.radius_max)
