@@ -253,13 +253,14 @@ def _add_scenario_flags(p: argparse.ArgumentParser, backend_flag: bool = True) -
         "--fov",
         action=argparse.BooleanOptionalAction,
         default=None,
-        help="impose the linearised field-of-view constraint (default on)",
+        help="plan perception-aware: keep the tag in the camera's view (default on; the method "
+        "is --fov-method)",
     )
     p.add_argument(
         "--fov-method",
         choices=("passes", "scp", "look-at"),
-        help="passes (default): the paper's linearised rows at n_p points; scp: the exact cone "
-        "as an L1 penalty at dense points, SCvx to a stationary point (tag in view far longer); "
+        help="scp (default): the cone as an L1 penalty at dense points, SCvx to a stationary "
+        "point; passes: the paper's linearised rows at n_p points (what the C export does); "
         "look-at: the FoV-free path, yaw tracking the bearing to the pad (a baseline)",
     )
     p.add_argument(

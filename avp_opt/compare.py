@@ -3,8 +3,9 @@ gains, and what each formulation and solver takes to solve.
 
 Rows (one per formulation and solver; every NLP starts from the QP's solution):
 
-* ``qp``: the planner's final perception-aware QP (linearised FoV rows eq. "FoV linear" and their
-  trust region; planned with :data:`~avp_opt.solvers.DEFAULT_SOLVER`), solved again by each QP
+* ``qp``: the paper's final perception-aware QP (``planner.fov_method = "passes"``: linearised
+  FoV rows eq. "FoV linear" and their trust region; planned with
+  :data:`~avp_opt.solvers.DEFAULT_SOLVER`), solved again by each QP
   backend of :attr:`CompareSettings.qp_backends` (default: all of
   :data:`avp_opt.solvers.BACKENDS`); ``planner``: the whole planning step of
   :func:`avp_opt.planner.plan` with each of them (FoV-free solve, FoV pass, Sturm checks,
@@ -33,6 +34,7 @@ too, with their status.
 from __future__ import annotations
 
 import csv
+import dataclasses
 import math
 import time
 from collections.abc import Callable, Iterable
@@ -397,6 +399,9 @@ def run_compare(
     st = settings or CompareSettings()
     say = progress or (lambda _msg: None)
     say("planning the QP")
+    # the rows compare the paper's linearised QP with the NLPs: its plan is the passes' one
+    # (the planner's default elastic SCP is the ``scp`` row)
+    scenario = scenario.replace(planner=dataclasses.replace(scenario.planner, fov_method="passes"))
     result = plan(scenario, DEFAULT_SOLVER)
     traj = result.trajectory
     report = CompareReport(scenario=scenario)

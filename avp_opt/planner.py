@@ -26,7 +26,6 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from threadpoolctl import threadpool_limits
 
 from .dynamic_bounds import DynamicCheck, DynamicLimits, check_dynamics
 from .errors import AvpError, InfeasibleError, SolverError
@@ -39,6 +38,7 @@ from .fov_planning import FovReport, plan_with_fov
 from .metrics import TrajectoryMetrics, compute_metrics
 from .scenario import G, Scenario
 from .solvers import Solution, SolverOptions, SolveStatus, get_backend, solve_qp
+from .threads import one_blas_thread
 from .thrust_bounds import ThrustCheck, check_thrust
 from .trajectory import Trajectory, scenario_blocks
 
@@ -387,12 +387,10 @@ def plan(
 
     Notes
     -----
-    Runs with BLAS limited to one thread (``threadpoolctl``), as the episode does: the matrices
-    are small (at most a few hundred rows), and a multi-threaded BLAS on a busy machine spends
-    more on its threads than on the arithmetic (measured: an SVD of 49 x 80 took 1 ms with one
-    thread and up to 69 ms with OpenBLAS's default threads while another process ran).
+    Runs with BLAS limited to one thread (:func:`avp_opt.threads.one_blas_thread`), as the
+    episode does: the matrices are small.
     """
-    with threadpool_limits(limits=1, user_api="blas"):
+    with one_blas_thread():
         return _plan(scenario, solver, options, previous, t0, diagnostics)
 
 

@@ -189,16 +189,17 @@ class PlannerSettings:
     """Order ``j`` of the minimised derivative: 4 = snap, 3 = jerk, 2 = acceleration."""
     fov: bool = True
     """Make the plan perception-aware (the field-of-view constraint, eq. "fov nonlinear")."""
-    fov_method: str = "passes"
-    """How: ``"passes"`` (default) is the paper's: ``fov_passes`` QPs with the cone linearised
-    at ``fov_points`` points inside the small trust region of eq. "FoV region", rows dropped on
-    a conflict (:mod:`avp_opt.fov_planning`; the C export implements this one). ``"scp"`` keeps
-    the exact cone as an exact L1 penalty at dense points and iterates convex subproblems to a
-    stationary point (SCvx, :mod:`avp_opt.fov_elastic`, :mod:`avp_opt.formulations.scp`): the
-    tag is kept in view where the perch allows, and out of view as little as it allows; it
-    keeps the tag in view far longer, for more snap and 0.5 to 5 s per one-shot plan.
-    ``"look-at"`` is a baseline: the FoV-free path with the yaw tracking the bearing to the pad
-    (:mod:`avp_opt.fov_lookat`)."""
+    fov_method: str = "scp"
+    """How: ``"scp"`` (default) keeps the cone as an exact L1 penalty at dense points and
+    iterates convex subproblems to a stationary point (SCvx, :mod:`avp_opt.fov_elastic`,
+    :mod:`avp_opt.formulations.scp`): the tag is kept in view where the perch allows, and out
+    of view as little as it allows (measured on the 3.5 m wall: 58.5 % of the time in view
+    without the FoV step, 75.9 % with it, for 2.9 times the snap cost, in about 0.3 s).
+    ``"passes"`` is the paper's: ``fov_passes`` QPs with the cone linearised at ``fov_points``
+    points inside the small trust region of eq. "FoV region", rows dropped on a conflict
+    (:mod:`avp_opt.fov_planning`; the C export implements this one; it barely moves a plan:
+    58.6 % there). ``"look-at"`` is a baseline: the FoV-free path with the yaw tracking the
+    bearing to the pad (:mod:`avp_opt.fov_lookat`)."""
     fov_weight: float = 20.0
     """``"scp"``: weight ``w`` of the view deficit ``int max(0, -h) dt`` (m s) against the
     snap cost scaled by the FoV-free optimum, (m s)^-1. The default 20 = 1 / (0.05 m x 1 s):

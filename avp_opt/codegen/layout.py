@@ -117,10 +117,15 @@ def layout_of(scenario: Scenario) -> ReplanLayout:
 
 
 def reference_scenario(scenario: Scenario) -> Scenario:
-    """The scenario whose Python plan the C library reproduces: the FoV fallback is "drop-all"
-    (the C library does not carry the elastic LP), and the backend is :data:`REFERENCE_SOLVER`
-    alone (no fallback)."""
+    """The scenario whose Python plan the C library reproduces: the paper's FoV passes
+    (``fov_method = "passes"``: the C library implements them, not the SCP), the FoV fallback
+    "drop-all" (the C library does not carry the elastic LP), and the backend
+    :data:`REFERENCE_SOLVER` alone (no fallback)."""
     pl = dataclasses.replace(
-        scenario.planner, fov_fallback="drop-all", solver=REFERENCE_SOLVER, fallback=()
+        scenario.planner,
+        fov_method="passes",
+        fov_fallback="drop-all",
+        solver=REFERENCE_SOLVER,
+        fallback=(),
     )
     return scenario.replace(planner=pl)

@@ -47,6 +47,7 @@ EXPERIMENT_NAMES = (
     "fov-velocity",
     "fov-ablation",
     "start-offsets",
+    "fov-closed-loop",
     "anticipation",
     "oneshot-vs-avp",
     "noise",

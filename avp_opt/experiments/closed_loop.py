@@ -60,11 +60,28 @@ class EpisodeTask:
     seed: int
     noise_std: float | None = None
     incline_deg: float = 90.0
+    fov: str | None = None
+    """``None``: the scenario's default FoV step; ``"off"``: no FoV step; else a
+    ``planner.fov_method`` (``"passes"``, ``"scp"``, ``"look-at"``)."""
+    lateral: float = 0.0
+    """Start offset along the pad's lateral axis, m."""
 
 
 def scenario_for(task: EpisodeTask) -> Scenario:
-    """The task's scenario: the pad ``distance`` m ahead, every other field the default."""
-    return scenario_from_flags(distance=task.distance, incline_deg=task.incline_deg)
+    """The task's scenario: the pad ``distance`` m ahead (``lateral`` m to the side), the FoV
+    step ``fov``, every other field the default."""
+    sc = scenario_from_flags(
+        distance=task.distance, incline_deg=task.incline_deg, lateral=task.lateral
+    )
+    if task.fov is None:
+        return sc
+    pl = sc.planner
+    planner = (
+        dataclasses.replace(pl, fov=False)
+        if task.fov == "off"
+        else dataclasses.replace(pl, fov=True, fov_method=task.fov)
+    )
+    return sc.replace(planner=planner)
 
 
 def episode_settings(task: EpisodeTask) -> AvpSettings:
@@ -118,6 +135,8 @@ def episode_row(
         "noise_std": "vio" if task.noise_std is None else task.noise_std,
         "seed": task.seed,
     }
+    if task.fov is not None or task.lateral or task.incline_deg != 90.0:
+        row.update(incline_deg=task.incline_deg, lateral_m=task.lateral, fov=task.fov or "default")
     if result is None:
         row.update(exit_status="error", success=False, failed=error)
         for k in ("err_lateral_m", "err_upslope_m", "err_normal_m", "tracking_rmse_m"):
@@ -125,6 +144,7 @@ def episode_row(
         for prefix in ("tracking", "anti", "noanti"):
             row.update({f"{prefix}_{a}_m": _NAN for a in AXES})
         row.update(switches=0, replan_failures=0, visibility_time=_NAN, contact_time_s=_NAN)
+        row.update(frames_detected=_NAN, frames=0)
         row.update({f"first_det_{k}_m": _NAN for k in _PAD_AXES})
         return row
     ie, tr = result.interception_error, result.tracking_rmse
@@ -147,6 +167,10 @@ def episode_row(
         visibility_time=result.visibility["time"],
         contact_time_s=result.contact_time_s,
     )
+    seen = [ok for _, ok in result.log.detections]
+    # the paper's protocol for the FoV tables: the share of the camera frames (one per
+    # detection attempt, at detection_hz, from the first plan to the end) with the tag detected
+    row.update(frames_detected=float(np.mean(seen)) if seen else _NAN, frames=len(seen))
     row.update(first_detection_error(result, scenario))
     return row
 

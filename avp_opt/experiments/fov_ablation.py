@@ -42,9 +42,18 @@ def _case(fov: bool, fixed: bool) -> str:
     return f"FoV {'on' if fov else 'off'}, v {'fixed' if fixed else 'free'}"
 
 
+BASELINES = ("passes", "look-at")
+"""FoV steps planned beside the default (the elastic SCP) with the paper's fixed impact
+velocity: the paper's linearised passes and the look-at yaw baseline."""
+BEST_WEIGHTS = (20.0, 200.0, 2000.0)
+"""Weights of the best-visibility search (:func:`avp_opt.fov_best.best_visibility`) on the
+FoV-on, fixed-velocity cells; ``--quick`` uses the middle one alone."""
+
+
 def _cells(quick: bool) -> list[Cell]:
     distances = (3.5,) if quick else DISTANCES
-    return [
+    best = BEST_WEIGHTS[1:2] if quick else BEST_WEIGHTS
+    cells = [
         Cell(
             (("distance_m", d), ("fov", fov), ("velocity", "fixed" if fixed else "free")),
             scenario_from_flags(
@@ -53,10 +62,31 @@ def _cells(quick: bool) -> list[Cell]:
                 perch=FIXED if fixed else FREE,
                 planner=PlannerSettings(fov=fov),
             ),
+            best if fov and fixed else (),
         )
         for fov, fixed in CASES
         for d in distances
     ]
+    cells += [
+        Cell(
+            (("distance_m", d), ("fov", True), ("velocity", "fixed")),
+            scenario_from_flags(
+                distance=d,
+                incline_deg=INCLINE_DEG,
+                perch=FIXED,
+                planner=PlannerSettings(fov_method=method),
+            ),
+        )
+        for method in BASELINES
+        for d in distances
+    ]
+    return cells
+
+
+def _main(rows: list[dict]) -> list[dict]:
+    """The rows of the paper's grid: FoV off, or on with the default method."""
+    default = PlannerSettings().fov_method
+    return [r for r in rows if r["method"] in ("off", default)]
 
 
 def _effect(rows: list[dict], key: str, factor: str, index: int) -> tuple[float, float]:
@@ -83,10 +113,13 @@ def run(config: RunConfig) -> ExperimentOutput:
     """Plan the four constraint cases at each distance (3.5 m only when quick) and compare with
     table "FoV ablation"."""
     cells = _cells(config.quick)
-    rows = config.executor.map(plan_cell, cells, desc="fov-ablation")
+    every = config.executor.map(plan_cell, cells, desc="fov-ablation")
+    for row in every:
+        row["paper_time_pct"], row["paper_path_pct"] = PAPER[
+            (row["fov"], row["velocity"] == "fixed")
+        ][row["distance_m"]]
+    rows = _main(every)
     paper = [PAPER[(r["fov"], r["velocity"] == "fixed")][r["distance_m"]] for r in rows]
-    for row, pair in zip(rows, paper, strict=True):
-        row["paper_time_pct"], row["paper_path_pct"] = pair
     comparisons = [
         Comparison(
             f"{r['distance_m']:g} m, {_case(r['fov'], r['velocity'] == 'fixed')}: time / space",
@@ -111,6 +144,7 @@ def run(config: RunConfig) -> ExperimentOutput:
                     note="mean change, other factor and distance held",
                 )
             )
+    comparisons += _method_comparisons(every)
     comparisons += agreement(rows, paper)
     distances = sorted({r["distance_m"] for r in rows})
     grid = np.full((2, 2, len(CASES), len(distances)), np.nan)
@@ -130,21 +164,69 @@ def run(config: RunConfig) -> ExperimentOutput:
         title='FoV constraint and impact velocity ablation (table "FoV ablation")',
         paper_ref='Table "FoV ablation" (label tbl:FoV_abalation), section "Active Visual '
         'Perching Evaluation"',
-        rows=rows,
+        rows=every,
         comparisons=comparisons,
-        summary=_summary(rows, effects),
+        summary=_summary(rows, effects) + _method_summary(every),
         figure=figure,
         settings={
             "incline_deg": INCLINE_DEG,
             "distances_m": ", ".join(f"{d:g}" for d in distances),
             "fixed_v_in_mps": FIXED.v_in,
             "fixed_v_slope_mps": FIXED.v_slope,
-            "fov_points": cells[0].scenario.planner.fov_points,
-            "fov_policy": cells[0].scenario.planner.fov_policy,
+            "fov_method": cells[0].scenario.planner.fov_method,
+            "fov_weight": cells[0].scenario.planner.fov_weight,
+            "fov_view": cells[0].scenario.planner.fov_view,
+            "baselines": ", ".join(BASELINES),
             "camera_fov_deg": cells[0].scenario.camera.fov_deg,
             "cells": len(cells),
             "quick": config.quick,
         },
+    )
+
+
+def _method_comparisons(rows: list[dict]) -> list[Comparison]:
+    """Per distance, v fixed: every FoV step's time share beside the paper's FoV-on value, and
+    the best share found (achievable; :mod:`avp_opt.fov_best`)."""
+    out = []
+    for r in rows:
+        if not r["fov"] or r["velocity"] != "fixed":
+            continue
+        d = r["distance_m"]
+        paper = PAPER[(True, True)][d][0]
+        out.append(
+            Comparison(
+                f"{d:g} m, v fixed, FoV step '{r['method']}': time in view",
+                r["time_pct"],
+                paper,
+                "%",
+                note="the paper's FoV-on value",
+            )
+        )
+        if "best_time_pct" in r:
+            out.append(
+                Comparison(
+                    f"{d:g} m, v fixed: best time in view found (achievable, not a bound)",
+                    r["best_time_pct"],
+                    paper,
+                    "%",
+                    note="SCP at weights up to 2000 from several starts; no certified bound",
+                )
+            )
+    return out
+
+
+def _method_summary(rows: list[dict]) -> str:
+    parts = []
+    for d in sorted({r["distance_m"] for r in rows}):
+        on = [r for r in rows if r["distance_m"] == d and r["velocity"] == "fixed"]
+        text = ", ".join(f"{r['method']} {r['time_pct']:.1f} %" for r in on)
+        best = [r["best_time_pct"] for r in on if "best_time_pct" in r]
+        parts.append(f"{d:g} m: {text}" + (f", best found {best[0]:.1f} %" if best else ""))
+    return (
+        " By FoV step, v fixed (share of time in the exact cone): "
+        + "; ".join(parts)
+        + ". The best found is an achievable value (a plan that meets every perch condition), "
+        "not an upper bound: none is certified (avp_opt.fov_best says why)."
     )
 
 
@@ -160,13 +242,11 @@ def _summary(rows: list[dict], effects: dict[tuple[str, int], tuple[float, float
     ok = sum(r["status"] == "ok" for r in rows)
     (ft, ft_p), (fs, fs_p) = effects[("fov", 0)], effects[("fov", 1)]
     (vt, vt_p), (vs, vs_p) = effects[("fixed", 0)], effects[("fixed", 1)]
-    kept = [r for r in rows if r["fov"] and r["status"] == "ok"]
-    full = sum(r["fov_kept"] == r["fov_points"] for r in kept)
+    method = PlannerSettings().fov_method
     return (
-        f"{ok} of {len(rows)} cells planned; the FoV rows were kept at every point in {full} "
-        f"of the {len(kept)} FoV-on plans. Fixing the impact velocity changes the space share "
-        f"by {vs:+.1f} pp on average (paper {vs_p:+.1f} pp) and the time share by {vt:+.1f} pp "
-        f"(paper {vt_p:+.1f} pp): "
+        f"{ok} of {len(rows)} cells planned (FoV on: the default step, '{method}'). Fixing the "
+        f"impact velocity changes the space share by {vs:+.1f} pp on average (paper "
+        f"{vs_p:+.1f} pp) and the time share by {vt:+.1f} pp (paper {vt_p:+.1f} pp): "
         + (
             "we agree that the paper's impact velocity improves spatial visibility"
             if vs > 0 and vs_p > 0
@@ -178,18 +258,17 @@ def _summary(rows: list[dict], effects: dict[tuple[str, int], tuple[float, float
             if vt * vt_p < 0
             else ". "
         )
-        + f"Switching the FoV constraint on changes the time share by {ft:+.1f} pp (paper "
+        + f"Switching the FoV step on changes the time share by {ft:+.1f} pp (paper "
         f"{ft_p:+.1f} pp) and the space share by {fs:+.1f} pp (paper {fs_p:+.1f} pp): "
         + (
-            "our one-shot FoV step barely moves the plan. This is expected of our setting, not "
-            "tuned: one pass of the linearised rows with the paper's trust region (0.05 m, "
-            "0.2 m/s^2, 0.1 rad) can only move each point a few centimetres from the FoV-free "
-            "optimum, and the paper's strict rows could not move it at all "
-            "(avp_opt.formulations.fov); the paper's gain comes from flights in which the "
-            "30 Hz replanning re-linearises around each new plan and the tag detector, not a "
-            "geometric cone, decides visibility. "
+            "our one-shot FoV step barely moves the plan. "
             if abs(ft) < 0.5 * abs(ft_p)
-            else "the constraint's effect is of the paper's order. "
+            else "more than the paper's gain: the elastic SCP keeps the tag's bounding sphere "
+            "in the image wherever the perch allows, for a higher snap cost (the weight is the "
+            "user's to trade), where the paper's one linearised pass moves each point only "
+            "within its trust region (the 'passes' rows below). "
+            if ft > 2.0 * ft_p
+            else "the effect is of the paper's order. "
         )
         + "Our absolute shares also differ (untilted 70 deg camera, pad centre as the point "
         "seen, durations of avp_opt.planner.initial_duration); nothing was tuned towards the "

@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import AvpError
+from ..fov_best import best_visibility
 from ..models import evaluate_many, fov_function
 from ..planner import plan
 from ..scenario import Scenario
@@ -45,6 +46,10 @@ class Cell:
 
     inputs: tuple[tuple[str, Any], ...]
     scenario: Scenario
+    best: tuple[float, ...] = ()
+    """Weights for :func:`avp_opt.fov_best.best_visibility` (empty: no search): the row then
+    has ``best_time_pct``, the best share of time in view found at the same duration (an
+    achievable value, not a bound)."""
 
 
 def start_view(scenario: Scenario) -> tuple[bool, float]:
@@ -72,7 +77,8 @@ def start_view(scenario: Scenario) -> tuple[bool, float]:
 def plan_cell(cell: Cell) -> dict[str, Any]:
     """Plan one cell and return its table row (the executors' task).
 
-    The row holds the cell's inputs, ``start_in_view`` and ``start_off_axis_deg`` (deg, from
+    The row holds the cell's inputs, ``method`` (``planner.fov_method``, or ``"off"``),
+    ``start_in_view`` and ``start_off_axis_deg`` (deg, from
     :func:`start_view`), ``status`` (``"ok"`` or the error's class
     name), ``time_pct`` and ``path_pct`` (%), ``duration_s`` (s, after any time extension),
     ``extensions``, ``fov_kept`` (FoV points whose rows are in the final QP, of ``fov_points``),
@@ -81,10 +87,13 @@ def plan_cell(cell: Cell) -> dict[str, Any]:
     """
     row: dict[str, Any] = dict(cell.inputs)
     sc = cell.scenario
+    row["method"] = sc.planner.fov_method if sc.planner.fov else "off"
     row["start_in_view"], row["start_off_axis_deg"] = start_view(sc)
     try:
         result = plan(sc)
     except AvpError as e:
+        if cell.best:
+            row["best_time_pct"] = math.nan
         row.update(
             status=type(e).__name__,
             time_pct=math.nan,
@@ -97,6 +106,12 @@ def plan_cell(cell: Cell) -> dict[str, Any]:
             detail=str(e).splitlines()[0][:300],
         )
         return row
+    if cell.best:
+        try:
+            found = best_visibility(sc, cell.best).share
+        except AvpError:
+            found = math.nan
+        row["best_time_pct"] = 100.0 * found
     m, fov, traj = result.metrics, result.fov, result.trajectory
     pos = traj.evaluate(traj.sample(2001), 0)[:, :3]
     row.update(
