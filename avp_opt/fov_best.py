@@ -6,7 +6,8 @@ non-negative): not smooth, not convex. Its exact-penalty surrogate is the SCP of
 :mod:`avp_opt.formulations.scp` with a large weight, where the snap cost only breaks ties. The
 search runs it at the weights :data:`WEIGHTS` from several starts: the FoV-free optimum, the
 look-at yaw baseline (:mod:`avp_opt.fov_lookat`) and the planner's own SCP plan at the default
-weight (each later start projected onto the rows, as a replan is); every answer is a trajectory
+weight (each later start projected onto the rows, as a replan is), and that plan itself is a
+candidate (so the best is never below what the planner gives); every answer is a trajectory
 that meets every perching row, and one that fails the exact thrust check is discarded. The best
 share of time inside the paper's exact cone (eq. "fov nonlinear", the dense grid of
 :func:`~avp_opt.metrics.compute_metrics`) is an *achievable* value: a lower bound on the optimum,
@@ -81,6 +82,12 @@ def _search(scenario: Scenario, weights: tuple[float, ...]) -> BestVisibility:
     durations = free.qp.durations
     best: tuple[float, Trajectory | None, float, str] = (-1.0, None, float("nan"), "")
     candidates = []
+    planner_plan = starts.get("scp")
+    if planner_plan is not None and planner_plan.duration == free.trajectory.duration:
+        # the planner's own plan (checked by plan()) is a candidate: the best is never below it
+        share = compute_metrics(planner_plan, scenario).visibility_time
+        candidates.append((pl.fov_weight, "planner", share))
+        best = (share, planner_plan, pl.fov_weight, "planner")
     for w in weights:
         for name, start in starts.items():
             settings = ScpSettings(weight=w, view=pl.fov_view, solver=pl.solver)

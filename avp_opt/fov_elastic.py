@@ -27,9 +27,18 @@ from .scenario import Scenario
 from .solvers import Solution, SolveStatus
 from .trajectory import Trajectory
 
-__all__ = ["plan_with_scp", "scp_settings"]
+__all__ = ["BACKOFF", "plan_with_scp", "scp_settings"]
 
 SolveFn = Callable[[PerchingQP], Solution]
+
+
+BACKOFF = (0.1,)
+"""Shares of ``planner.fov_weight`` tried, in turn, when the SCP plan violates a bound of the
+planner's checks (thrust between the points, body rate, angular acceleration, moments: the
+subproblem holds only sampled thrust rows) that the FoV-free plan meets at the same durations;
+after the last, the FoV-free plan is returned (report status ``"bounds"``). Less view for the
+bounds, not more time: measured on the robustness campaign's random requests with dynamic
+limits, extending the time instead ran the SCP at ten durations in a row and still failed."""
 
 
 def scp_settings(scenario: Scenario) -> ScpSettings:
@@ -52,8 +61,18 @@ def plan_with_scp(
     t_start: float | None = None,
     diagnostics: bool = True,
     solve_sub: SolveFn | None = None,
+    screen: Callable[[Trajectory], bool] | None = None,
 ) -> tuple[PerchingQP, Solution, FovReport]:
     """The elastic FoV step for one time allocation (module docstring).
+
+    ``screen`` (the planner's bound checks) is asked about the FoV-free plan first: when even
+    that plan violates a bound at these durations, the SCP is not run and the FoV-free plan is
+    returned (report status ``"skipped"``), so that the planner extends the time at the price
+    of one QP instead of a whole SCP (on the random requests of the robustness campaign,
+    unplannable ones took up to 49 s through ten extensions of full SCP runs). A duration at
+    which the FoV-free plan passes is given the SCP; when its plan violates a bound there, the
+    SCP runs again at the lower weights of :data:`BACKOFF`, and the FoV-free plan is returned
+    when none passes (status ``"bounds"``).
 
     ``solve`` solves the FoV-free QP (an unsolved answer is returned as is: the planner's
     elastic LP decides whether it is infeasible); ``solve_sub`` (default ``solve``) each SCP
@@ -65,6 +84,8 @@ def plan_with_scp(
     free = solve(base)
     if free.status is not SolveStatus.SOLVED:
         return base, free, FovReport(requested=True, method="scp")
+    if screen is not None and not screen(base.trajectory(free.x)):
+        return base, free, FovReport(requested=True, method="scp", scp={"status": "skipped"})
     sub_solve = solve if solve_sub is None else solve_sub
     d = base.durations
 
@@ -74,15 +95,30 @@ def plan_with_scp(
     settings = scp_settings(scenario)
     if not diagnostics:
         settings = ScpSettings(**{**settings.__dict__, "criticality": False})
-    res = solve_scp(
-        scenario,
-        d,
-        settings,
-        solve=run,
-        free=(base, free),
-        previous=previous,
-        t_start=t_start,
-    )
+    backoff = ""
+    for attempt in range(len(BACKOFF) + 1):
+        res = solve_scp(
+            scenario,
+            d,
+            settings,
+            solve=run,
+            free=(base, free),
+            previous=previous,
+            t_start=t_start,
+        )
+        if screen is None or screen(res.trajectory):
+            break
+        if attempt == len(BACKOFF):
+            # every weight gave a plan beyond a bound the FoV-free plan meets: that plan
+            report = FovReport(
+                requested=True,
+                method="scp",
+                scp={"status": "bounds", "weight": settings.weight, "wall_time_s": 0.0},
+            )
+            return base, free, report
+        backoff = f"weight {settings.weight:g} broke a bound"
+        weight = BACKOFF[attempt] * scenario.planner.fov_weight
+        settings = ScpSettings(**{**settings.__dict__, "weight": weight})
     assert res.final_qp is not None and res.final_solution is not None
     pqp = PerchingQP(res.final_qp, scenario, d, base.degree)
     share, lowest = math.nan, math.nan
@@ -114,6 +150,7 @@ def plan_with_scp(
             "snap_cost_ratio": res.snap_cost / res.reference_cost,
             "points_in_view_share": res.share_in_view,
             "wall_time_s": res.wall_time_s,
+            **({"backoff": backoff} if backoff else {}),
         },
     )
     return pqp, res.final_solution, report

@@ -36,7 +36,7 @@ from .fov_elastic import plan_with_scp
 from .fov_lookat import plan_with_look_at
 from .fov_planning import FovReport, plan_with_fov
 from .metrics import TrajectoryMetrics, compute_metrics
-from .scenario import G, Scenario
+from .scenario import G, Scenario, Vehicle
 from .solvers import Solution, SolverOptions, SolveStatus, get_backend, solve_qp
 from .threads import one_blas_thread
 from .thrust_bounds import ThrustCheck, check_thrust
@@ -264,12 +264,11 @@ def _solve_checked(
     return sol
 
 
-def _available(backend: str) -> bool:
-    try:
-        get_backend(backend)
-    except AvpError:
+def _bounds_hold(traj: Trajectory, vehicle: Vehicle, limits: DynamicLimits) -> bool:
+    """The exact thrust check and the vehicle's dynamic limits (Algorithm "GBC") on ``traj``."""
+    if not all(c.satisfied for c in check_thrust(traj, vehicle)):
         return False
-    return True
+    return not limits.items() or all(c.satisfied for c in check_dynamics(traj, vehicle, limits))
 
 
 def _touchdown_defect(pqp: PerchingQP, traj: Trajectory) -> str | None:
@@ -408,10 +407,6 @@ def _plan(
     chain = (name, *(b for b in pl.fallback if b != name))
     for backend in chain:  # an unknown or missing backend fails now, not when first needed
         get_backend(backend)
-    # SCP subproblems: PIQP second. Near convergence the trust box is small and many of its rows
-    # and the slack rows are active together; there DAQP's answer can miss a box row by a few
-    # 1e-6 and ProxSuite's a slack row by 1e-4, while the interior point method stays accurate.
-    sub_chain = (name, *(b for b in ("piqp", *chain[1:]) if b != name and _available(b)))
     total = initial_duration(scenario)
     durations = np.full(pl.segments, total / pl.segments)
     v = scenario.vehicle
@@ -419,16 +414,25 @@ def _plan(
     dyn: tuple[DynamicCheck, ...] = ()
     for attempt in range(pl.max_extensions + 1):
         tic = time.perf_counter()
-        if pl.fov and pl.fov_method in ("scp", "look-at"):
-            step = plan_with_scp if pl.fov_method == "scp" else plan_with_look_at
-            pqp, sol, report = step(
+        if pl.fov and pl.fov_method == "scp":
+            pqp, sol, report = plan_with_scp(
                 scenario,
                 durations,
                 lambda q: _solve_checked(q, chain, options),
                 previous,
                 t0 if previous is not None else None,
                 diagnostics,
-                lambda q: _solve_checked(q, sub_chain, options),
+                lambda q: _solve_checked(q, chain, options),
+                screen=lambda tr: _bounds_hold(tr, scenario.vehicle, limits),
+            )
+        elif pl.fov and pl.fov_method == "look-at":
+            pqp, sol, report = plan_with_look_at(
+                scenario,
+                durations,
+                lambda q: _solve_checked(q, chain, options),
+                previous,
+                t0 if previous is not None else None,
+                diagnostics,
             )
         else:
             pqp, sol, report = plan_with_fov(
@@ -529,7 +533,7 @@ def _meta(
             "fov_constraint": fov.imposed,
             "fov_method": fov.method if fov.requested else None,
             # the snap cost (eq. "cost integral"): an SCP answer's objective also has the penalty
-            "cost": fov.scp["snap_cost"] if fov.scp else sol.objective,
+            "cost": fov.scp["snap_cost"] if "snap_cost" in fov.scp else sol.objective,
             "cost_derivative": scenario.planner.cost_derivative,
             "degree": scenario.planner.degree,
         },
@@ -576,6 +580,11 @@ def _fov_line(fov: FovReport) -> str:
         return (
             f"look-at yaw baseline (FoV-free path, yaw tracking the bearing to the pad, rms "
             f"{fov.scp['yaw_rms_error_rad']:.2f} rad off it); {in_view}/{n} points in view"
+        )
+    if fov.scp.get("status") == "bounds":
+        return (
+            "elastic exact cone (SCP): every weight gave a plan beyond a bound that the "
+            f"FoV-free plan meets; the FoV-free plan ({in_view}/{n} points in view)"
         )
     if fov.scp:
         s: dict[str, Any] = fov.scp

@@ -164,13 +164,15 @@ planner's row re-check; the answer is refused, the fallback's infeasibility clai
 elastic LP like any other, and the FoV step reports what it decided. Any name of
 :data:`avp_opt.solvers.BACKENDS` may be chosen instead."""
 
-DEFAULT_FALLBACK: tuple[str, ...] = ("proxsuite", "osqp")
+DEFAULT_FALLBACK: tuple[str, ...] = ("piqp", "proxsuite", "osqp")
 """The default of :attr:`PlannerSettings.fallback`, the backends tried after the first one when
-its answer cannot be used: ProxSuite (a proximal augmented Lagrangian), then OSQP (ADMM), other
-algorithms than :data:`DEFAULT_SOLVER`'s active set, so that one method's failure is not
-repeated. OSQP is last: it is slow on the FoV QPs, but in the robustness campaign it planned the
-requests on which DAQP's answer failed the row re-check and ProxSuite stopped at its iteration
-limit."""
+its answer cannot be used: PIQP (a proximal interior point method), ProxSuite (a proximal
+augmented Lagrangian), then OSQP (ADMM), other algorithms than :data:`DEFAULT_SOLVER`'s active
+set, so that one method's failure is not repeated. PIQP is first: in the elastic SCP's
+subproblems near convergence many trust-box and slack rows are active at once, and there DAQP's
+answer can miss a box row by a few 1e-6 where the interior point method stays accurate. OSQP is
+last: it is slow on the FoV QPs, but in the robustness campaign it planned the requests on which
+DAQP's answer failed the row re-check and ProxSuite stopped at its iteration limit."""
 
 
 FOV_METHODS = ("passes", "scp", "look-at")
@@ -215,7 +217,7 @@ class PlannerSettings:
     fov_spacing: float = 0.015
     """``"scp"``: largest spacing of the penalty points, s (the share of them in view then
     agrees with a 10 ms check of the exact cone to well under 1 pp)."""
-    fov_iterations: int = 60
+    fov_iterations: int = 30
     """``"scp"``: most convex subproblems per time allocation (the replanning loop caps it:
     :attr:`avp_opt.avp.AvpSettings.fov_iterations`)."""
     fov_points: int = 8

@@ -21,6 +21,12 @@ pinned to one CPU where the OS allows it), on the 3.5 m, 90-degree case with 8 F
   :class:`avp_opt.codegen.CReplanner` (ctypes, the trajectory object built), on the same request.
   The C library drops every FoV row when a pass fails (``drop-all``) and has no elastic LP.
 
+These are the paper's FoV step (``planner.fov_method = "passes"``, :func:`paper_case`), whose
+QP the CVXPY model, the SQP and the C library reproduce. **replan_scp** and **episode_scp** time
+the planner's default FoV step, the elastic SCP (:mod:`avp_opt.fov_elastic`) with the loop's
+budget (``AvpSettings.fov_iterations`` subproblems from the plan being flown), with the default
+backend: the same step, and every step of one AVP episode replayed.
+
 Every entry has the median and p99 over its runs (ms) and ``vs_cvxpy``, the ratio of the CVXPY
 model's median to its own. The step is timed twice: the nominal step (from the plan's own state
 towards the true pad) and one with estimate errors (``replan_perturbed``), since whether a FoV
@@ -214,11 +220,18 @@ def time_steps(case: ReplanInputs, backends: list[str], cfg: Config) -> dict[str
     return out
 
 
-def record_episode(seed: int = 0) -> list[ReplanInputs]:
-    """The inputs of every replanning step of one AVP episode (3.5 m, 90 deg, default loop
-    settings and estimate noise, analytic detector, ``seed``)."""
-    steps: list[ReplanInputs] = []
+def paper_case() -> Scenario:
+    """The 3.5 m, 90-degree case with the paper's FoV step (``fov_method = "passes"``, 8 points):
+    the step whose QP the CVXPY model, the SQP and the C library reproduce."""
     sc = scenario_from_flags(distance=3.5, incline_deg=90)
+    return sc.replace(planner=dataclasses.replace(sc.planner, fov_method="passes"))
+
+
+def record_episode(seed: int = 0, scenario: Scenario | None = None) -> list[ReplanInputs]:
+    """The inputs of every replanning step of one AVP episode (default: :func:`paper_case`;
+    default loop settings and estimate noise, analytic detector, ``seed``)."""
+    steps: list[ReplanInputs] = []
+    sc = scenario or paper_case()
     run_episode(sc, AvpSettings(), seed=seed, on_replan=lambda st: steps.append(st.inputs))
     return steps
 
@@ -385,7 +398,7 @@ def profile(case: ReplanInputs, backend: str, runs: int = 200, top: int = 25) ->
 
 def scaling(backend: str, cfg: Config) -> list[dict[str, Any]]:
     """The step's latency (``backend``) with one of segments, FoV points and degree varied."""
-    base = scenario_from_flags(distance=3.5, incline_deg=90)
+    base = paper_case()
     grid = (
         [("segments", v, {"segments": v}) for v in cfg.segments]
         + [("fov_points", v, {"fov_points": v}) for v in cfg.fov_points]
@@ -503,7 +516,7 @@ def _run(
 ) -> dict[str, Any]:
     info = machine()
     names = backends or [b for b in available_backends() if b != "cvxpy"]
-    sc = scenario_from_flags(distance=3.5, incline_deg=90)
+    sc = paper_case()
     case = step_case(sc, AvpSettings())
     replan: dict[str, dict[str, Any]] = time_steps(case, names, cfg)
     case_b = step_case(sc, AvpSettings(), perturbed=True)
@@ -534,6 +547,11 @@ def _run(
     }
     steps = record_episode()
     doc["episode"] = replay_episode(steps, names, cfg.replay_repeats)
+    # the default FoV step, the elastic SCP, with the loop's budget: the step and an episode
+    scp = scenario_from_flags(distance=3.5, incline_deg=90)
+    first = DEFAULT_SOLVER if DEFAULT_SOLVER in names else names[0]
+    doc["replan_scp"] = time_steps(step_case(scp, AvpSettings()), [first], cfg)
+    doc["episode_scp"] = replay_episode(record_episode(scenario=scp), [first], cfg.replay_repeats)
     if with_scaling:
         doc["scaling"] = {"backend": fastest, "rows": scaling(fastest, cfg)}
     doc["load_1min_after"] = machine()["load_1min"]
@@ -568,6 +586,19 @@ def report(doc: dict[str, Any]) -> str:
             f"the others {v['median_clean_ms']:.2f} ms, {v['failed']} failed, "
             f"max {v['max_ms']:.1f} ms"
         )
+    if "replan_scp" in doc:
+        lines += ["", "the default FoV step (elastic SCP, AvpSettings.fov_iterations subproblems):"]
+        for key, v in doc["replan_scp"].items():
+            lines.append(
+                f"{key:12s} {v['median_ms']:10.3f} {v['p99_ms']:10.3f} {v['runs']:6d}  "
+                f"{v['status']}"
+            )
+        for key, v in doc["episode_scp"].items():
+            lines.append(
+                f"{key:12s} episode replay: median {v['median_ms']:.2f} ms, p99 "
+                f"{v['p99_ms']:.2f} ms, max {v['max_ms']:.1f} ms over {v['steps']} steps, "
+                f"{v['failed']} failed (the 30 Hz period: 33.3 ms)"
+            )
     for which, parts in doc["breakdown_ms"].items():
         lines += ["", f"parts of the {which} step ({doc['fastest_backend']}), medians:"]
         for name, ms in parts.items():
@@ -603,7 +634,7 @@ def main(argv: list[str] | None = None) -> int:
     if "scaling" in doc:
         scaling_outputs(doc["scaling"]["rows"], doc["scaling"]["backend"], args.json.parent)
     if args.profile:
-        sc = scenario_from_flags(distance=3.5, incline_deg=90)
+        sc = paper_case()
         print(profile(step_case(sc, AvpSettings()), doc["fastest_backend"]))
     return 0
 

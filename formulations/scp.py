@@ -71,6 +71,17 @@ is the stronger the larger the final radius (:attr:`ScpResult.radius`), which is
 reported. The iteration also stops at ``max_iter`` subproblems, or when the radius falls below
 ``r_min``.
 
+Thrust (:attr:`ScpSettings.thrust_rows`). The penalty pulls the plan towards attitudes that
+point the camera, which can take the thrust below ``thrust_min`` (measured: a random request of
+the robustness campaign whose FoV-free plan met the limits failed the exact thrust check at ten
+durations in a row). So each point also carries the rows ``f_min <= e_k . (a_k + g e3) <=
+f_max``, ``f = thrust / mass`` moved :data:`THRUST_ROW_MARGIN` inside the limits, with ``e_k``
+the unit specific force of the iterate there. The
+lower row is a supporting half-space of the ball ``|a + g e3| >= f_min``: it implies the bound
+(conservative), the upper row is its linearisation (not conservative: the exact check of the
+planner and its time extension stay the judges). Neither row is tighter than the iterate itself,
+so every subproblem stays feasible.
+
 Second-order model (:attr:`ScpSettings.second_order`, on by default). The linear model of a
 strongly curved cone overpredicts (measured: on the 60-degree pad the trust radius shrank to
 0.02 of its base before the first-order iteration stopped), so the subproblem also carries the
@@ -116,7 +127,7 @@ import scipy.sparse as sp
 
 from ..errors import SolverError
 from ..fov_planning import exact_cone_margin
-from ..scenario import Scenario
+from ..scenario import G, Scenario
 from ..solvers import DEFAULT_SOLVER, Solution, SolveStatus, solve_qp
 from ..spline import derivative_rows
 from ..trajectory import Trajectory
@@ -127,6 +138,7 @@ __all__ = [
     "DEFAULT_SPACING",
     "DEFAULT_WEIGHT",
     "SLACK_REGULARISATION",
+    "THRUST_ROW_MARGIN",
     "TRUST_BASE",
     "ScpSettings",
     "ScpResult",
@@ -146,6 +158,12 @@ DEFAULT_WEIGHT = 1.0 / (0.05 * 1.0)
 SLACK_REGULARISATION = 1e-2
 """``mu`` of the subproblem, m^-2 on the scaled cost (per slack, squared): positive definiteness
 on the slack columns, and their conditioning after the whitening (module docstring)."""
+
+THRUST_ROW_MARGIN = 0.05
+"""The thrust rows hold the specific force this share of ``(f_max - f_min)`` inside the limits
+(1.3 m/s^2 for the default vehicle): they are sampled, and a plan riding a limit at the points
+dips past it between them (measured: the 7.5 m wall planned in 1.5 s failed the exact check on
+``thrust_min`` at four durations in a row without the margin)."""
 
 TRUST_BASE = np.array([0.05, 0.05, 0.05, 0.1, 0.2, 0.2, 0.2])
 """Unit trust box on ``xi = (x, y, z, psi, a_x, a_y, a_z)``: m, rad, m/s^2 (eq. "FoV region")."""
@@ -181,6 +199,8 @@ class ScpSettings:
     """The cone the penalty keeps the tag in (:func:`~avp_opt.formulations.fov.view_cone`):
     ``"image"`` (the tag's bounding sphere inside the cone inscribed in the image) or
     ``"cone"`` (the pad centre inside the paper's cone of eq. "fov nonlinear")."""
+    thrust_rows: bool = True
+    """Thrust rows at the penalty points (module docstring, "Thrust")."""
     trust_stride: int = 3
     """The trust box holds at every ``trust_stride``-th penalty point and the last
     (:func:`trust_points`)."""
@@ -297,9 +317,11 @@ def _subproblem(
     trusted: np.ndarray,
     curvature: np.ndarray | None = None,
     z0: np.ndarray | None = None,
+    thrust: tuple[float, float] | None = None,
 ) -> QPData:
     """The convex subproblem of the module docstring on ``(z, s)``; ``curvature`` (n, n), PSD,
-    adds ``1/2 (z - z0)' curvature (z - z0)`` (the second-order term)."""
+    adds ``1/2 (z - z0)' curvature (z - z0)`` (the second-order term); ``thrust`` = (f_min,
+    f_max), m/s^2, adds the thrust rows of the module docstring at every point."""
     K = M.shape[0]
     n = base.n
     cone = np.einsum("ki,kin->kn", grad, M)  # (K, n)
@@ -329,6 +351,19 @@ def _subproblem(
         + tuple(f"scp_cone[{k}]:linear" for k in range(K))
         + tuple(f"scp_trust[{k}]:{x}" for k in trusted for x in names)
     )
+    if thrust is not None:
+        f = xi0[:, 4:] + np.array([0.0, 0.0, G])  # specific force of the iterate, m/s^2
+        norm = np.linalg.norm(f, axis=1)
+        e = f / np.maximum(norm, 1e-9)[:, None]
+        rows = np.einsum("ki,kin->kn", e, M[:, 4:, :])  # e_k . a_k(z)
+        offset = e[:, 2] * G  # e_k . g e3
+        # never tighter than the iterate itself, so that it stays feasible
+        t_lo = np.minimum(thrust[0], norm) - offset
+        t_hi = np.maximum(thrust[1], norm) - offset
+        A = sp.vstack([A, sp.hstack([sp.csc_matrix(rows), sp.csc_matrix((K, K))])], format="csc")
+        lo = np.concatenate([lo, t_lo])
+        hi = np.concatenate([hi, t_hi])
+        labels = labels + tuple(f"scp_thrust[{k}]:linear" for k in range(K))
     q_z = np.zeros(n)
     P_z = P_scaled
     if curvature is not None and z0 is not None:
@@ -466,6 +501,10 @@ def solve_scp(
 
     K = times.size
     trusted = trust_points(K, st.trust_stride)
+    v = scenario.vehicle
+    f_min, f_max = v.thrust_min / v.mass, v.thrust_max / v.mass
+    pad_ = THRUST_ROW_MARGIN * (f_max - f_min)
+    thrust = (f_min + pad_, f_max - pad_) if st.thrust_rows else None
     lam = np.where(h < 0.0, wdt, 0.0)  # the cone rows' multipliers, first guess
 
     def curvature_at(zv: np.ndarray, xiv: np.ndarray) -> np.ndarray | None:
@@ -484,7 +523,9 @@ def solve_scp(
         radius: float, second: bool = True
     ) -> tuple[QPData, Solution, np.ndarray, np.ndarray, float] | None:
         C = curvature_at(z, xi) if second else None
-        sub = _subproblem(base, P_scaled, M, xi, h, g, wdt, radius * TRUST_BASE, trusted, C, z)
+        sub = _subproblem(
+            base, P_scaled, M, xi, h, g, wdt, radius * TRUST_BASE, trusted, C, z, thrust
+        )
         sol = attempt(sub)
         if sol is None:
             return None

@@ -53,8 +53,11 @@ def codegen_other_layout(sc: Scenario) -> Scenario:
 
 @functools.cache
 def case_scenario(name: str, fov: bool = False) -> Scenario:
-    """The case with the FoV constraint off (default) or on (the planner's defaults)."""
-    return scenario_from_flags(**CASES[name], planner=PlannerSettings(fov=fov, fallback=()))
+    """The case with the FoV step off (default) or on with the paper's passes (every FoV QP
+    solved by the one backend a test names; the default elastic SCP has its own tests,
+    ``tests/test_fov_elastic.py`` and ``tests/test_scp.py``)."""
+    planner = PlannerSettings(fov=fov, fov_method="passes", fallback=())
+    return scenario_from_flags(**CASES[name], planner=planner)
 
 
 @functools.cache

@@ -12,7 +12,7 @@ from avp_opt.cli import main
 from avp_opt.compare import touchdown_ok, window_violation
 from avp_opt.formulations.nlp import FEAS_TOL
 from avp_opt.planner import plan
-from avp_opt.scenario import scenario_from_flags
+from avp_opt.scenario import PlannerSettings, scenario_from_flags
 from avp_opt.solvers import BACKENDS, DEFAULT_SOLVER, SolveStatus
 
 STATUSES = {s.value for s in SolveStatus}
@@ -51,8 +51,11 @@ def test_report_files_and_rows(report_dir: Path, rows: list[dict[str, str]]) -> 
 
 
 def test_qp_rows_agree_with_the_planner(rows: list[dict[str, str]]) -> None:
-    sc = scenario_from_flags(distance=3.5, incline_deg=90.0)
-    res = plan(sc, DEFAULT_SOLVER)  # the plan compare re-solves
+    # the plan compare re-solves: the paper's passes (the default SCP is its own row)
+    sc = scenario_from_flags(
+        distance=3.5, incline_deg=90.0, planner=PlannerSettings(fov_method="passes")
+    )
+    res = plan(sc, DEFAULT_SOLVER)
     margin = res.fov.exact_margin
     for backend in BACKENDS:  # every registered backend has its qp and planner rows
         assert _find(rows, "planner", backend)["status"] == "solved"

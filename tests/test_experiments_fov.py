@@ -104,13 +104,20 @@ def test_fov_velocity_cells_share_one_duration_and_reach_the_requested_velocity(
 
 def test_fov_ablation_quick_rows_equal_the_planner_with_and_without_fov(tmp_path):
     out = get_experiment("fov-ablation").run(RunConfig(quick=True))
-    assert len(out.rows) == 4
+    # the paper's four cases, then the baselines (passes, look-at) with v fixed
+    assert len(out.rows) == 4 + len(fov_ablation.BASELINES)
+    default = PlannerSettings().fov_method
+    assert sorted(r["method"] for r in out.rows) == sorted(
+        ["off", "off", default, default, *fov_ablation.BASELINES]
+    )
     for row in out.rows:
         fixed = row["velocity"] == "fixed"
         sc = scenario_from_flags(
             distance=row["distance_m"],
             perch=fov_ablation.FIXED if fixed else fov_ablation.FREE,
-            planner=PlannerSettings(fov=row["fov"]),
+            planner=PlannerSettings(fov=row["fov"], fov_method=row["method"])
+            if row["fov"]
+            else PlannerSettings(fov=False),
         )
         m = plan(sc).metrics
         assert row["time_pct"] == pytest.approx(100 * m.visibility_time)
@@ -119,16 +126,28 @@ def test_fov_ablation_quick_rows_equal_the_planner_with_and_without_fov(tmp_path
         assert (row["paper_time_pct"], row["paper_path_pct"]) == fov_ablation.PAPER[
             (row["fov"], fixed)
         ][3.5]
+    by = {(r["method"], r["velocity"]): r for r in out.rows}
+    best = by[(default, "fixed")]["best_time_pct"]
+    # the best found is at least every plan the search saw (the planner's own among them)
+    assert best >= by[(default, "fixed")]["time_pct"] - 1e-9
+    # issue 17's one-shot target: the default FoV step at least 12 pp over FoV off
+    assert by[(default, "fixed")]["time_pct"] >= by[("off", "fixed")]["time_pct"] + 12.0
     paths = write_outputs(out, tmp_path)
     assert set(paths) == {"csv", "md", "png"} and all(p.stat().st_size > 0 for p in paths.values())
     with paths["csv"].open() as fh:
-        assert len(list(csv.DictReader(fh))) == 4
-    assert "82 / 76 %" in paths["md"].read_text()  # the paper's FoV on, v fixed, 3.5 m
+        assert len(list(csv.DictReader(fh))) == len(out.rows)
+    md = paths["md"].read_text()
+    assert "82 / 76 %" in md  # the paper's FoV on, v fixed, 3.5 m
+    assert "best time in view found (achievable, not a bound)" in md
 
 
 def test_start_offsets_quick_marks_the_paper_dashes(tmp_path):
     out = get_experiment("start-offsets").run(RunConfig(quick=True))
     assert {(r["s2_m"], r["s3_m"]) for r in out.rows} == {(0, 0), (0.5, 0), (-0.5, 0), (0, 1)}
+    methods = {r["method"] for r in out.rows}
+    assert methods == {PlannerSettings().fov_method, *start_offsets.BASELINES}
+    # the baselines on the lateral offsets (s3 = 0) only
+    assert all(r["s3_m"] == 0 for r in out.rows if r["method"] in start_offsets.BASELINES)
     assert all(r["start_in_view"] and r["status"] == "ok" for r in out.rows)
     md = write_outputs(out, tmp_path)["md"].read_text()
     assert "mirror results" in md and "3.5 m, s2 +0.5, s3 +0" in md

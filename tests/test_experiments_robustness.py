@@ -81,7 +81,15 @@ def test_rows_do_not_depend_on_the_executor(quick_csv):
 
 @pytest.fixture(scope="module")
 def planned():
-    sc = scenario_from_flags(distance=3.5, incline_deg=60.0, lateral=0.5, perch=Perch(v_in=0.5))
+    """A plan with the paper's FoV passes: its cone and trust rows are the claims the checker
+    must be able to refute (an elastic SCP plan claims none; the campaign checks its report)."""
+    sc = scenario_from_flags(
+        distance=3.5,
+        incline_deg=60.0,
+        lateral=0.5,
+        perch=Perch(v_in=0.5),
+        planner=PlannerSettings(fov_method="passes"),
+    )
     return sc, plan(sc)
 
 

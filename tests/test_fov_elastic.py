@@ -155,3 +155,60 @@ def test_loop_budget_is_validated() -> None:
         AvpSettings(fov_iterations=0)
     with pytest.raises(ScenarioError, match="fov_spacing"):
         AvpSettings(fov_spacing=0.0)
+
+
+def test_look_at_keeps_the_fov_free_path_and_turns_the_camera_towards_the_pad() -> None:
+    """The look-at baseline changes yaw only: its x, y, z equal the FoV-free plan's (yaw is
+    decoupled from the path in the cost and the rows), and its yaw follows the bearing."""
+    sc = scenario_from_flags(distance=3.5, incline_deg=90.0, lateral=2.0)
+    off = plan(sc.replace(planner=PlannerSettings(fov=False)))
+    look = plan(sc.replace(planner=PlannerSettings(fov_method="look-at")))
+    t = np.linspace(0.0, off.trajectory.t_final, 50)
+    a, b = off.trajectory.evaluate(t, 0), look.trajectory.evaluate(t, 0)
+    np.testing.assert_allclose(b[:, :3], a[:, :3], atol=1e-6)
+    s = np.asarray(sc.target.position)
+    bearing = np.arctan2(s[1] - a[:, 1], s[0] - a[:, 0])
+    early = t < 0.6 * t[-1]  # before the yaw returns to the touchdown yaw
+    assert np.max(np.abs(b[early, 3] - bearing[early])) < np.max(
+        np.abs(a[early, 3] - bearing[early])
+    )
+    assert look.metrics.visibility_time > off.metrics.visibility_time + 0.2  # from 15 %
+    assert look.fov.method == "look-at" and not look.fov.imposed
+
+
+def test_best_visibility_is_at_least_the_planners_and_meets_the_thrust_check() -> None:
+    from avp_opt.fov_best import best_visibility
+    from avp_opt.metrics import compute_metrics
+    from avp_opt.thrust_bounds import check_thrust
+
+    sc, _, on = _plans()
+    found = best_visibility(sc, (200.0,))
+    assert found.trajectory is not None
+    assert found.share >= on.metrics.visibility_time - 1e-9
+    assert found.share == pytest.approx(compute_metrics(found.trajectory, sc).visibility_time)
+    assert all(c.satisfied for c in check_thrust(found.trajectory, sc.vehicle))
+    assert {name for _, name, _ in found.candidates} >= {"planner", "fov-free"}
+
+
+def test_without_diagnostics_the_scp_plan_is_the_same() -> None:
+    """diagnostics=False leaves out the criticality check and the dense figures, never a step."""
+    sc, _, full = _plans()
+    lean = plan(sc, diagnostics=False)
+    np.testing.assert_array_equal(lean.trajectory.coeffs, full.trajectory.coeffs)
+    assert lean.fov.scp["subproblems"] == full.fov.scp["subproblems"]
+    assert math.isnan(lean.fov.dense_share_in_view)
+    assert "metrics" not in lean.trajectory.meta
+
+
+def test_scp_plans_respect_the_thrust_limits_at_their_points() -> None:
+    """The thrust rows hold at the penalty points: the specific force stays inside the limits
+    moved THRUST_ROW_MARGIN inwards (the iterate's own value where it is already outside)."""
+    from avp_opt.formulations.scp import THRUST_ROW_MARGIN
+
+    sc, _, on = _plans(60.0)
+    v = sc.vehicle
+    t = on.trajectory.t0 + on.fov.times
+    f = np.linalg.norm(on.trajectory.evaluate(t, 2)[:, :3] + [0.0, 0.0, 9.81], axis=1)
+    lo, hi = v.thrust_min / v.mass, v.thrust_max / v.mass
+    pad = THRUST_ROW_MARGIN * (hi - lo)
+    assert np.all(f >= lo + pad - 1e-6) and np.all(f <= hi)

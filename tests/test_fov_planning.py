@@ -34,7 +34,9 @@ def _incompatible(fallback: str) -> Scenario:
     """Facing away from the pad at the start, with the paper's strict FoV rows."""
     return Scenario(
         start=Start(yaw_deg=180.0),
-        planner=PlannerSettings(fov_policy="strict", fov_fallback=fallback, fallback=()),
+        planner=PlannerSettings(
+            fov_method="passes", fov_policy="strict", fov_fallback=fallback, fallback=()
+        ),
     )
 
 
@@ -103,7 +105,9 @@ def test_report_margins_match_an_independent_evaluation() -> None:
 
 
 def test_more_passes_raise_visibility_on_the_far_wall() -> None:
-    s = scenario_from_flags(distance=7.5, planner=PlannerSettings(fov_passes=5, fallback=()))
+    s = scenario_from_flags(
+        distance=7.5, planner=PlannerSettings(fov_method="passes", fov_passes=5, fallback=())
+    )
     r5 = plan(s, "osqp")
     r1 = planned("wall_7.5m", "osqp", True)
     assert r5.fov.passes == 5
@@ -112,7 +116,7 @@ def test_more_passes_raise_visibility_on_the_far_wall() -> None:
 
 def test_cli_prints_fov_state_and_kkt(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "t.json"
-    assert main(["plan", "--distance", "7.5", "--out", str(out)]) == 0
+    assert main(["plan", "--distance", "7.5", "--fov-method", "passes", "--out", str(out)]) == 0
     text = capsys.readouterr().out
     assert "FoV constraint  imposed" in text and "KKT residuals" in text and "% of path" in text
     doc = json.loads(out.read_text())
@@ -122,11 +126,19 @@ def test_cli_prints_fov_state_and_kkt(tmp_path: Path, capsys: pytest.CaptureFixt
     assert "FoV constraint  off" in capsys.readouterr().out
     f = tmp_path / "away.toml"
     f.write_text(
-        '[start]\nyaw_deg = 180.0\n[planner]\nfov_policy = "strict"\nfov_fallback = "drop-all"\n'
+        '[start]\nyaw_deg = 180.0\n[planner]\nfov_method = "passes"\nfov_policy = "strict"\n'
+        'fov_fallback = "drop-all"\n'
     )
     assert main(["plan", "--scenario", str(f), "--out", str(out)]) == 0
     text = capsys.readouterr().out
     assert "DROPPED" in text and "FoV conflict" in text and "fov[" in text
+    # the default FoV step, the elastic SCP, says what it did
+    assert main(["plan", "--distance", "3.5", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "elastic exact cone (SCP" in text and "snap cost x" in text
+    doc = json.loads(out.read_text())
+    assert doc["fov"]["method"] == "scp" and doc["planner"]["fov_method"] == "scp"
+    assert doc["fov"]["scp"]["status"] in ("converged", "stalled", "max_iter")
 
 
 def test_linearised_and_exact_cone_are_reported_side_by_side() -> None:

@@ -154,7 +154,9 @@ def test_kkt_residuals_small_for_every_backend(case: str, backend: str) -> None:
 
 def test_time_extension_repairs_a_short_guess() -> None:
     # 7.5 m wall with a 1.5 s guess: the peak thrust (about 7.6 N) exceeds thrust_max = 7 N.
-    s = case_scenario("wall_7.5m").replace(planner=PlannerSettings(duration=1.5))
+    s = case_scenario("wall_7.5m").replace(
+        planner=PlannerSettings(duration=1.5, fov_method="passes")
+    )
     short = plan(s.replace(vehicle=Vehicle(thrust_max=50.0)))
     assert short.metrics.thrust_max_N > 7.0 and short.extensions == 0
     r = plan(s)

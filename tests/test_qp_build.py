@@ -162,7 +162,9 @@ def test_equality_cache_serves_the_qps_of_one_step_and_only_them() -> None:
     assert len(reduce_mod._CACHE) == 2
     E = other.A.toarray()[other.equality_mask]
     np.testing.assert_allclose(E @ red.z0, other.l[other.equality_mask], atol=1e-9)
-    np.testing.assert_allclose(E @ red.T, 0.0, atol=1e-9)
+    # relative to the sizes multiplied: T carries the whitening and sigma
+    scale = float(np.abs(E).sum(axis=1).max() * np.abs(red.T).max())
+    np.testing.assert_allclose(E @ red.T, 0.0, atol=1e-12 * scale)
     # and the cached arrays cannot be modified by a caller
     with pytest.raises(ValueError):
         red.T[0, 0] = 1.0

@@ -462,6 +462,10 @@ def test_a_rejected_answer_then_an_infeasibility_claim_goes_to_the_elastic_lp(
         return real(qp, solver, options)
 
     monkeypatch.setattr(planner, "solve_qp", chain)
-    r = plan(_scenario(bad, (claimed,), fov=True))
+    r = plan(
+        _scenario(bad, (claimed,), fov=True).replace(
+            planner=dataclasses.replace(_scenario(bad, (claimed,)).planner, fov_method="passes")
+        )
+    )
     assert r.fov is not None and r.fov.dropped_all and "solver failure" in r.fov.conflict
     assert r.solution.status is SolveStatus.SOLVED

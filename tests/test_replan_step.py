@@ -16,14 +16,18 @@ from avp_opt.avp import AvpSettings, ReplanStep, run_episode
 from avp_opt.codegen.binding import replan_request
 from avp_opt.metrics import compute_metrics
 from avp_opt.planner import plan
-from avp_opt.scenario import scenario_from_flags
+from avp_opt.scenario import PlannerSettings, scenario_from_flags
 
 FAST = AvpSettings(detection="analytic", keep_frames=0)
 
 
+PASSES = PlannerSettings(fov_method="passes")
+"""The shortcuts tested here are the paper's passes' (the SCP's: tests/test_fov_elastic.py)."""
+
+
 @pytest.fixture(scope="module")
 def wall():
-    sc = scenario_from_flags(distance=3.5, incline_deg=90)
+    sc = scenario_from_flags(distance=3.5, incline_deg=90, planner=PASSES)
     sc = sc.replace(planner=dataclasses.replace(sc.planner, solver="proxsuite"))
     first = plan(sc)
     return sc, first, replan_request(sc, first.trajectory, 0.3)
@@ -82,8 +86,10 @@ def test_a_replan_builds_the_fov_free_qp_only_as_a_fallback(wall, monkeypatch) -
 
 def _conflict_request():
     """A replan around a plan that flies the other way: its FoV points cannot all be kept."""
-    sc = scenario_from_flags(distance=3.5, incline_deg=90)
-    around = plan(scenario_from_flags(distance=3.5, incline_deg=90, lateral=2.0)).trajectory
+    sc = scenario_from_flags(distance=3.5, incline_deg=90, planner=PASSES)
+    around = plan(
+        scenario_from_flags(distance=3.5, incline_deg=90, lateral=2.0, planner=PASSES)
+    ).trajectory
     return sc, around
 
 

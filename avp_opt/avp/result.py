@@ -119,6 +119,8 @@ class EpisodeResult:
     replan_failures: int
     fov_dropped: int
     plan_latency_ms: dict[str, float]
+    """Wall-clock latency of the replans (``p50``, ``p99``, ``max``) and of the first plan,
+    made while hovering (``first_plan``), ms."""
     localisation_error_m: float
     """Distance between the last pad estimate used and the true pad centre, m."""
     message: str
@@ -192,7 +194,8 @@ class EpisodeResult:
             f"over {self.replans} switches",
             f"  replans            {self.replans} ({self.replan_failures} failed, FoV points "
             f"dropped in {self.fov_dropped})",
-            f"  plan latency       p50 {lat['p50']:.1f} ms, p99 {lat['p99']:.1f} ms",
+            f"  plan latency       replans p50 {lat['p50']:.1f} ms, p99 {lat['p99']:.1f} ms; "
+            f"first plan (hovering) {lat['first_plan']:.0f} ms",
             f"  pad estimate error {self.localisation_error_m:.3f} m (last estimate used)",
         ]
         if self.message:
@@ -280,7 +283,8 @@ def summarise(
     else:
         anticip = _nan3()
     t_end = float(t_c) if math.isfinite(t_c) else (lg.t[-1] if lg.t else 0.0)
-    latencies = [1e3 * p.latency_s for p in plans]
+    # the replans' latencies: the first plan is made while the vehicle hovers (reported apart)
+    latencies = [1e3 * p.latency_s for p in plans[1:]]
     loc = (
         float(np.linalg.norm(lg.observations[-1].position - s_true))
         if lg.observations
@@ -310,6 +314,7 @@ def summarise(
             "p50": _percentile(latencies, 50),
             "p99": _percentile(latencies, 99),
             "max": max(latencies) if latencies else float("nan"),
+            "first_plan": 1e3 * plans[0].latency_s if plans else float("nan"),
         },
         localisation_error_m=loc,
         message=lg.message,

@@ -64,7 +64,8 @@ class EpisodeTask:
     """``None``: the scenario's default FoV step; ``"off"``: no FoV step; else a
     ``planner.fov_method`` (``"passes"``, ``"scp"``, ``"look-at"``)."""
     lateral: float = 0.0
-    """Start offset along the pad's lateral axis, m."""
+    """The pad this far to the side of the start (``lateral`` of
+    :func:`~avp_opt.scenario.scenario_from_flags`), m."""
 
 
 def scenario_for(task: EpisodeTask) -> Scenario:

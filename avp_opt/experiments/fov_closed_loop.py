@@ -4,7 +4,7 @@ detected (issue 17, point 6; the one-shot protocol, planned paths against the ex
 cone, is that of ``fov-ablation`` and ``start-offsets``).
 
 Each cell is a pad (90-degree walls at 3.5 and 7.5 m, a 60-degree pad at 3.5 m; with the full
-run also starts 0.5 and 2 m to the side at 3.5 and 7.5 m) flown by AVP with each FoV step: off,
+run also starts 2 m to the side at 3.5 and 7.5 m) flown by AVP with each FoV step: off,
 the paper's linearised passes, the look-at yaw baseline and the elastic SCP
 (``planner.fov_method``). The figure is the share of frames (one detection attempt every 0.1 s,
 from the first plan to contact) in which the detector found the tag, mean over trials with a 95 %
@@ -31,8 +31,9 @@ __all__ = ["ALIGNED", "EXPERIMENT", "LATERAL", "METHODS", "PAPER_GAIN_PP", "run"
 
 ALIGNED = ((3.5, 90.0, 0.0), (7.5, 90.0, 0.0), (3.5, 60.0, 0.0))
 """``(distance m, inclination deg, lateral m)`` of the aligned cells."""
-LATERAL = tuple((d, 90.0, y) for d in (3.5, 7.5) for y in (-2.0, -0.5, 0.5, 2.0))
-"""The lateral-offset cells of the full run."""
+LATERAL = ((3.5, 90.0, 2.0), (7.5, 90.0, 2.0))
+"""The lateral-offset cells of the full run: the largest offset of the issue's target, on one
+side (the one-shot plans of ``start-offsets`` mirror to within round-off)."""
 METHODS = ("off", "passes", "look-at", "scp")
 """FoV steps flown: none, the paper's passes, the look-at yaw baseline, the elastic SCP."""
 PAPER_GAIN_PP = 5.3

@@ -42,6 +42,7 @@ import numpy as np
 from numpy.polynomial import polynomial as npoly
 
 from ..errors import AvpError, InfeasibleError, ScenarioError, SolverError
+from ..metrics import fov_margins
 from ..planner import ROW_TOL, PlanResult, plan
 from ..scenario import (
     DEFAULT_FALLBACK,
@@ -305,8 +306,17 @@ def _fov(result: PlanResult, traj: Trajectory, sc: Scenario) -> tuple[float, flo
     gradient ``g`` is recovered from the QP (the cone row is ``g`` times the point's seven
     trust-region rows) and ``xi(t_k)`` evaluated on the trajectory at ``t_k = k' T / (n_p + 1)``
     (``k' = k + 1``); the trust-region box ``|xi - xi0| <= half`` is checked too. The report's
-    figure ``linear_margin - target`` must equal ``g . xi - l_k`` (the same quantity)."""
+    figure ``linear_margin - target`` must equal ``g . xi - l_k`` (the same quantity).
+
+    An elastic SCP plan (``report.method == "scp"``) claims no cone row, only the exact margins
+    it reports at its penalty points: the report residual is their distance to the exact cone
+    margin recomputed on the trajectory (:func:`avp_opt.metrics.fov_margins`), m."""
     report = result.fov
+    if report.method in ("scp", "look-at"):
+        if not report.times.size:
+            return 0.0, 0.0
+        front, inside = fov_margins(traj, sc, traj.t0 + report.times)
+        return 0.0, float(np.max(np.abs(report.exact_margin - np.minimum(front, inside))))
     if not report.kept:
         return 0.0, 0.0
     data = result.qp.data

@@ -44,7 +44,7 @@ from scipy import stats
 from ..compare import PAPER_SOLVING_TIME_MS
 from ..formulations.nlp import build_discrete_nlp, make_nlp_solver
 from ..planner import PlanResult, plan
-from ..scenario import Scenario, scenario_from_flags
+from ..scenario import PlannerSettings, Scenario, scenario_from_flags
 from ..solvers import BACKENDS, DEFAULT_SOLVER, solve_qp
 from .base import Comparison, Experiment, ExperimentOutput, RunConfig
 from .results_doc import cpu_model
@@ -83,8 +83,13 @@ class TimingSpec:
         )
 
     def scenario(self) -> Scenario:
-        """The timed request."""
-        return scenario_from_flags(distance=self.distance, incline_deg=self.inclination_deg)
+        """The timed request, with the paper's FoV step (``fov_method = "passes"``): its QP is
+        the paper's, the one the SQP discretisation and the C library solve too."""
+        return scenario_from_flags(
+            distance=self.distance,
+            incline_deg=self.inclination_deg,
+            planner=PlannerSettings(fov_method="passes"),
+        )
 
 
 @dataclass(frozen=True)

@@ -17,11 +17,12 @@ untilted) and ``start_in_view_code_camera`` whether the authors' public code's c
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
 
-from ..scenario import Camera, scenario_from_flags
+from ..scenario import Camera, PlannerSettings, scenario_from_flags
 from .base import Comparison, Experiment, ExperimentOutput, RunConfig
 from .visibility import Cell, agreement, heatmaps, ours_text, paper_text, plan_cell, start_view
 
@@ -61,17 +62,75 @@ PAPER: dict[tuple[float, float], dict[float, tuple[float, float] | None]] = {
 """Table "FoV lateral motion": ``(s2, s3) -> distance -> (time %, space %)``, ``None`` = "-"."""
 
 
+BASELINES = ("passes", "look-at")
+"""FoV steps planned beside the default (the elastic SCP) on the lateral offsets: the paper's
+linearised passes and the look-at yaw baseline."""
+BEST_WEIGHTS = (20.0, 200.0, 2000.0)
+"""Weights of the best-visibility search (:func:`avp_opt.fov_best.best_visibility`) on the
+lateral offsets up to 2 m at 3.5 and 7.5 m; ``--quick`` uses the middle one alone on the aligned
+start."""
+
+
 def _cells(quick: bool) -> list[Cell]:
     distances = (3.5,) if quick else DISTANCES
     offsets = ((0.0, 0.0), (0.5, 0.0), (-0.5, 0.0), (0.0, 1.0)) if quick else OFFSETS
-    return [
-        Cell(
+
+    def best(d: float, s2: float, s3: float) -> tuple[float, ...]:
+        if quick:
+            return BEST_WEIGHTS[1:2] if (s2, s3) == (0.0, 0.0) else ()
+        return BEST_WEIGHTS if d in (3.5, 7.5) and s3 == 0.0 and abs(s2) <= 2.0 else ()
+
+    def cell(d: float, s2: float, s3: float, method: str | None = None) -> Cell:
+        sc = scenario_from_flags(distance=d, incline_deg=INCLINE_DEG, lateral=-s2, height=-s3)
+        if method is not None:
+            sc = sc.replace(planner=dataclasses.replace(sc.planner, fov_method=method))
+        return Cell(
             (("distance_m", d), ("s2_m", s2), ("s3_m", s3)),
-            scenario_from_flags(distance=d, incline_deg=INCLINE_DEG, lateral=-s2, height=-s3),
+            sc,
+            best(d, s2, s3) if method is None else (),
         )
+
+    cells = [cell(d, s2, s3) for s2, s3 in offsets for d in distances]
+    cells += [
+        cell(d, s2, s3, m)
+        for m in BASELINES
         for s2, s3 in offsets
+        if s3 == 0.0 and abs(s2) <= 2.0
         for d in distances
     ]
+    return cells
+
+
+def _baseline_comparisons(every: list[dict]) -> list[Comparison]:
+    """Per distance and lateral offset: every FoV step's time share, the best found, and the
+    drop from the aligned start's (issue 17's target: within 5 pp)."""
+    out = []
+    by = {(r["method"], r["distance_m"], r["s2_m"], r["s3_m"]): r for r in every}
+    for (method, d, s2, s3), r in sorted(by.items(), key=lambda kv: (kv[0][1], kv[0][2])):
+        if s3 != 0.0 or r["status"] != "ok":
+            continue
+        aligned = by.get((method, d, 0.0, 0.0))
+        drop = r["time_pct"] - aligned["time_pct"] if aligned is not None else math.nan
+        out.append(
+            Comparison(
+                f"{d:g} m, s2 {s2:+g}, FoV step '{method}': time in view",
+                r["time_pct"],
+                None,
+                "%",
+                note=f"{drop:+.1f} pp from its aligned start" if s2 else "aligned start",
+            )
+        )
+        if "best_time_pct" in r:
+            out.append(
+                Comparison(
+                    f"{d:g} m, s2 {s2:+g}: best time in view found (achievable, not a bound)",
+                    r["best_time_pct"],
+                    None,
+                    "%",
+                    note="SCP at weights up to 2000 from several starts; no certified bound",
+                )
+            )
+    return out
 
 
 def _note(row: dict, pair: tuple[float, float] | None) -> str:
@@ -91,11 +150,15 @@ def run(config: RunConfig) -> ExperimentOutput:
     """Plan every start offset at each distance (four offsets at 3.5 m when quick) and compare
     with table "FoV lateral motion"."""
     cells = _cells(config.quick)
-    rows = config.executor.map(plan_cell, cells, desc="start-offsets")
-    paper = [PAPER[(r["s2_m"], r["s3_m"])][r["distance_m"]] for r in rows]
-    for row, cell, pair in zip(rows, cells, paper, strict=True):
+    every = config.executor.map(plan_cell, cells, desc="start-offsets")
+    for row, cell in zip(every, cells, strict=True):
+        pair = PAPER[(row["s2_m"], row["s3_m"])][row["distance_m"]]
         row["start_in_view_code_camera"] = start_view(cell.scenario.replace(camera=CODE_CAMERA))[0]
         row["paper_time_pct"], row["paper_path_pct"] = pair if pair else (math.nan, math.nan)
+    default = PlannerSettings().fov_method
+    rows = [r for r in every if r["method"] == default]
+    cells = [c for c, r in zip(cells, every, strict=True) if r["method"] == default]
+    paper = [PAPER[(r["s2_m"], r["s3_m"])][r["distance_m"]] for r in rows]
     comparisons = [
         Comparison(
             f"{r['distance_m']:g} m, s2 {r['s2_m']:+g}, s3 {r['s3_m']:+g}: time / space",
@@ -106,6 +169,7 @@ def run(config: RunConfig) -> ExperimentOutput:
         )
         for r, p in zip(rows, paper, strict=True)
     ]
+    comparisons += _baseline_comparisons(every)
     comparisons += agreement(
         [r for r in rows if r["start_in_view"]],
         [p for r, p in zip(rows, paper, strict=True) if r["start_in_view"]],
@@ -133,9 +197,10 @@ def run(config: RunConfig) -> ExperimentOutput:
         title='Visibility against the start offset (table "FoV lateral motion")',
         paper_ref='Table "FoV lateral motion" (label tbl:FoV_lateral motion), section "Active '
         'Visual Perching Evaluation"',
-        rows=rows,
+        rows=every,
         comparisons=comparisons,
-        summary=_summary(rows, paper, cells[0].scenario.camera.fov_deg / 2.0),
+        summary=_summary(rows, paper, cells[0].scenario.camera.fov_deg / 2.0)
+        + _baseline_summary(every),
         figure=figure,
         settings={
             "incline_deg": INCLINE_DEG,
@@ -145,7 +210,8 @@ def run(config: RunConfig) -> ExperimentOutput:
             "start_yaw_deg": cells[0].scenario.start.yaw_deg,
             "camera_fov_deg": cells[0].scenario.camera.fov_deg,
             "camera_tilt_deg": cells[0].scenario.camera.tilt_deg,
-            "fov_policy": cells[0].scenario.planner.fov_policy,
+            "fov_method": cells[0].scenario.planner.fov_method,
+            "baselines": ", ".join(BASELINES),
             "cells": len(cells),
             "quick": config.quick,
         },
@@ -230,6 +296,30 @@ def _summary(rows: list[dict], paper: list, half_deg: float) -> str:
         "Our numbers are one-shot plans against the exact geometric cone, the paper's are "
         "flights counting tag detections with 30 Hz replanning; nothing was tuned towards the "
         "paper's values."
+    )
+
+
+def _baseline_summary(every: list[dict]) -> str:
+    parts = []
+    methods = list(dict.fromkeys(r["method"] for r in every))
+    for m in methods:
+        by = {(r["distance_m"], r["s2_m"]): r for r in every if r["method"] == m and not r["s3_m"]}
+        drops = [
+            r["time_pct"] - by[(d, 0.0)]["time_pct"]
+            for (d, s2), r in by.items()
+            if s2 and (d, 0.0) in by and r["status"] == "ok"
+        ]
+        if drops:
+            parts.append(
+                f"'{m}' {min(drops):+.1f} to {max(drops):+.1f} pp"
+                + (" (within 5 pp or above)" if min(drops) >= -5.0 else "")
+            )
+    if not parts:
+        return ""
+    return (
+        " Lateral offsets up to 2 m against the aligned start, time in view, by FoV step: "
+        + "; ".join(parts)
+        + "."
     )
 
 
