@@ -18,6 +18,7 @@ Rows (one per formulation and solver; every NLP starts from the QP's solution):
   ``discrete-nlp-strict``: the exact cone at every node of the FoV span;
 * ``scp``: sequential convex programming (SCvx) on the exact cone made elastic, at dense points
   (:func:`avp_opt.formulations.scp.solve_scp`), the perching rows exact;
+  ``coef-nlp-elastic``: the same elastic problem as one NLP (ipopt from the QP's answer);
 * ``*-free-time``: the same with a free final time (time-weighted snap, duration within
   ``[T/3, 3T]``): ``coef-nlp-strict-free-time`` asks whether more (or less) time makes the exact
   cone at every point feasible.
@@ -50,6 +51,7 @@ from .formulations.nlp import (
     build_discrete_nlp,
     make_nlp_solver,
 )
+from .formulations.nlp.coefficients import ElasticFov
 from .formulations.qp import QPData, attitude_window
 from .formulations.scp import ScpSettings, solve_scp
 from .fov_planning import exact_cone_margin
@@ -111,6 +113,9 @@ class CompareSettings:
     scp: bool = True
     """Add the ``scp`` row: sequential convex programming on the exact cone made elastic
     (:func:`avp_opt.formulations.scp.solve_scp`, SCvx) at the QP's durations."""
+    elastic_solvers: tuple[str, ...] = ("ipopt",)
+    """Solvers of the ``coef-nlp-elastic`` row: the same elastic problem as the SCP's, as one NLP
+    (:class:`~avp_opt.formulations.nlp.coefficients.ElasticFov`); empty: no row."""
     time_weight: float = 100.0
     max_iter: int = 50
     """Iteration limit of the SQP solvers (the solved cases take far fewer; a diverging SQP on
@@ -435,6 +440,16 @@ def run_compare(
     if st.scp:
         say("sequential convex programming")
         _scp_row(report, scenario, D, st.repeats)
+    if st.elastic_solvers:
+        say("elastic coefficient NLP")
+        elastic = build_coefficient_nlp(scenario, D, elastic=ElasticFov())
+        nlp_rows(
+            "coef-nlp-elastic",
+            elastic,
+            st.elastic_solvers,
+            "exact cone elastic at dense points (the SCP's problem as one NLP)",
+            draw=True,
+        )
     say("coefficient NLP")
     match = build_coefficient_nlp(scenario, D, targets)
     nlp_rows("coef-nlp", match, st.coef_solvers, "QP's FoV rows, exact cone", draw=True)

@@ -5,8 +5,9 @@ Maximising the time in view is a counting objective (the measure of the set wher
 non-negative): not smooth, not convex. Its exact-penalty surrogate is the SCP of
 :mod:`avp_opt.formulations.scp` with a large weight, where the snap cost only breaks ties. The
 search runs it at the weights :data:`WEIGHTS` from several starts: the FoV-free optimum, the
-look-at yaw baseline (:mod:`avp_opt.fov_lookat`) and the planner's own SCP plan at the default
-weight (each later start projected onto the rows, as a replan is), and that plan itself is a
+look-at yaw baseline (:mod:`avp_opt.fov_lookat`), the FoV-free plan with its yaw turned late
+either way (:data:`YAW_BUMP`) and the planner's own SCP plan at the default weight (each start
+projected onto the rows and used whatever its cost), and that plan itself is a
 candidate (so the best is never below what the planner gives); every answer is a trajectory
 that meets every perching row, and one that fails the exact thrust check is discarded. The best
 share of time inside the paper's exact cone (eq. "fov nonlinear", the dense grid of
@@ -37,6 +38,9 @@ from .thrust_bounds import check_thrust
 from .trajectory import Trajectory
 
 __all__ = ["WEIGHTS", "BestVisibility", "best_visibility"]
+
+YAW_BUMP = 2.0
+"""Amplitude of the yaw-bump starts, rad, both ways (:mod:`avp_opt.formulations.scp`, "Starts")."""
 
 WEIGHTS = (20.0, 200.0, 2000.0)
 """Weights ``w`` of the view deficit tried, (m s)^-1 (the default 20, then 10 and 100 times it)."""
@@ -88,11 +92,25 @@ def _search(scenario: Scenario, weights: tuple[float, ...]) -> BestVisibility:
         share = compute_metrics(planner_plan, scenario).visibility_time
         candidates.append((pl.fov_weight, "planner", share))
         best = (share, planner_plan, pl.fov_weight, "planner")
+    # every start forced (not only when it is cheaper at the start): the yaw bumps either way
+    runs: list[tuple[str, Trajectory | None, float]] = [
+        (name, start, 0.0) for name, start in starts.items() if name != "scp"
+    ]
+    runs += [("yaw bump +", None, YAW_BUMP), ("yaw bump -", None, -YAW_BUMP)]
+    if starts.get("scp") is not None:
+        runs.append(("scp", starts["scp"], 0.0))
     for w in weights:
-        for name, start in starts.items():
+        for name, start, bump in runs:
             settings = ScpSettings(weight=w, view=pl.fov_view, solver=pl.solver)
             try:
-                res = solve_scp(scenario, durations, settings, previous=start)
+                res = solve_scp(
+                    scenario,
+                    durations,
+                    settings,
+                    previous=start,
+                    force_previous=start is not None,
+                    yaw_bump=bump,
+                )
             except AvpError:
                 candidates.append((w, name, float("nan")))
                 continue

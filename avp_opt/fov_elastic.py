@@ -27,7 +27,7 @@ from .scenario import Scenario
 from .solvers import Solution, SolveStatus
 from .trajectory import Trajectory
 
-__all__ = ["BACKOFF", "plan_with_scp", "scp_settings"]
+__all__ = ["BACKOFF", "pad_side", "plan_with_scp", "scp_settings"]
 
 SolveFn = Callable[[PerchingQP], Solution]
 
@@ -39,6 +39,14 @@ subproblem holds only sampled thrust rows) that the FoV-free plan meets at the s
 after the last, the FoV-free plan is returned (report status ``"bounds"``). Less view for the
 bounds, not more time: measured on the robustness campaign's random requests with dynamic
 limits, extending the time instead ran the SCP at ten durations in a row and still failed."""
+
+
+def pad_side(scenario: Scenario) -> float:
+    """+1 when the pad is to the left of the start heading (or straight ahead), -1 to the right:
+    the bearing of the pad centre from the start position, relative to the start yaw."""
+    d = np.subtract(scenario.target.position, scenario.start.position)
+    bearing = math.atan2(float(d[1]), float(d[0])) - math.radians(scenario.start.yaw_deg)
+    return 1.0 if math.remainder(bearing, 2.0 * math.pi) >= 0.0 else -1.0
 
 
 def scp_settings(scenario: Scenario) -> ScpSettings:
@@ -96,6 +104,7 @@ def plan_with_scp(
     if not diagnostics:
         settings = ScpSettings(**{**settings.__dict__, "criticality": False})
     backoff = ""
+    bump = 0.0 if previous is not None else pad_side(scenario) * scenario.planner.fov_yaw_start
     for attempt in range(len(BACKOFF) + 1):
         res = solve_scp(
             scenario,
@@ -105,6 +114,7 @@ def plan_with_scp(
             free=(base, free),
             previous=previous,
             t_start=t_start,
+            yaw_bump=bump,
         )
         if screen is None or screen(res.trajectory):
             break

@@ -8,7 +8,8 @@ pad: the yaw spline tracks the horizontal bearing from the planned position to t
     psi_ref(t) = atan2(s_y - y(t), s_x - x(t))      (unwrapped from the start yaw),
 
 in least squares at the dense points of :func:`~avp_opt.formulations.scp.penalty_points`,
-``LOOK_AT_WEIGHT * sum_k dt_k (psi(t_k) - psi_ref(t_k))^2`` added to the snap cost scaled by the
+``LOOK_AT_WEIGHT * sum_k dt_k r_k (psi(t_k) - psi_ref(t_k))^2`` (``r_k`` the range factor of
+:data:`RANGE_SCALE`) added to the snap cost scaled by the
 FoV-free optimum, under every perching row (the start yaw rows and the touchdown yaw row hold, so
 the yaw returns to the touchdown yaw at the end, smoothed by the yaw snap cost). The x, y and z
 coefficients come out as the FoV-free plan's (the cost and the rows do not couple them to yaw).
@@ -31,11 +32,16 @@ from .scenario import Scenario
 from .solvers import Solution, SolveStatus
 from .trajectory import Trajectory
 
-__all__ = ["LOOK_AT_WEIGHT", "look_at_yaw", "plan_with_look_at"]
+__all__ = ["LOOK_AT_WEIGHT", "RANGE_SCALE", "look_at_yaw", "plan_with_look_at"]
 
 LOOK_AT_WEIGHT = 10.0
 """Weight of the yaw tracking, (rad^2 s)^-1 on the snap cost scaled by the FoV-free optimum: one
 second with the yaw 0.3 rad off the bearing costs about the whole FoV-free plan."""
+
+RANGE_SCALE = 0.5
+"""Horizontal distance to the pad below which the bearing is tracked less, m: each point's weight
+is ``rho^2 / (rho^2 + RANGE_SCALE^2)`` (the bearing of a pad right below or above the vehicle is
+undefined; on an inclined pad the approach passes near its vertical)."""
 
 SolveFn = Callable[[PerchingQP], Solution]
 
@@ -74,9 +80,12 @@ def plan_with_look_at(
     pos = np.einsum("kin,n->ki", M[:, :3], z_free)
     ref = look_at_yaw(scenario, pos)
     My = M[:, 3, :]  # (K, n): yaw at the points
-    w = S * LOOK_AT_WEIGHT * dt
-    P = sp.csc_matrix(data.P + sp.csc_matrix(2.0 * w * My.T @ My))
-    q = data.q - 2.0 * w * My.T @ ref
+    # the bearing is defined by the horizontal distance to the pad: tracked where it is
+    # large against RANGE_SCALE, let go where the vehicle passes over or under the pad
+    rho2 = np.sum((np.asarray(scenario.target.position, float)[:2] - pos[:, :2]) ** 2, axis=1)
+    w = S * LOOK_AT_WEIGHT * dt * rho2 / (rho2 + RANGE_SCALE**2)
+    P = sp.csc_matrix(data.P + sp.csc_matrix(2.0 * (My.T * w) @ My))
+    q = data.q - 2.0 * My.T @ (w * ref)
     tracked = PerchingQP(
         QPData(P=P, q=q, A=data.A, l=data.l, u=data.u, labels=data.labels),
         scenario,
@@ -109,7 +118,7 @@ def plan_with_look_at(
                 "weight": LOOK_AT_WEIGHT,
                 "snap_cost": float(data.objective(z)),
                 "snap_cost_ratio": float(data.objective(z)) / S,
-                "yaw_rms_error_rad": float(np.sqrt(np.mean((My @ z - ref) ** 2))),
+                "yaw_rms_error_rad": float(np.sqrt(np.sum(w * (My @ z - ref) ** 2) / np.sum(w))),
             },
         ),
     )

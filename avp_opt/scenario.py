@@ -214,6 +214,9 @@ class PlannerSettings:
     image, which the detector needs; ``"cone"`` the pad centre inside the paper's circular cone
     of the full horizontal field of view (eq. "fov nonlinear"), which reaches beyond a
     landscape image at its top and bottom."""
+    fov_yaw_start: float = 2.0
+    """``"scp"``: amplitude of the yaw turn of a first plan's start, rad, towards the side of the
+    pad (:mod:`avp_opt.formulations.scp`, "Starts"); 0 starts from the FoV-free plan."""
     fov_spacing: float = 0.015
     """``"scp"``: largest spacing of the penalty points, s (the share of them in view then
     agrees with a 10 ms check of the exact cone to well under 1 pp)."""
@@ -449,6 +452,12 @@ class Scenario:
             raise ScenarioError(f"planner.fov_view must be 'image' or 'cone', got {pl.fov_view!r}")
         _check_finite("planner.fov_weight", pl.fov_weight)
         _positive("planner.fov_weight", pl.fov_weight, "(m s)^-1", "the default is 20")
+        _check_finite("planner.fov_yaw_start", pl.fov_yaw_start)
+        if not 0.0 <= pl.fov_yaw_start <= math.pi:
+            raise ScenarioError(
+                f"planner.fov_yaw_start = {pl.fov_yaw_start:g} rad must lie in [0, pi] "
+                "(the default is 2.0)"
+            )
         _check_finite("planner.fov_spacing", pl.fov_spacing)
         if not 1e-3 <= pl.fov_spacing <= 0.2:
             raise ScenarioError(

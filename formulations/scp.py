@@ -104,6 +104,17 @@ inscribed in the camera image (what the detector needs); ``"cone"`` is the paper
 eq. "fov nonlinear" for the pad centre. The reported margins and shares are always those of the
 paper's exact cone.
 
+Starts. The FoV-free plan of an approach aligned with the pad is a point of symmetry: mirrored
+left and right, the cone's gradient in yaw vanishes there, and the iteration never turns the
+camera sideways, although turning it is what keeps the tag in view while the vehicle pitches up
+to brake. So a first plan starts (``yaw_bump``) from the FoV-free plan with its yaw turned by
+``A sin(pi (t/T)^3)``, projected onto the rows, with ``A`` = ``planner.fov_yaw_start`` (2 rad)
+towards the side of the pad. Measured (share of time in view, FoV-free start -> yaw-bump start):
+3.5 m wall 76 -> 86 %, 7.5 m wall 83 -> 90 %, 60-degree pad at 3.5 m 66 -> 89 %, at 7.5 m 77 ->
+92 %, 45-degree 62 -> 90 %, 20-degree 52 -> 86 %; on 17 requests (walls, inclined pads, lateral
+offsets up to 2 m) the penalised cost from the bump towards the pad was never above the one from
+the FoV-free start (from the bump away from the pad it was, on the lateral starts).
+
 Warm start. With ``previous`` (replanning), the iteration starts from the request's plan nearest
 to the previous plan at the penalty points (a QP under the same linear rows), when that has the
 lower ``J``: each replan continues the iteration of the plan being flown.
@@ -164,6 +175,10 @@ THRUST_ROW_MARGIN = 0.05
 (1.3 m/s^2 for the default vehicle): they are sampled, and a plan riding a limit at the points
 dips past it between them (measured: the 7.5 m wall planned in 1.5 s failed the exact check on
 ``thrust_min`` at four durations in a row without the margin)."""
+
+BUMP_POWER = 3.0
+"""Shape of the yaw-bump start, ``sin(pi (t/T)^p)``: ``p = 3`` peaks at ``t = 0.79 T``, where the
+vehicle pitches up to brake (module docstring, "Starts")."""
 
 TRUST_BASE = np.array([0.05, 0.05, 0.05, 0.1, 0.2, 0.2, 0.2])
 """Unit trust box on ``xi = (x, y, z, psi, a_x, a_y, a_z)``: m, rad, m/s^2 (eq. "FoV region")."""
@@ -415,6 +430,8 @@ def solve_scp(
     free: tuple[PerchingQP, Solution] | None = None,
     previous: Trajectory | None = None,
     t_start: float | None = None,
+    force_previous: bool = False,
+    yaw_bump: float = 0.0,
 ) -> ScpResult:
     """Run SCvx on the exact-penalty problem of the module docstring for one time allocation
     (one duration per segment, s).
@@ -425,7 +442,11 @@ def solve_scp(
     ``previous`` (a plan on the absolute clock, e.g. the one being flown), from the request's
     plan nearest to ``previous`` at ``t_start + t_k`` (s; default ``previous.t0``) when that
     start has the lower ``J``: a replan then continues the previous plan's iteration instead
-    of starting over (the replanning loop caps :attr:`ScpSettings.max_iter`).
+    of starting over (the replanning loop caps :attr:`ScpSettings.max_iter`);
+    ``force_previous`` starts there whatever its ``J`` (a multi-start search). ``yaw_bump``
+    (rad, without ``previous``) starts instead from the FoV-free plan with its yaw turned by
+    ``yaw_bump sin(pi t / T)``, projected onto the rows: a start off the symmetry of an aligned
+    approach, where the cone's gradient in yaw vanishes (module docstring, "Starts").
 
     Raises
     ------
@@ -487,9 +508,18 @@ def solve_scp(
         if proj is not None:
             z_p = np.asarray(proj.x[:n], float)
             J_p, xi_p, h_p, g_p = exact(z_p)
-            if J_p < J:
+            if J_p < J or force_previous:
                 z, J, xi, h, g = z_p, J_p, xi_p, h_p, g_p
                 final_qp, final_sol, start = proj_qp, proj, "previous"
+    if yaw_bump and previous is None:
+        target = xi.copy()
+        target[:, 3] += yaw_bump * np.sin(np.pi * (times / total) ** BUMP_POWER)
+        proj_qp = _projection(base, P_scaled, M, target)
+        proj = attempt(proj_qp)
+        if proj is not None:
+            z = np.asarray(proj.x[:n], float)
+            J, xi, h, g = exact(z)
+            final_qp, final_sol, start = proj_qp, proj, f"yaw bump {yaw_bump:+g} rad"
     history = [J]
     rhos: list[float] = []
     solvers_used: list[str] = []

@@ -144,3 +144,13 @@ def test_scp_row_keeps_the_tag_in_view_longer(rows: list[dict[str, str]]) -> Non
     assert float(r["violation_max"]) <= 1e-6 and not r["violated"]
     assert r["touchdown_ok"] == "True" and r["thrust_exact_ok"] == "True"
     assert float(r["visibility"]) >= float(qp["visibility"]) + 0.07
+
+
+def test_elastic_nlp_row_solves_the_scps_problem_as_one_nlp(rows: list[dict[str, str]]) -> None:
+    """ipopt on the elastic coefficient NLP (from the QP's answer) meets every perching row and
+    keeps the tag in view longer than the paper's QP (a local minimum of the SCP's problem)."""
+    r = _find(rows, "coef-nlp-elastic", "ipopt")
+    qp = _find(rows, "qp", "daqp")
+    assert r["status"] == "solved", r
+    assert r["touchdown_ok"] == "True" and r["thrust_exact_ok"] == "True"
+    assert float(r["visibility"]) >= float(qp["visibility"]) + 0.07

@@ -127,7 +127,10 @@ def test_oneshot_vs_avp_quick_aggregates_its_rows(oneshot_vs_avp_quick, tmp_path
 
 
 def test_rows_are_identical_whatever_the_executor():
-    tasks = [EpisodeTask(1.5, "oneshot", "analytic", s) for s in task_seeds(11, 2)]
+    # the paper's FoV passes: a convex planner, whose answers agree to round-off in any process
+    # (the default SCP is non-convex: a spawned worker's round-off can take another path to
+    # another local minimum, which says nothing about the executor under test)
+    tasks = [EpisodeTask(1.5, "oneshot", "analytic", s, fov="passes") for s in task_seeds(11, 2)]
     one = LocalExecutor(1).map(run_task, tasks)
     two = LocalExecutor(2).map(run_task, tasks)
     # The executor's part is exact: every row is its own task's (fields, seed, input order) and

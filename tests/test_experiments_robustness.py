@@ -70,10 +70,23 @@ def test_rows_do_not_depend_on_the_executor(quick_csv):
         RunConfig(quick=True, trials=8, executor=LocalExecutor(2))
     )
 
+    # the executor's part is exact: each row is its own task's (the drawn request, the outcome
+    # and its reason); the residuals of an SCP plan are only compared against the tolerance,
+    # since a spawned worker's round-off may take the non-convex SCP to another local minimum
     def strip(rs):
-        return [{k: v for k, v in r.items() if k != "time_s"} for r in rs]
+        return [
+            {k: v for k, v in r.items() if k != "time_s" and not k.startswith("res_")} for r in rs
+        ]
 
-    assert strip(one.rows) == strip(two.rows)
+    exact = ("index", "seed", "outcome", "reason")
+    assert [[r[k] for k in exact] for r in one.rows] == [[r[k] for k in exact] for r in two.rows]
+    keys = list(one.rows[0])
+    draws = keys[: keys.index("outcome")]  # the drawn request, in the table's column order
+    assert [[r[k] for k in draws] for r in one.rows] == [[r[k] for k in draws] for r in two.rows]
+    for r in (*one.rows, *two.rows):
+        if r["outcome"] == "ok":
+            assert all(0.0 <= float(r[f"res_{k}"]) <= rb.TOL for k in rb.CHECKS), r["index"]
+    assert len(strip(one.rows)) == len(strip(two.rows))
     # a task's row depends on its seed only: the 8-task run is the prefix of the quick run
     assert [str(r["seed"]) for r in one.rows] == [r["seed"] for r in rows[:8]]
     assert [r["outcome"] for r in one.rows] == [r["outcome"] for r in rows[:8]]

@@ -3,8 +3,9 @@ motion", closed-loop flights with 30 Hz replanning that count the camera frames 
 detected (issue 17, point 6; the one-shot protocol, planned paths against the exact geometric
 cone, is that of ``fov-ablation`` and ``start-offsets``).
 
-Each cell is a pad (90-degree walls at 3.5 and 7.5 m, a 60-degree pad at 3.5 m; with the full
-run also starts 2 m to the side at 3.5 and 7.5 m) flown by AVP with each FoV step: off,
+Each cell is a pad (90-degree walls at 3.5 and 7.5 m, a 60-degree pad at 3.5 m; the starts 2 m
+to the side, :data:`LATERAL`, are cells one may add through :func:`run_cells`) flown by AVP with
+each FoV step: off,
 the paper's linearised passes, the look-at yaw baseline and the elastic SCP
 (``planner.fov_method``). The figure is the share of frames (one detection attempt every 0.1 s,
 from the first plan to contact) in which the detector found the tag, mean over trials with a 95 %
@@ -27,7 +28,7 @@ from .closed_loop import EpisodeTask, ci_or_none, run_task, success_ci
 from .executor import task_seeds
 from .stats import mean_ci
 
-__all__ = ["ALIGNED", "EXPERIMENT", "LATERAL", "METHODS", "PAPER_GAIN_PP", "run"]
+__all__ = ["ALIGNED", "EXPERIMENT", "LATERAL", "METHODS", "PAPER_GAIN_PP", "run", "run_cells"]
 
 ALIGNED = ((3.5, 90.0, 0.0), (7.5, 90.0, 0.0), (3.5, 60.0, 0.0))
 """``(distance m, inclination deg, lateral m)`` of the aligned cells."""
@@ -51,10 +52,17 @@ def _name(cell: tuple[float, float, float]) -> str:
 
 
 def run(config: RunConfig) -> ExperimentOutput:
-    """Fly every cell with every method (module docstring)."""
+    """Fly every aligned cell with every method (module docstring)."""
+    cells = ALIGNED[:1] if config.quick else ALIGNED
+    return run_cells(config, cells, ("off", "scp") if config.quick else METHODS)
+
+
+def run_cells(
+    config: RunConfig, cells: tuple[tuple[float, float, float], ...], methods: tuple[str, ...]
+) -> ExperimentOutput:
+    """Fly ``cells`` ``(distance m, inclination deg, lateral m)`` with ``methods`` (FoV steps,
+    ``"off"`` first when the paired gains are wanted)."""
     trials = config.trials_or(20, 1)
-    cells = ALIGNED[:1] if config.quick else ALIGNED + LATERAL
-    methods = ("off", "scp") if config.quick else METHODS
     detection = "analytic" if config.quick else "rendered"
     seeds = task_seeds(config.seed, trials)
     tasks = [

@@ -14,6 +14,12 @@ Variables: the equalities are eliminated as for the QP backends
 (:func:`~avp_opt.formulations.reduce.eliminate_equalities`), ``z = z0 + T w``, so the NLP is in
 the well-conditioned ``w``.
 
+**Elastic.** With ``elastic`` (:class:`ElasticFov`) the FoV rows give way to the exact cone made
+elastic at dense points, as in the SCP of :mod:`..scp`: a slack ``s_k >= 0`` per point with
+``h_view(xi_k) - c + s_k >= 0`` and ``w dt sum_k s_k`` added to the scaled cost, an exact L1
+penalty of the view deficit. The same problem as the SCP's, solved by a general NLP solver
+instead of a sequence of QPs (with the thrust as sampled rows, not the SCP's linearised ones).
+
 **Free final time.** All segment durations scale by one factor ``lam`` (the QP's equal
 allocation is kept). In normalised time an order-``r`` row scales by ``lam^-r``, so the equality
 system is ``E z = b(lam)`` with ``E`` fixed and ``b_i(lam) = lam^{r_i} b_i``: the null space
@@ -28,23 +34,37 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
 
 from ...errors import ScenarioError
+from ...models import fov_margin_function
 from ...scenario import Scenario
 from ...spline import derivative_row, from_seconds, to_seconds
 from ...trajectory import Trajectory
-from ..fov import fov_times
+from ..fov import fov_times, view_cone
 from ..qp import _locate, build_perching_qp, window_times
 from ..reduce import eliminate_equalities
+from ..scp import DEFAULT_SPACING, DEFAULT_WEIGHT, penalty_points
 from .problem import ConstraintRows, NLPProblem, exact_cone_margin_sx, reference_cost, thrust_row
 
-__all__ = ["build_coefficient_nlp", "THRUST_SAMPLES"]
+__all__ = ["ElasticFov", "build_coefficient_nlp", "THRUST_SAMPLES"]
 
 THRUST_SAMPLES = 40
 """Thrust-bound samples per segment (equally spaced in normalised time, ends included)."""
+
+
+@dataclass(frozen=True)
+class ElasticFov:
+    """The elastic exact cone of :func:`build_coefficient_nlp` (module docstring, "Elastic"):
+    weight ``w``, (m s)^-1 on the scaled cost, point spacing, s, and the view
+    (:func:`~avp_opt.formulations.fov.view_cone`); the defaults are the SCP's."""
+
+    weight: float = DEFAULT_WEIGHT
+    spacing: float = DEFAULT_SPACING
+    view: str = "image"
 
 
 def _rhs_order(label: str) -> int:
@@ -80,6 +100,7 @@ def build_coefficient_nlp(
     duration_bounds: tuple[float, float] | None = None,
     thrust_samples: int = THRUST_SAMPLES,
     cost_scale: float | None = None,
+    elastic: ElasticFov | None = None,
 ) -> NLPProblem:
     """The coefficient NLP for a time allocation (``durations``, s; module docstring).
 
@@ -98,7 +119,11 @@ def build_coefficient_nlp(
         ``(max(4 t_k, T/3), 3 T)``.
     thrust_samples : samples of the thrust bounds per segment.
     cost_scale : divisor of the cost in ``f``; default :func:`.problem.reference_cost`.
+    elastic : the elastic exact cone instead of the FoV rows (module docstring, "Elastic");
+        fixed time only.
     """
+    if elastic is not None and free_time:
+        raise ScenarioError("the elastic FoV formulation is built for a fixed time only")
     pl = scenario.planner
     D = np.asarray(durations, float)
     base = build_perching_qp(scenario, D.tolist())
@@ -160,7 +185,7 @@ def build_coefficient_nlp(
     targets = np.zeros(frac.size) if fov_targets is None else np.asarray(fov_targets, float)
     if targets.shape != frac.shape:
         raise ScenarioError(f"fov_targets needs {frac.size} entries, got {targets.size}")
-    if fov:
+    if fov and elastic is None:
         for k, phi in enumerate(frac):
             if not np.isfinite(targets[k]):
                 continue
@@ -168,16 +193,47 @@ def build_coefficient_nlp(
             pos, yaw, acc = _flat_at(z, n, N, seg, tau, D[seg], lam)
             add(exact_cone_margin_sx(scenario, pos, yaw, acc), targets[k], np.inf, f"fov[{k}]:cone")
 
+    # Elastic exact cone (the planning counterpart of the elastic analysis): one slack per dense
+    # point, h_view(xi_k) - c + s_k >= 0, s_k >= 0, cost w dt sum s_k (as the SCP's penalty).
+    slack = ca.SX.sym("s", 0)
+    slack_of = None
+    if elastic is not None:
+        times, dt = penalty_points(total0, elastic.spacing)
+        ratio, c = view_cone(scenario, elastic.view)
+        slack = ca.SX.sym("s", times.size)
+        cam = scenario.camera
+        need = []
+        for k, t in enumerate(times):
+            seg, tau = _locate(D, float(t))
+            pos, yaw, acc = _flat_at(z, n, N, seg, tau, D[seg], lam)
+            h = fov_margin_function()(
+                pos,
+                yaw,
+                acc,
+                ca.DM(np.asarray(scenario.target.position, float)),
+                ca.DM(np.asarray(cam.offset, float)),
+                math.radians(cam.tilt_deg),
+                ratio,
+            )
+            need.append(c - h)
+            add(h - c + slack[k], 0.0, np.inf, f"fov_elastic[{k}]:cone")
+        f = f + elastic.weight * dt * ca.sum1(slack)
+        slack_of = ca.Function("slack", [w], [ca.fmax(0.0, ca.vertcat(*need))])
+
     # Thrust (eq. "global constraint") on samples.
     for seg in range(S):
         for tau in np.linspace(0.0, 1.0, thrust_samples)[(1 if seg else 0) :]:
             _, _, acc = _flat_at(z, n, N, seg, float(tau), D[seg], lam)
             add(*thrust_row(scenario, acc), f"thrust:{seg}.{tau:.4f}")
 
-    x = ca.vertcat(w, lam) if free_time else w
+    x = ca.vertcat(w, lam) if free_time else ca.vertcat(w, slack)
     big = np.full(red.T.shape[1], np.inf)
     lbx, ubx = -big, big.copy()
     guess = np.zeros(red.T.shape[1])
+    if slack_of is not None:
+        lbx = np.append(lbx, np.zeros(slack.numel()))
+        ubx = np.append(ubx, np.full(slack.numel(), np.inf))
+        guess = np.append(guess, np.asarray(slack_of(guess), float).ravel())
     if free_time:
         lbx = np.append(lbx, lo_T / total0)
         ubx = np.append(ubx, hi_T / total0)
@@ -218,6 +274,8 @@ def build_coefficient_nlp(
         # Undo the scaling: the coefficients at lam are those of the base allocation.
         zb = c - sum(scale**r * z0_r for r, z0_r in z0_parts.items())
         wv = pinv_T @ zb
+        if slack_of is not None:  # the slacks that make the trajectory feasible
+            return np.append(wv, np.asarray(slack_of(wv), float).ravel())
         return np.append(wv, scale) if free_time else wv
 
     return NLPProblem(
@@ -233,7 +291,13 @@ def build_coefficient_nlp(
         labels=tuple(rows.labels),
         guess=guess,
         free_time=free_time,
-        fov_times=frac[np.isfinite(targets)] if fov else np.zeros(0),
+        fov_times=(
+            penalty_points(total0, elastic.spacing)[0] / total0
+            if elastic is not None
+            else frac[np.isfinite(targets)]
+            if fov
+            else np.zeros(0)
+        ),
         to_trajectory=to_trajectory,
         duration_of=lambda xv: total0 * scale_of(xv),
         snap_cost_of=lambda xv: float(snap_fn(xv)),
