@@ -60,7 +60,7 @@ class BestVisibility:
 
 def best_visibility(scenario: Scenario, weights: tuple[float, ...] = WEIGHTS) -> BestVisibility:
     """Search the plans of the module docstring for ``scenario`` at the planner's duration and
-    return the best (its thrust checked exactly).
+    return the best (its thrust checked exactly); with no ``weights``, the planner's own plan.
 
     Raises
     ------
@@ -75,7 +75,7 @@ def _search(scenario: Scenario, weights: tuple[float, ...]) -> BestVisibility:
     pl = scenario.planner
     free = plan(scenario.replace(planner=dataclasses.replace(pl, fov=False)), diagnostics=False)
     starts: dict[str, Trajectory | None] = {"fov-free": None}
-    for name, method in (("look-at", "look-at"), ("scp", "scp")):
+    for name, method in (("look-at", "look-at"), ("scp", "scp")) if weights else (("scp", "scp"),):
         try:
             starts[name] = plan(
                 scenario.replace(planner=dataclasses.replace(pl, fov=True, fov_method=method)),

@@ -79,9 +79,9 @@ def test_lateral_offsets_of_opposite_sign_mirror_each_other():
     )
     for key in ("time_pct", "path_pct", "duration_s", "path_m", "start_off_axis_deg"):
         assert left[key] == pytest.approx(right[key], abs=1e-6)
-    assert left["time_pct"] != pytest.approx(
-        plan_cell(Cell((), scenario_from_flags(distance=3.5)))["time_pct"], abs=0.5
-    )
+    # issue 17's target: a lateral offset costs at most 5 pp against the aligned start
+    aligned = plan_cell(Cell((), scenario_from_flags(distance=3.5)))["time_pct"]
+    assert left["time_pct"] >= aligned - 5.0
 
 
 def test_a_planner_failure_becomes_a_row():

@@ -67,8 +67,7 @@ BASELINES = ("passes", "look-at")
 linearised passes and the look-at yaw baseline."""
 BEST_WEIGHTS = (20.0, 200.0, 2000.0)
 """Weights of the best-visibility search (:func:`avp_opt.fov_best.best_visibility`) on the
-lateral offsets up to 2 m at 3.5 and 7.5 m; ``--quick`` uses the middle one alone on the aligned
-start."""
+lateral offsets up to 2 m at 3.5 and 7.5 m; none with ``--quick``."""
 
 
 def _cells(quick: bool) -> list[Cell]:
@@ -77,7 +76,7 @@ def _cells(quick: bool) -> list[Cell]:
 
     def best(d: float, s2: float, s3: float) -> tuple[float, ...]:
         if quick:
-            return BEST_WEIGHTS[1:2] if (s2, s3) == (0.0, 0.0) else ()
+            return ()
         return BEST_WEIGHTS if d in (3.5, 7.5) and s3 == 0.0 and abs(s2) <= 2.0 else ()
 
     def cell(d: float, s2: float, s3: float, method: str | None = None) -> Cell:
