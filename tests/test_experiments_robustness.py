@@ -52,7 +52,7 @@ def test_quick_draw_has_no_bug_and_ok_and_typed_infeasible_rows(quick_csv):
     assert set(outcomes) <= TYPED
     assert outcomes.count("ok") >= 10 and outcomes.count("InfeasibleError") >= 1
     reasons = {r["reason"] for r in rows if r["outcome"] == "InfeasibleError"}
-    assert "motors too weak" in reasons  # the forced weak-motor tasks (index 7, 27)
+    assert "motors too weak" in reasons  # the forced weak-motor task (index 7)
     for r in rows:
         if r["outcome"] == "ok":
             res = [float(r[f"res_{k}"]) for k in rb.CHECKS]

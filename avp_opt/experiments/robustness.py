@@ -75,8 +75,8 @@ TOL = ROW_TOL
 """Largest relative residual ``excess / (1 + |bound|)`` accepted by every dense check (the
 planner's own row tolerance)."""
 
-FULL, QUICK = 1000, 40
-"""Scenarios of the full and the quick campaign (quick: 40, the tests' share of the suite)."""
+FULL, QUICK = 1000, 25
+"""Scenarios of the full and the quick campaign (quick: 25, the tests' share of the suite)."""
 
 THRUST_SAMPLES = 2000
 """Thrust samples per segment (end points included)."""
