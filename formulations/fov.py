@@ -157,42 +157,38 @@ def view_cone(scenario: Scenario, view: str = "cone") -> tuple[float, float]:
     return ratio, rho * math.sqrt(1.0 + ratio**2)
 
 
+def _margin_inputs(scenario: Scenario, xi: np.ndarray, view: str) -> tuple:
+    """The inputs of the CasADi margin functions (:mod:`avp_opt.models.fov`) at the flat states
+    ``xi`` ((K, 7)) for a ``view``: position, yaw, acceleration, pad, camera offset and tilt,
+    cone ratio."""
+    cam = scenario.camera
+    ratio, _ = view_cone(scenario, view)
+    return (
+        xi[:, :3],
+        xi[:, 3],
+        xi[:, 4:],
+        np.asarray(scenario.target.position, float),
+        np.asarray(cam.offset, float),
+        math.radians(cam.tilt_deg),
+        ratio,
+    )
+
+
 def margin_and_gradient(
     scenario: Scenario, xi: np.ndarray, view: str = "cone"
 ) -> tuple[np.ndarray, np.ndarray]:
     """The smooth FoV margin ``h - c`` (m, shape (K,)) of eq. "fov nonlinear" for a ``view``
     (:func:`view_cone`; ``"cone"``: the paper's, ``c = 0``) at the flat states ``xi`` ((K, 7):
     x, y, z, psi, a_x, a_y, a_z) and its gradient in ``xi`` ((K, 7))."""
-    cam = scenario.camera
-    ratio, c = view_cone(scenario, view)
-    h, g = evaluate_many(
-        fov_linearization_function(),
-        xi[:, :3],
-        xi[:, 3],
-        xi[:, 4:],
-        np.asarray(scenario.target.position, float),
-        np.asarray(cam.offset, float),
-        math.radians(cam.tilt_deg),
-        ratio,
-    )
+    _, c = view_cone(scenario, view)
+    h, g = evaluate_many(fov_linearization_function(), *_margin_inputs(scenario, xi, view))
     return np.atleast_1d(h) - c, np.atleast_2d(g)
 
 
 def margin_curvature(scenario: Scenario, xi: np.ndarray, view: str = "cone") -> np.ndarray:
     """The Hessian of the smooth margin in ``xi`` at the flat states ``xi`` ((K, 7) -> (K, 7,
     7), per m, rad and m/s^2 as ``xi``); ``c`` of the view is a constant and drops out."""
-    cam = scenario.camera
-    ratio, _ = view_cone(scenario, view)
-    _, _, H = evaluate_many(
-        fov_hessian_function(),
-        xi[:, :3],
-        xi[:, 3],
-        xi[:, 4:],
-        np.asarray(scenario.target.position, float),
-        np.asarray(cam.offset, float),
-        math.radians(cam.tilt_deg),
-        ratio,
-    )
+    _, _, H = evaluate_many(fov_hessian_function(), *_margin_inputs(scenario, xi, view))
     H = np.asarray(H, float).reshape(-1, 7, 7)
     return 0.5 * (H + np.transpose(H, (0, 2, 1)))
 

@@ -40,7 +40,6 @@ import casadi as ca
 import numpy as np
 
 from ...errors import ScenarioError
-from ...models import fov_margin_function
 from ...scenario import Scenario
 from ...spline import derivative_row, from_seconds, to_seconds
 from ...trajectory import Trajectory
@@ -201,20 +200,11 @@ def build_coefficient_nlp(
         times, dt = penalty_points(total0, elastic.spacing)
         ratio, c = view_cone(scenario, elastic.view)
         slack = ca.SX.sym("s", times.size)
-        cam = scenario.camera
         need = []
         for k, t in enumerate(times):
             seg, tau = _locate(D, float(t))
             pos, yaw, acc = _flat_at(z, n, N, seg, tau, D[seg], lam)
-            h = fov_margin_function()(
-                pos,
-                yaw,
-                acc,
-                ca.DM(np.asarray(scenario.target.position, float)),
-                ca.DM(np.asarray(cam.offset, float)),
-                math.radians(cam.tilt_deg),
-                ratio,
-            )
+            h = exact_cone_margin_sx(scenario, pos, yaw, acc, ratio)
             need.append(c - h)
             add(h - c + slack[k], 0.0, np.inf, f"fov_elastic[{k}]:cone")
         f = f + elastic.weight * dt * ca.sum1(slack)

@@ -64,10 +64,13 @@ class ConstraintRows:
         self.labels.extend([label] if size == 1 else [f"{label}.{i}" for i in range(size)])
 
 
-def exact_cone_margin_sx(scenario: Scenario, pos: ca.SX, yaw: ca.SX, acc: ca.SX) -> ca.SX:
+def exact_cone_margin_sx(
+    scenario: Scenario, pos: ca.SX, yaw: ca.SX, acc: ca.SX, ratio: float | None = None
+) -> ca.SX:
     """The FoV margin ``h`` (m) of eq. "fov nonlinear" at a flat state, through the smooth
     margin of :mod:`avp_opt.models.fov` (``h >= 0`` implies the pad centre is visible; it is
-    conservative by at most ``FOV_EPS`` = 1 mm)."""
+    conservative by at most ``FOV_EPS`` = 1 mm); ``ratio`` is the cone's ``r/h``, default the
+    paper's ``tan(fov/2)``."""
     cam = scenario.camera
     return fov_margin_function()(
         pos,
@@ -76,7 +79,7 @@ def exact_cone_margin_sx(scenario: Scenario, pos: ca.SX, yaw: ca.SX, acc: ca.SX)
         ca.DM(np.asarray(scenario.target.position, float)),
         ca.DM(np.asarray(cam.offset, float)),
         math.radians(cam.tilt_deg),
-        math.tan(math.radians(cam.fov_deg) / 2.0),
+        math.tan(math.radians(cam.fov_deg) / 2.0) if ratio is None else ratio,
     )
 
 
