@@ -18,7 +18,8 @@ Rows (one per formulation and solver; every NLP starts from the QP's solution):
   ``discrete-nlp-strict``: the exact cone at every node of the FoV span;
 * ``scp``: sequential convex programming (SCvx) on the exact cone made elastic, at dense points
   (:func:`avp_opt.formulations.scp.solve_scp`), the perching rows exact;
-  ``coef-nlp-elastic``: the same elastic problem as one NLP (ipopt from the QP's answer);
+  ``coef-nlp-elastic``: the same elastic problem as one NLP (ipopt from the QP's answer),
+  ``coef-nlp-elastic-free-time`` with a free final time;
 * ``*-free-time``: the same with a free final time (time-weighted snap, duration within
   ``[T/3, 3T]``): ``coef-nlp-strict-free-time`` asks whether more (or less) time makes the exact
   cone at every point feasible.
@@ -116,6 +117,9 @@ class CompareSettings:
     elastic_solvers: tuple[str, ...] = ("ipopt",)
     """Solvers of the ``coef-nlp-elastic`` row: the same elastic problem as the SCP's, as one NLP
     (:class:`~avp_opt.formulations.nlp.coefficients.ElasticFov`); empty: no row."""
+    elastic_free_time: bool = True
+    """Add the ``coef-nlp-elastic-free-time`` row (the elastic problem with a free final time,
+    :attr:`elastic_solvers`); off in :meth:`quick` (ipopt takes 15-20 s on it)."""
     time_weight: float = 100.0
     max_iter: int = 50
     """Iteration limit of the SQP solvers (the solved cases take far fewer; a diverging SQP on
@@ -134,6 +138,7 @@ class CompareSettings:
             discrete_solvers=("sqp-qrqp", "ipopt"),
             strict_solvers=("ipopt",),
             discrete_strict_solvers=("ipopt",),
+            elastic_free_time=False,
         )
 
 
@@ -448,6 +453,18 @@ def run_compare(
             elastic,
             st.elastic_solvers,
             "exact cone elastic at dense points (the SCP's problem as one NLP)",
+            draw=True,
+        )
+    if st.elastic_solvers and st.elastic_free_time:
+        say("elastic coefficient NLP, free final time")
+        elastic_free = build_coefficient_nlp(
+            scenario, D, elastic=ElasticFov(), free_time=True, **kw
+        )
+        nlp_rows(
+            "coef-nlp-elastic-free-time",
+            elastic_free,
+            st.elastic_solvers,
+            "exact cone elastic at dense points, free final time",
             draw=True,
         )
     say("coefficient NLP")

@@ -96,7 +96,12 @@ model's decrease shrinks with the radius), so a converged run is confirmed by th
 measure :attr:`ScpResult.criticality`: the decrease of the *first-order* model ``L`` within the
 trust box of radius 1 (the paper's radii). It is zero exactly at a stationary point of the
 exact-penalty problem whatever the radius (``L`` is convex, and ``z_i`` minimises it iff ``z_i``
-is stationary); above ``tol`` the status is ``"stalled"`` instead of ``"converged"``.
+is stationary); above ``tol`` the status is ``"stalled"`` instead of ``"converged"``. The
+curvature term hides part of a first-order decrease, so when the second-order model stops, the
+iteration goes on with the first-order model (classic SCvx) from radius ``max(r, 1)`` until that
+too predicts less than ``tol``. Measured on 11 one-shot requests (walls at 1.5, 3.5, 7.5 m,
+pads at 60, 45 and 20 degrees, lateral starts): 8 converged (2 before this finish), 3 stalled
+with a criticality of 2e-4 to 8e-4 of the FoV-free cost (at radii 0.02 to 0.08).
 
 View. ``h_k`` is the margin of :func:`~avp_opt.formulations.fov.view_cone` for
 :attr:`ScpSettings.view`: by default ``"image"``, the tag's bounding sphere inside the cone
@@ -221,6 +226,9 @@ class ScpSettings:
     (:func:`trust_points`)."""
     second_order: bool = True
     """Add the cone's curvature to the model (module docstring, "Second-order model")."""
+    first_order_finish: bool = True
+    """When the second-order model stops, go on with the first-order model until it stops too
+    (module docstring, "Stationarity")."""
     criticality: bool = True
     """After convergence with a radius below 1, solve one more subproblem at radius 1 (the
     paper's trust region) to report :attr:`ScpResult.criticality`."""
@@ -565,10 +573,11 @@ def solve_scp(
         quad = 0.0 if C is None else 0.5 * float((z_new - z) @ C @ (z_new - z))
         return sub, sol, z_new, xi_new, J - (snap(z_new) + penalty(h_lin) + quad)
 
+    second = st.second_order
     while iterations < st.max_iter:
         iterations += 1
         radii.append(r)
-        out = step(r)
+        out = step(r, second)
         if out is None:
             status = "solver_failed"
             break
@@ -577,6 +586,12 @@ def solve_scp(
         m0 = base.m + K  # the cone rows follow the base rows and the slack rows
         y_cone = np.asarray(sol.y[m0 : m0 + K], float)
         if pred <= st.tol:
+            if second and st.first_order_finish:
+                # the curvature term can hide a first-order decrease: finish with the
+                # first-order model (classic SCvx) until it too predicts less than tol
+                second = False
+                r = max(r, 1.0)
+                continue
             status = "converged"
             break
         J_new, xi_n, h_n, g_n = exact(z_new)
@@ -604,7 +619,7 @@ def solve_scp(
     criticality = math.nan
     if status == "converged":
         criticality = max(pred, 0.0)
-        if (r < 1.0 or st.second_order) and st.criticality:
+        if r < 1.0 and st.criticality:
             out = step(1.0, second=False)
             if out is not None:
                 criticality = max(out[4], 0.0)

@@ -19,6 +19,8 @@ elastic at dense points, as in the SCP of :mod:`..scp`: a slack ``s_k >= 0`` per
 ``h_view(xi_k) - c + s_k >= 0`` and ``w dt sum_k s_k`` added to the scaled cost, an exact L1
 penalty of the view deficit. The same problem as the SCP's, solved by a general NLP solver
 instead of a sequence of QPs (with the thrust as sampled rows, not the SCP's linearised ones).
+At free final time the points keep their normalised times and each weighs ``w lam dt``: the
+penalty stays the integral of the deficit over the (scaled) flight.
 
 **Free final time.** All segment durations scale by one factor ``lam`` (the QP's equal
 allocation is kept). In normalised time an order-``r`` row scales by ``lam^-r``, so the equality
@@ -118,11 +120,8 @@ def build_coefficient_nlp(
         ``(max(4 t_k, T/3), 3 T)``.
     thrust_samples : samples of the thrust bounds per segment.
     cost_scale : divisor of the cost in ``f``; default :func:`.problem.reference_cost`.
-    elastic : the elastic exact cone instead of the FoV rows (module docstring, "Elastic");
-        fixed time only.
+    elastic : the elastic exact cone instead of the FoV rows (module docstring, "Elastic").
     """
-    if elastic is not None and free_time:
-        raise ScenarioError("the elastic FoV formulation is built for a fixed time only")
     pl = scenario.planner
     D = np.asarray(durations, float)
     base = build_perching_qp(scenario, D.tolist())
@@ -207,8 +206,10 @@ def build_coefficient_nlp(
             h = exact_cone_margin_sx(scenario, pos, yaw, acc, ratio)
             need.append(c - h)
             add(h - c + slack[k], 0.0, np.inf, f"fov_elastic[{k}]:cone")
-        f = f + elastic.weight * dt * ca.sum1(slack)
-        slack_of = ca.Function("slack", [w], [ca.fmax(0.0, ca.vertcat(*need))])
+        # the points sit at fixed normalised times: at free time each stands for lam dt
+        f = f + elastic.weight * dt * lam * ca.sum1(slack)
+        ins = [w, lam] if free_time else [w]
+        slack_of = ca.Function("slack", ins, [ca.fmax(0.0, ca.vertcat(*need))])
 
     # Thrust (eq. "global constraint") on samples.
     for seg in range(S):
@@ -216,14 +217,15 @@ def build_coefficient_nlp(
             _, _, acc = _flat_at(z, n, N, seg, float(tau), D[seg], lam)
             add(*thrust_row(scenario, acc), f"thrust:{seg}.{tau:.4f}")
 
-    x = ca.vertcat(w, lam) if free_time else ca.vertcat(w, slack)
+    x = ca.vertcat(w, slack, lam) if free_time else ca.vertcat(w, slack)
     big = np.full(red.T.shape[1], np.inf)
     lbx, ubx = -big, big.copy()
     guess = np.zeros(red.T.shape[1])
     if slack_of is not None:
         lbx = np.append(lbx, np.zeros(slack.numel()))
         ubx = np.append(ubx, np.full(slack.numel(), np.inf))
-        guess = np.append(guess, np.asarray(slack_of(guess), float).ravel())
+        at = (guess, 1.0) if free_time else (guess,)
+        guess = np.append(guess, np.asarray(slack_of(*at), float).ravel())
     if free_time:
         lbx = np.append(lbx, lo_T / total0)
         ubx = np.append(ubx, hi_T / total0)
@@ -265,7 +267,8 @@ def build_coefficient_nlp(
         zb = c - sum(scale**r * z0_r for r, z0_r in z0_parts.items())
         wv = pinv_T @ zb
         if slack_of is not None:  # the slacks that make the trajectory feasible
-            return np.append(wv, np.asarray(slack_of(wv), float).ravel())
+            at = (wv, scale) if free_time else (wv,)
+            wv = np.append(wv, np.asarray(slack_of(*at), float).ravel())
         return np.append(wv, scale) if free_time else wv
 
     return NLPProblem(
