@@ -39,3 +39,25 @@ def test_quick_run_counts_detected_frames_and_pairs_the_methods(tmp_path) -> Non
     paths = write_outputs(out, tmp_path)
     assert set(paths) == {"csv", "md", "png"}
     assert "frames with the tag detected" in paths["md"].read_text()
+
+
+def test_cells_flown_with_fewer_methods_leave_their_bars_out() -> None:
+    """A lateral cell flown with FoV off and the SCP only: the summary names its two methods,
+    the figure draws no bar for the others (NaN, not a zero that would read as a result)."""
+    from avp_opt.experiments.fov_closed_loop import _figure, _summary
+
+    aligned, lateral = (3.5, 90.0, 0.0), (3.5, 90.0, 2.0)
+    by = {
+        (aligned, "off"): [{"frames_detected": 0.4}, {"frames_detected": 0.5}],
+        (aligned, "passes"): [{"frames_detected": 0.45}, {"frames_detected": 0.5}],
+        (aligned, "scp"): [{"frames_detected": 0.6}, {"frames_detected": 0.7}],
+        (lateral, "off"): [{"frames_detected": 0.3}, {"frames_detected": 0.2}],
+        (lateral, "scp"): [{"frames_detected": 0.5}, {"frames_detected": 0.6}],
+    }
+    methods = ("off", "passes", "scp")
+    text = _summary(by, (aligned, lateral), methods, 2, "analytic")
+    assert "lateral +2 m: FoV off 25.0 %, SCP 55.0 %" in text
+    fig = _figure(by, (aligned, lateral), methods)
+    heights = [b.get_height() for b in fig.axes[0].patches]
+    assert heights[:2] == pytest.approx([45.0, 25.0])  # FoV off, both cells
+    assert heights[2] == pytest.approx(47.5) and math.isnan(heights[3])  # passes: lateral absent

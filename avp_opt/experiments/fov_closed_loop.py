@@ -3,16 +3,16 @@ motion", closed-loop flights with 30 Hz replanning that count the camera frames 
 detected (issue 17, point 6; the one-shot protocol, planned paths against the exact geometric
 cone, is that of ``fov-ablation`` and ``start-offsets``).
 
-Each cell is a pad (90-degree walls at 3.5 and 7.5 m, a 60-degree pad at 3.5 m; the starts 2 m
-to the side, :data:`LATERAL`, are cells one may add through :func:`run_cells`) flown by AVP with
-each FoV step: off,
-the paper's linearised passes, the look-at yaw baseline and the elastic SCP
-(``planner.fov_method``). The figure is the share of frames (one detection attempt every 0.1 s,
-from the first plan to contact) in which the detector found the tag, mean over trials with a 95 %
-t interval; the success rate has a Wilson interval. Trial ``i`` of every method shares one seed
-(the same noise and first detection).
+Each cell is a pad (90-degree walls at 3.5 and 7.5 m, a 60-degree pad at 3.5 m) flown by AVP
+with each FoV step: off, the paper's linearised passes, the look-at yaw baseline and the elastic
+SCP (``planner.fov_method``); the starts 2 m to the side (:data:`LATERAL`, table "FoV lateral
+motion") are flown with FoV off and the SCP. The figure is the share of frames (one detection
+attempt every 0.1 s, from the first plan to contact) in which the detector found the tag, mean
+over trials with a 95 % t interval; the success rate has a Wilson interval. Trial ``i`` of
+every method shares one seed (the same noise and first detection).
 
-Full run: 20 trials per cell, rendered camera and the real AprilTag detector. ``--quick``: the
+Full run: 20 trials per cell and method, rendered camera and the real AprilTag detector
+(320 episodes). ``--quick``: the
 3.5 m wall, FoV off and SCP, 1 trial, analytic detection.
 """
 
@@ -28,7 +28,16 @@ from .closed_loop import EpisodeTask, ci_or_none, run_task, success_ci
 from .executor import task_seeds
 from .stats import mean_ci
 
-__all__ = ["ALIGNED", "EXPERIMENT", "LATERAL", "METHODS", "PAPER_GAIN_PP", "run", "run_cells"]
+__all__ = [
+    "ALIGNED",
+    "EXPERIMENT",
+    "LATERAL",
+    "METHODS",
+    "PAPER_GAIN_PP",
+    "Cell",
+    "run",
+    "run_cells",
+]
 
 ALIGNED = ((3.5, 90.0, 0.0), (7.5, 90.0, 0.0), (3.5, 60.0, 0.0))
 """``(distance m, inclination deg, lateral m)`` of the aligned cells."""
@@ -51,24 +60,32 @@ def _name(cell: tuple[float, float, float]) -> str:
     return f"{d:g} m, {inc:g} deg" + (f", lateral {y:+g} m" if y else "")
 
 
+Cell = tuple[float, float, float]
+
+
 def run(config: RunConfig) -> ExperimentOutput:
-    """Fly every aligned cell with every method (module docstring)."""
-    cells = ALIGNED[:1] if config.quick else ALIGNED
-    return run_cells(config, cells, ("off", "scp") if config.quick else METHODS)
+    """Fly the aligned cells with every method and the lateral ones with FoV off and the SCP
+    (module docstring)."""
+    if config.quick:
+        return run_cells(config, ((ALIGNED[0], ("off", "scp")),))
+    groups = [(c, METHODS) for c in ALIGNED] + [(c, ("off", "scp")) for c in LATERAL]
+    return run_cells(config, tuple(groups))
 
 
 def run_cells(
-    config: RunConfig, cells: tuple[tuple[float, float, float], ...], methods: tuple[str, ...]
+    config: RunConfig, groups: tuple[tuple[Cell, tuple[str, ...]], ...]
 ) -> ExperimentOutput:
-    """Fly ``cells`` ``(distance m, inclination deg, lateral m)`` with ``methods`` (FoV steps,
-    ``"off"`` first when the paired gains are wanted)."""
+    """Fly each cell ``(distance m, inclination deg, lateral m)`` of ``groups`` with its
+    methods (FoV steps, ``"off"`` first when the paired gains are wanted)."""
     trials = config.trials_or(20, 1)
     detection = "analytic" if config.quick else "rendered"
     seeds = task_seeds(config.seed, trials)
+    cells = tuple(c for c, _ in groups)
+    methods = tuple(dict.fromkeys(m for _, ms in groups for m in ms))
     tasks = [
         EpisodeTask(d, "avp", detection, s, incline_deg=inc, fov=m, lateral=y)
-        for d, inc, y in cells
-        for m in methods
+        for (d, inc, y), ms in groups
+        for m in ms
         for s in seeds
     ]
     rows = config.executor.map(run_task, tasks, desc="fov-closed-loop")
@@ -76,8 +93,8 @@ def run_cells(
     for r in rows:
         by.setdefault((_cell(r), r["fov"]), []).append(r)
     comparisons: list[Comparison] = []
-    for cell in cells:
-        for m in methods:
+    for cell, cell_methods in groups:
+        for m in cell_methods:
             group = by[(cell, m)]
             mean, lo, hi = mean_ci([100.0 * r["frames_detected"] for r in group])
             comparisons.append(
@@ -91,9 +108,9 @@ def run_cells(
                     f"success {100 * success_ci(group)[0]:.0f} %",
                 )
             )
-        if "off" in methods:
+        if "off" in cell_methods:
             base = {r["seed"]: r["frames_detected"] for r in by[(cell, "off")]}
-            for m in methods[1:]:
+            for m in (m for m in cell_methods if m != "off"):
                 gains = [
                     100.0 * (r["frames_detected"] - base[r["seed"]])
                     for r in by[(cell, m)]
@@ -129,7 +146,9 @@ def run_cells(
     )
 
 
-def _means(by: dict, cell: tuple[float, float, float], m: str) -> tuple[float, float, float]:
+def _means(by: dict, cell: Cell, m: str) -> tuple[float, float, float]:
+    if (cell, m) not in by:  # a method this cell was not flown with
+        return (np.nan, np.nan, np.nan)
     return mean_ci([100.0 * r["frames_detected"] for r in by[(cell, m)]])
 
 
@@ -154,7 +173,9 @@ def _figure(by: dict, cells: tuple, methods: tuple) -> Any:
 def _summary(by: dict, cells: tuple, methods: tuple, trials: int, detection: str) -> str:
     parts = []
     for cell in cells:
-        cells_text = ", ".join(f"{_LABEL[m]} {_means(by, cell, m)[0]:.1f} %" for m in methods)
+        cells_text = ", ".join(
+            f"{_LABEL[m]} {_means(by, cell, m)[0]:.1f} %" for m in methods if (cell, m) in by
+        )
         parts.append(f"{_name(cell)}: {cells_text}")
     return (
         f"AVP flights, {trials} trial(s) per cell, {detection} detection; share of the camera "
