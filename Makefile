@@ -20,7 +20,7 @@ demo: $(STAMP)
 test: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/mypy
-	$(BIN)/python -m pytest -q --nbmake notebooks tests
+	$(BIN)/python -m pytest -q -n 2 --dist loadfile --nbmake notebooks tests
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
