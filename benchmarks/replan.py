@@ -74,6 +74,7 @@ import numpy as np  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
 from avp_opt.avp import run_episode  # noqa: E402
+from avp_opt.avp.pad_filter import PadEstimate  # noqa: E402
 from avp_opt.avp.settings import AvpSettings  # noqa: E402
 from avp_opt.avp.step import (  # noqa: E402
     ReplanInputs,
@@ -89,7 +90,6 @@ from avp_opt.formulations.nlp import build_discrete_nlp, make_nlp_solver  # noqa
 from avp_opt.formulations.qp import build_perching_qp  # noqa: E402
 from avp_opt.planner import plan  # noqa: E402
 from avp_opt.scenario import Scenario, scenario_from_flags  # noqa: E402
-from avp_opt.sim.detection import PadObservation  # noqa: E402
 from avp_opt.solvers import (  # noqa: E402
     BACKENDS,
     DEFAULT_SOLVER,
@@ -138,6 +138,9 @@ QUICK = Config(
 
 T_RP = 0.3
 """Replanning time of the timed step, s into the first plan."""
+PAD_STD = 0.005
+"""Standard deviation of the step's pad estimate, m per axis (the touchdown margin is sized
+from it)."""
 
 
 @contextlib.contextmanager
@@ -185,17 +188,16 @@ def step_case(
     tilt = math.radians(0.5) if perturbed else 0.0
     shift = 0.01 if perturbed else 0.0
     normal = math.cos(tilt) * pad.normal + math.sin(tilt) * pad.lateral
-    obs = PadObservation(
-        t=T_RP,
+    estimate = PadEstimate(
         position=np.asarray(scenario.target.position, float) + shift * pad.lateral,
         normal=normal,
-        distance=float(np.linalg.norm(np.asarray(scenario.target.position) - pos)),
-        corners_px=None,
-        decision_margin=math.nan,
-        mode="benchmark",
+        covariance=PAD_STD**2 * np.eye(3),
+        used=1,
+        rejected=0,
+        t=T_RP,
     )
     err = (0.002, 0.02) if perturbed else (0.0, 0.0)
-    return ReplanInputs(scenario, current, T_RP, t_ex, pos + err[0], vel + err[1], obs)
+    return ReplanInputs(scenario, current, T_RP, t_ex, pos + err[0], vel + err[1], estimate)
 
 
 def settings_for(backend: str) -> AvpSettings:

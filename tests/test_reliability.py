@@ -25,6 +25,7 @@ from scipy.linalg import null_space
 import avp_opt.avp.episode as episode
 import avp_opt.planner as planner
 from avp_opt.avp import run_episode
+from avp_opt.avp.pad_filter import PadFilter
 from avp_opt.avp.settings import AvpSettings
 from avp_opt.avp.status import ExitStatus
 from avp_opt.avp.step import replan_step
@@ -259,7 +260,8 @@ def test_a_replan_from_behind_the_pad_is_a_failed_attempt() -> None:
     obs = det.observe(0.0, np.asarray(s.start.position, float), np.eye(3), np.zeros(3))
     assert obs is not None
     behind = np.asarray(s.target.position, float) - 0.3 * s.pad.normal
-    step = replan_step(s, FAST, current, 0.2, 0.2 + 1 / 30, behind, np.zeros(3), obs)
+    pad = PadFilter().update(obs, np.asarray(s.start.position, float))
+    step = replan_step(s, FAST, current, 0.2, 0.2 + 1 / 30, behind, np.zeros(3), pad)
     assert step.attempt.result is None
     assert step.attempt.error.startswith("invalid replanning request: ScenarioError")
     assert "pad plane" in step.attempt.error

@@ -1,9 +1,10 @@
-"""Active Visual Perching: anticipation (eq. "anti"), 30 Hz replanning towards the latest tag
-detection, the one-shot baseline, and the closed-loop episode that measures both."""
+"""Active Visual Perching: anticipation (eq. "anti"), 30 Hz replanning towards the fused tag
+detections, the one-shot baseline, and the closed-loop episode that measures both."""
 
 from .anticipation import AnticipatedState, anticipate
 from .episode import initial_state, run_episode
 from .pad_estimate import target_from_observation
+from .pad_filter import PadEstimate, PadFilter, TouchdownAim, touchdown_aim
 from .result import EpisodeLog, EpisodeResult, PlanRecord
 from .settings import DETECTION_MODES, MODES, AvpSettings, SuccessCriteria
 from .status import ExitStatus
@@ -17,13 +18,17 @@ __all__ = [
     "EpisodeLog",
     "EpisodeResult",
     "ExitStatus",
+    "PadEstimate",
+    "PadFilter",
     "PlanRecord",
     "ReplanInputs",
     "ReplanStep",
     "SuccessCriteria",
+    "TouchdownAim",
     "anticipate",
     "initial_state",
     "replan_step",
     "run_episode",
     "target_from_observation",
+    "touchdown_aim",
 ]

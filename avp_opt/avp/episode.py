@@ -4,11 +4,14 @@ The loop, at the physics step ``dt`` (1 ms by default):
 
 1. the estimator turns the true state into the estimate (:mod:`avp_opt.sim.estimator`);
 2. at ``detection_hz`` the camera sees the tag from the *true* pose and turns it into a pad
-   estimate through the *estimated* pose (:mod:`avp_opt.sim.detection`);
+   detection through the *estimated* pose (:mod:`avp_opt.sim.detection`), fused with the
+   earlier ones into the pad estimate (:mod:`avp_opt.avp.pad_filter`: bias removed, each
+   weighted by its error; ``pad_estimate = "latest"`` keeps the latest alone);
 3. in ``"avp"`` mode, at ``replan_hz``, while the planner is idle and the planned touchdown is
    more than ``stop_before_s`` away: anticipate the flat state at ``t_ex = t_rp + latency``
-   (eq. "anti"), plan from there towards the latest pad estimate with the FoV constraint
-   linearised around the current plan (eq. "FoV linear" at the anticipated states), and switch
+   (eq. "anti"), plan from there towards the pad estimate (the touchdown planned a margin behind
+   its plane: :func:`~avp_opt.avp.pad_filter.touchdown_aim`) with the FoV step continued from
+   the current plan, and switch
    to the new plan at ``t_ex`` (later when ``measured_latency`` and the planner was slower);
    a failed replan keeps the current plan, and so does a replan whose sampled body rate exceeds
    ``max_body_rate`` (a cheap sanity check: the default vehicle has no body-rate limit for the
@@ -19,12 +22,14 @@ The loop, at the physics step ``dt`` (1 ms by default):
 Contact is the first time the hook-and-loop patch, ``contact_offset`` below the centre of mass
 along ``-b3``, reaches the true pad plane. The loop plans with ``perch.standoff =
 contact_offset``, so the centre of mass is aimed ``contact_offset`` in front of the pad estimate
-and the patch at its centre. The first plan is made at ``t = 0`` from the first detection while
-the vehicle hovers (its latency is measured but costs no flight time). After the planned
-touchdown the reference continues with the final velocity and acceleration (a vehicle slightly
-short of the pad still reaches it; one that perched in the air is pulled away by the touchdown
-acceleration and times out). The episode ends at contact with the true pad plane, at a time-out,
-or on divergence (:class:`~avp_opt.avp.status.ExitStatus`); no outcome raises.
+and the patch at its centre (then moved behind the estimated plane by the margin, and along it
+so that the path crosses the plane at the centre). The first plan is made at ``t = 0`` from the
+first detection while the vehicle hovers (its latency is measured but costs no flight time).
+After the planned touchdown the reference continues with the final velocity and acceleration (a
+vehicle slightly short of the pad still reaches it; one that perched in the air is pulled away
+by the touchdown acceleration and times out: what the margin behind the plane prevents). The
+episode ends at contact with the true pad plane, at a time-out, or on divergence
+(:class:`~avp_opt.avp.status.ExitStatus`); no outcome raises.
 
 Guards (each ends the episode with a status, or is absorbed, instead of raising or hanging):
 
@@ -64,16 +69,16 @@ from ..sim.controller import (
     flatness_feedforward,
     reference_at,
 )
-from ..sim.detection import PadDetector, PadObservation, make_detector
+from ..sim.detection import DEFAULT_ERROR_MODEL, PadDetector, PadObservation, make_detector
 from ..sim.dynamics import QuadrotorDynamics, QuadState
 from ..sim.estimator import StateEstimator
 from ..trajectory import Trajectory
 from .anticipation import AnticipatedState
-from .pad_estimate import target_from_observation
+from .pad_filter import PadEstimate, PadFilter
 from .result import EpisodeLog, EpisodeResult, PlanRecord, summarise
 from .settings import AvpSettings
 from .status import ExitStatus
-from .step import PlanAttempt, ReplanStep, loop_request, plan_attempt, replan_step
+from .step import PlanAttempt, ReplanStep, aim, loop_request, plan_attempt, replan_step
 
 __all__ = ["MAX_DURATION_FACTOR", "run_episode", "initial_state"]
 
@@ -142,14 +147,17 @@ class _Loop:
     scenario: Scenario
     settings: AvpSettings
     current: Trajectory | None = None
-    latest: PadObservation | None = None
+    latest: PadEstimate | None = None
     pending: _Pending | None = None
     last_latency: float = 0.0
     plans: list[PlanRecord] = field(default_factory=list)
     failures: list[str] = field(default_factory=list)
 
-    def record(self, attempt: PlanAttempt, t_rp: float, t_ex: float) -> PlanRecord:
-        """Log ``attempt`` (made at ``t_rp`` for a switch at ``t_ex``, s) and its failure."""
+    def record(
+        self, attempt: PlanAttempt, t_rp: float, t_ex: float, depth: float = math.nan
+    ) -> PlanRecord:
+        """Log ``attempt`` (made at ``t_rp`` for a switch at ``t_ex``, s, its touchdown
+        ``depth`` m behind the estimated pad plane) and its failure."""
         result, err = attempt.result, attempt.error
         self.last_latency = attempt.latency_s
         fov = result.fov if result is not None else None
@@ -164,12 +172,22 @@ class _Loop:
             fov_kept=len(fov.kept) if fov is not None else 0,
             extensions=result.extensions if result is not None else 0,
             duration_s=float(result.trajectory.duration) if result is not None else float("nan"),
+            aim_depth=float(depth),
+            pad_estimate=self.latest,
         )
         self.plans.append(record)
         if err:
             self.failures.append(f"t = {t_rp:.3f} s: {err}")
             log.info("replan at t = %.3f s failed: %s", t_rp, err)
         return record
+
+
+def _pad_filter(settings: AvpSettings, detector: PadDetector) -> PadFilter:
+    """The pad filter of an episode: the detector's error model (the calibrated one for the
+    rendered detector), the estimate's white noise and the frame's random walk."""
+    model = getattr(detector, "error_model", DEFAULT_ERROR_MODEL)
+    nz = settings.noise
+    return PadFilter(model, nz.position_std, nz.attitude_std, settings.pad_random_walk)
 
 
 def _steps(period: float, dt: float) -> int:
@@ -270,17 +288,20 @@ def _run_episode(
     lg.detections.append((0.0, first is not None))
     if first is None:
         return summarise(scenario, s, seed, ExitStatus.NO_DETECTION, lg, loop.plans, detector)
-    loop.latest = first
+    pad_filter = _pad_filter(s, detector)
+    loop.latest = pad_filter.update(first, est.x)
     lg.observations.append(first)
+    depth = math.nan
     try:
-        target = target_from_observation(first.position, first.normal, scenario.target)
+        where = aim(scenario, s, loop.latest)
+        depth = where.depth
         start = dataclasses.replace(scenario.start, position=tuple(est.x), velocity=tuple(est.v))
-        req = loop_request(scenario.replace(target=target, start=start), s)
+        req = loop_request(scenario.replace(target=where.target, start=start), s)
     except AvpError as e:  # e.g. the estimated start behind the estimated pad plane
         attempt = PlanAttempt(None, f"invalid planning request: {type(e).__name__}: {e}", 0.0)
     else:
         attempt = plan_attempt(req, s, 0.0, None)
-    loop.record(attempt, 0.0, 0.0)
+    loop.record(attempt, 0.0, 0.0, depth)
     result = attempt.result
     if result is None:
         lg.message = loop.failures[-1]
@@ -342,7 +363,9 @@ def _run_episode(
                 obs = None
             lg.detections.append((t, obs is not None))
             if obs is not None:
-                loop.latest = obs
+                if s.pad_estimate == "latest":  # the latest detection alone
+                    pad_filter = _pad_filter(s, detector)
+                loop.latest = pad_filter.update(obs, est.x)
                 lg.observations.append(obs)
         # -- replanning ------------------------------------------------------------------
         if k % replan_every == 0 and k > 0:
@@ -360,7 +383,8 @@ def _run_episode(
                 assert loop.latest is not None
                 step = replan_step(scenario, s, cur, t, t_ex, est.x, est.v, loop.latest)
                 ant, result = step.anticipated, step.attempt.result
-                record = loop.record(step.attempt, t, t_ex)
+                depth = step.aim.depth if step.aim is not None else math.nan
+                record = loop.record(step.attempt, t, t_ex, depth)
                 if on_replan is not None:
                     on_replan(step)
                 if result is not None:

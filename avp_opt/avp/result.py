@@ -13,6 +13,7 @@ from ..sim.controller import FlatReference
 from ..sim.detection import PadObservation
 from ..sim.dynamics import QuadState
 from ..trajectory import Trajectory
+from .pad_filter import PadEstimate
 from .settings import AvpSettings, SuccessCriteria
 from .status import ExitStatus
 
@@ -43,6 +44,11 @@ class PlanRecord:
     """The anticipated position ``x_0`` of eq. "anti", m."""
     x_true_at_ex: np.ndarray | None = None
     """The true position at ``t_ex``, m."""
+    aim_depth: float = float("nan")
+    """Depth of the planned touchdown behind the estimated pad plane, m
+    (:func:`~avp_opt.avp.pad_filter.touchdown_aim`)."""
+    pad_estimate: PadEstimate | None = None
+    """The pad estimate the plan aimed at."""
 
     @property
     def fov_dropped(self) -> bool:
@@ -123,6 +129,13 @@ class EpisodeResult:
     made while hovering (``first_plan``), ms."""
     localisation_error_m: float
     """Distance between the last pad estimate used and the true pad centre, m."""
+    pad_estimate: dict[str, float]
+    """The last pad estimate a flown plan aimed at: its error along the true normal
+    (``error_normal_m``, positive when the estimated plane is too near, in front of the true
+    one), its standard deviation along the normal (``std_normal_m``), the depth of the planned
+    touchdown behind it (``aim_depth_m``) and the detections fused (``detections``)."""
+    path_length_m: float
+    """Length of the flown path (the true centre of mass) to contact or the end, m."""
     message: str
     criteria: SuccessCriteria
     log: EpisodeLog = field(repr=False, compare=False)
@@ -166,6 +179,8 @@ class EpisodeResult:
             "fov_dropped": self.fov_dropped,
             "plan_latency_ms": {k: clean(v) for k, v in self.plan_latency_ms.items()},
             "localisation_error_m": clean(self.localisation_error_m),
+            "pad_estimate": {k: clean(v) for k, v in self.pad_estimate.items()},
+            "path_length_m": clean(self.path_length_m),
             "message": self.message,
         }
 
@@ -196,7 +211,11 @@ class EpisodeResult:
             f"dropped in {self.fov_dropped})",
             f"  plan latency       replans p50 {lat['p50']:.1f} ms, p99 {lat['p99']:.1f} ms; "
             f"first plan (hovering) {lat['first_plan']:.0f} ms",
-            f"  pad estimate error {self.localisation_error_m:.3f} m (last estimate used)",
+            f"  pad estimate error {self.localisation_error_m:.3f} m (last estimate used; "
+            f"{1e3 * self.pad_estimate['error_normal_m']:+.1f} mm along the normal, std "
+            f"{1e3 * self.pad_estimate['std_normal_m']:.1f} mm, touchdown planned "
+            f"{1e3 * self.pad_estimate['aim_depth_m']:.0f} mm behind it)",
+            f"  path length        {self.path_length_m:.2f} m",
         ]
         if self.message:
             rows.append(f"  note               {self.message}")
@@ -285,11 +304,27 @@ def summarise(
     t_end = float(t_c) if math.isfinite(t_c) else (lg.t[-1] if lg.t else 0.0)
     # the replans' latencies: the first plan is made while the vehicle hovers (reported apart)
     latencies = [1e3 * p.latency_s for p in plans[1:]]
-    loc = (
-        float(np.linalg.norm(lg.observations[-1].position - s_true))
-        if lg.observations
-        else float("nan")
-    )
+    flown = [p for p in plans if p.ok and (p.switched or p is plans[0])]
+    used = next((p for p in reversed(flown) if p.pad_estimate is not None), None)
+    nan = float("nan")
+    pad_info = {"error_normal_m": nan, "std_normal_m": nan, "aim_depth_m": nan, "detections": nan}
+    loc = nan
+    if used is not None and used.pad_estimate is not None:
+        est = used.pad_estimate
+        loc = float(np.linalg.norm(est.position - s_true))
+        pad_info = {
+            "error_normal_m": float(pad.normal @ (est.position - s_true)),
+            "std_normal_m": est.normal_std,
+            "aim_depth_m": float(used.aim_depth),
+            "detections": float(est.used),
+        }
+    if len(lg.x) > 1:
+        pts = np.asarray(lg.x)
+        if lg.contact is not None:  # the last step is cut at contact
+            pts = np.vstack([pts, lg.contact[1] + settings.contact_offset * lg.contact[3][:, 2]])
+        path = float(np.sum(np.linalg.norm(np.diff(pts, axis=0), axis=1)))
+    else:
+        path = 0.0
     raw_frames = getattr(detector, "frames", None) or []
     frames = _spread(list(raw_frames), settings.keep_frames)
     return EpisodeResult(
@@ -317,6 +352,8 @@ def summarise(
             "first_plan": 1e3 * plans[0].latency_s if plans else float("nan"),
         },
         localisation_error_m=loc,
+        pad_estimate=pad_info,
+        path_length_m=path,
         message=lg.message,
         criteria=crit,
         log=lg,

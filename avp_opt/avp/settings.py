@@ -11,7 +11,14 @@ from ..scenario import DEFAULT_SOLVER
 from ..sim.detection import MODES as DETECTION_MODES
 from ..sim.estimator import EstimatorNoise
 
-__all__ = ["AvpSettings", "SuccessCriteria", "MODES", "DETECTION_MODES", "VIO_NOISE"]
+__all__ = [
+    "AvpSettings",
+    "SuccessCriteria",
+    "MODES",
+    "DETECTION_MODES",
+    "PAD_ESTIMATES",
+    "VIO_NOISE",
+]
 
 VIO_NOISE = EstimatorNoise(
     position_std=0.005, velocity_std=0.02, attitude_std=0.002, rate_std=0.01, rate_hz=300.0
@@ -124,6 +131,22 @@ class AvpSettings:
     contact_offset`` (the scenario's own standoff is replaced)."""
     criteria: SuccessCriteria = field(default_factory=SuccessCriteria)
     """When a contact counts as a perch."""
+    pad_estimate: str = "fused"
+    """``"fused"``: every detection fused, bias-corrected and weighted by its error
+    (:class:`~avp_opt.avp.pad_filter.PadFilter`); ``"latest"``: the latest detection alone
+    (bias-corrected), the loop before the robust closed-loop work."""
+    pad_random_walk: float = 0.002
+    """Random walk of the estimated world frame between detections, m/sqrt(s) (the filter's
+    process noise: older detections lose weight as the frame drifts; ours)."""
+    touchdown_sigmas: float = 3.0
+    """The touchdown is planned this many standard deviations of the pad estimate (along its
+    normal) behind the estimated plane (:func:`~avp_opt.avp.pad_filter.touchdown_aim`)."""
+    touchdown_depth_min: float = 0.01
+    """Smallest depth of the planned touchdown behind the estimated plane, m: the tracking
+    error's share (ours)."""
+    touchdown_depth_max: float = 0.05
+    """Largest depth, m: on a wall at the default perch conditions the path then crosses the
+    plane 0.1 s before the planned touchdown, inside the 0.15 s attitude window."""
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
@@ -180,6 +203,20 @@ class AvpSettings:
             or self.keep_frames < 0
         ):
             raise ScenarioError(f"keep_frames must be an integer >= 0, got {self.keep_frames!r}")
+        if self.pad_estimate not in PAD_ESTIMATES:
+            raise ScenarioError(
+                f"pad_estimate must be one of {', '.join(PAD_ESTIMATES)}, got {self.pad_estimate!r}"
+            )
+        for name in ("pad_random_walk", "touchdown_sigmas", "touchdown_depth_min"):
+            if not _number(self, name) >= 0:
+                raise ScenarioError(
+                    f"{name} must be a finite number >= 0, got {getattr(self, name)!r}"
+                )
+        if not self.touchdown_depth_min <= _number(self, "touchdown_depth_max") <= 0.2:
+            raise ScenarioError(
+                f"touchdown_depth_max = {self.touchdown_depth_max!r} m must lie between "
+                f"touchdown_depth_min ({self.touchdown_depth_min!r} m) and 0.2 m"
+            )
         if not isinstance(self.noise, EstimatorNoise):
             raise ScenarioError(f"noise must be an EstimatorNoise, got {type(self.noise).__name__}")
         if not isinstance(self.criteria, SuccessCriteria):
@@ -188,6 +225,8 @@ class AvpSettings:
             )
 
 
+PAD_ESTIMATES = ("fused", "latest")
+"""The values of :attr:`AvpSettings.pad_estimate`."""
 FOV_FALLBACKS = ("drop-conflicting", "drop-relaxed", "drop-all")
 """The values of ``planner.fov_fallback`` (:class:`avp_opt.scenario.PlannerSettings`)."""
 

@@ -5,8 +5,9 @@ The step (paper section "Active Visual Perching"):
 
 1. anticipate the flat state at the switch time ``t_ex`` from the estimate at ``t_rp`` and the
    plan being flown (eq. "anti", :func:`~avp_opt.avp.anticipation.anticipate`);
-2. aim at the latest pad estimate (:func:`~avp_opt.avp.pad_estimate.target_from_observation`)
-   with the time left to the planned touchdown;
+2. aim at the pad estimate (:class:`~avp_opt.avp.pad_filter.PadEstimate`, every detection
+   fused), the touchdown planned a margin behind its plane
+   (:func:`~avp_opt.avp.pad_filter.touchdown_aim`), with the time left to the planned touchdown;
 3. plan (:func:`avp_opt.planner.plan`): the FoV step continued from the plan being flown at the
    anticipated times (``"scp"``: a few SCvx subproblems from that plan projected onto the new
    request; ``"passes"``: the rows of eq. "FoV linear" re-linearised around it), every QP
@@ -31,16 +32,16 @@ from ..errors import AvpError
 from ..models import body_rate_function, evaluate_many
 from ..planner import PlanResult, plan
 from ..scenario import Scenario
-from ..sim.detection import PadObservation
 from ..trajectory import Trajectory
 from .anticipation import AnticipatedState, anticipate
-from .pad_estimate import target_from_observation
+from .pad_filter import PadEstimate, TouchdownAim, touchdown_aim
 from .settings import AvpSettings
 
 __all__ = [
     "PlanAttempt",
     "ReplanInputs",
     "ReplanStep",
+    "aim",
     "loop_request",
     "peak_body_rate",
     "plan_attempt",
@@ -66,6 +67,32 @@ def loop_request(scenario: Scenario, settings: AvpSettings, replan: bool = False
             planner, fov_iterations=settings.fov_iterations, fov_spacing=settings.fov_spacing
         )
     return scenario.replace(planner=planner, perch=perch)
+
+
+def aim(
+    scenario: Scenario,
+    settings: AvpSettings,
+    pad: PadEstimate,
+    current: Trajectory | None = None,
+) -> TouchdownAim:
+    """The target a plan of the loop aims at for the pad estimate ``pad``
+    (:func:`~avp_opt.avp.pad_filter.touchdown_aim` with the loop's margin settings); with a free
+    impact velocity the touchdown velocity and acceleration of ``current`` (the plan being flown)
+    place the crossing."""
+    v = a = None
+    if current is not None and (scenario.perch.v_in is None or scenario.perch.v_slope is None):
+        v = np.asarray(current.evaluate(current.t_final, 1), float)[:3]
+        a = np.asarray(current.evaluate(current.t_final, 2), float)[:3]
+    return touchdown_aim(
+        pad,
+        scenario.target,
+        scenario.perch,
+        settings.touchdown_sigmas,
+        settings.touchdown_depth_min,
+        settings.touchdown_depth_max,
+        velocity=v,
+        acceleration=a,
+    )
 
 
 @dataclass(frozen=True)
@@ -122,7 +149,7 @@ class ReplanInputs:
     t_ex: float
     x_est: np.ndarray
     v_est: np.ndarray
-    observation: PadObservation
+    pad: PadEstimate
 
     def run(self, settings: AvpSettings) -> ReplanStep:
         """The step on these inputs (again, e.g. with another backend in ``settings``)."""
@@ -134,7 +161,7 @@ class ReplanInputs:
             self.t_ex,
             self.x_est,
             self.v_est,
-            self.observation,
+            self.pad,
         )
 
 
@@ -142,13 +169,14 @@ class ReplanInputs:
 class ReplanStep:
     """A replanning step: its inputs, the anticipated start (eq. "anti"), the request it
     planned (the episode's scenario itself when the request could not be built: see
-    :func:`replan_step`) and the attempt (its ``latency_s`` is the whole step's, anticipation
-    included)."""
+    :func:`replan_step`), the aim (``None`` then too) and the attempt (its ``latency_s`` is the
+    whole step's, anticipation included)."""
 
     inputs: ReplanInputs
     anticipated: AnticipatedState
     request: Scenario
     attempt: PlanAttempt
+    aim: TouchdownAim | None = None
 
 
 def replan_step(
@@ -159,7 +187,7 @@ def replan_step(
     t_ex: float,
     x_est: np.ndarray,
     v_est: np.ndarray,
-    observation: PadObservation,
+    pad: PadEstimate,
 ) -> ReplanStep:
     """The step of the module docstring.
 
@@ -170,7 +198,7 @@ def replan_step(
     current : the plan being flown (absolute time).
     t_rp, t_ex : replanning time and anticipated switch time, s.
     x_est, v_est : estimated position (m) and velocity (m/s) at ``t_rp``.
-    observation : the latest pad detection.
+    pad : the pad estimate (the detections fused so far).
 
     A request that cannot be built (a typed :class:`~avp_opt.errors.AvpError` from the pad
     estimate or the scenario's validation, e.g. an anticipated start behind the estimated pad
@@ -181,16 +209,20 @@ def replan_step(
     """
     tic = time.perf_counter()
     ant = anticipate(current, t_rp, t_ex, x_est, v_est)
+    where: TouchdownAim | None = None
     try:
-        target = target_from_observation(observation.position, observation.normal, scenario.target)
+        where = aim(scenario, settings, pad, current)
         pl = dataclasses.replace(scenario.planner, duration=current.t_final - t_ex)
         request = loop_request(
-            scenario.replace(target=target, start=ant.start(), planner=pl), settings, replan=True
+            scenario.replace(target=where.target, start=ant.start(), planner=pl),
+            settings,
+            replan=True,
         )
     except AvpError as e:
         # e.g. a noisy estimate anticipating a start behind the estimated pad plane: no request
         # to plan, a failed attempt (the loop keeps the plan it flies)
         request = scenario
+        where = None
         attempt = PlanAttempt(None, f"invalid replanning request: {type(e).__name__}: {e}", 0.0)
     else:
         attempt = plan_attempt(request, settings, t_ex, current)
@@ -202,6 +234,6 @@ def replan_step(
         float(t_ex),
         np.array(x_est, float),
         np.array(v_est, float),
-        observation,
+        pad,
     )
-    return ReplanStep(inputs, ant, request, attempt)
+    return ReplanStep(inputs, ant, request, attempt, where)

@@ -150,7 +150,10 @@ class ErrorModel:
     tilted by a rotation about an axis perpendicular to it whose two components each have
     standard deviation ``angle0 + angle2 d**2`` (rad); the angle between the true and the
     perturbed normal then has an RMS of ``sqrt(2)`` times that. ``min_side_px`` is the visibility
-    threshold on the shortest projected side of the black square (px).
+    threshold on the shortest projected side of the black square (px). The range has a bias
+    ``bias1 d + bias2 d**2`` (m, signed along the line of sight: negative is short), the
+    detector's systematic error: the analytic mode adds it, and the loop's pad filter removes it
+    (:mod:`avp_opt.avp.pad_filter`), since weighting detections cannot.
     """
 
     axial0: float
@@ -160,14 +163,23 @@ class ErrorModel:
     angle0: float
     angle2: float
     min_side_px: float = DEFAULT_MIN_SIDE_PX
+    bias1: float = 0.0
+    bias2: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("axial0", "axial2", "lateral0", "lateral2", "angle0", "angle2"):
             value = float(getattr(self, name))
             if not (math.isfinite(value) and value >= 0.0):
                 raise ScenarioError(f"ErrorModel.{name} must be finite and >= 0, got {value}")
+        for name in ("bias1", "bias2"):
+            if not math.isfinite(float(getattr(self, name))):
+                raise ScenarioError(f"ErrorModel.{name} must be finite, got {getattr(self, name)}")
         if not self.min_side_px >= 0.0:
             raise ScenarioError(f"ErrorModel.min_side_px must be >= 0, got {self.min_side_px}")
+
+    def axial_bias(self, d: float | np.ndarray) -> Any:
+        """Mean range error along the line of sight at distance ``d`` (m), m (negative: short)."""
+        return self.bias1 * np.asarray(d) + self.bias2 * np.square(d)
 
     def axial_std(self, d: float | np.ndarray) -> Any:
         """Position error std along the line of sight at distance ``d`` (m), m."""
@@ -650,7 +662,7 @@ class AnalyticDetector(_Base):
         m = self.error_model
         p_meas = (
             p_cam
-            + float(m.axial_std(d)) * z[0] * los
+            + (float(m.axial_bias(d)) + float(m.axial_std(d)) * z[0]) * los
             + float(m.lateral_std(d)) * (z[1] * e1 + z[2] * e2)
         )
         n_cam = R_wc.T @ np.asarray(self.pad.normal, dtype=float)
@@ -890,6 +902,8 @@ def fit_error_model(
     ``d**2.7`` for the default camera, its range bias growing with distance), so no ``d**2``
     law fits everywhere; this weighting keeps the model within about a factor 3 of the
     measured spreads from 1 m to 7.5 m (over at short range, slightly under at the longest).
+    The range bias ``bias1 d + bias2 d**2`` is the least-squares fit of the mean axial error per
+    distance (each weighted by one over its spread), and the axial spread is taken about it.
 
     Raises
     ------
@@ -907,10 +921,23 @@ def fit_error_model(
         )
     d = np.array(sorted(by_distance))
     spreads = np.array([pooled_spreads(by_distance[k]) for k in d])
+    # the range bias: the mean axial error per distance (flips excluded), fitted by
+    # b1 d + b2 d^2 (least squares, each distance weighted by 1 / its spread); the axial
+    # spread is then taken about the fitted bias
+    axial = [np.concatenate([c.axial[~c.flips] for c in by_distance[k]]) for k in d]
+    mean = np.array([float(np.mean(a)) for a in axial])
+    w = 1.0 / np.maximum(spreads[:, 0], 1e-9)
+    (b1, b2), *_ = np.linalg.lstsq(np.column_stack([d, d**2]) * w[:, None], mean * w, rcond=None)
+    spreads[:, 0] = [
+        float(np.sqrt(np.mean((a - b1 * k - b2 * k**2) ** 2)))
+        for a, k in zip(axial, d, strict=True)
+    ]
     a0, a2 = _fit_quadratic(d, spreads[:, 0])
     l0, l2 = _fit_quadratic(d, spreads[:, 1])
     g0, g2 = _fit_quadratic(d, spreads[:, 2])
-    return ErrorModel(a0, a2, l0, l2, g0, g2, min_side_px=min_side_px)
+    return ErrorModel(
+        a0, a2, l0, l2, g0, g2, min_side_px=min_side_px, bias1=float(b1), bias2=float(b2)
+    )
 
 
 def calibrate_error_model(

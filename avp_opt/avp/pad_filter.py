@@ -1,0 +1,229 @@
+"""The pad estimate of the closed loop: every detection fused, each weighted by its error.
+
+A single detection of the tag at distance ``d`` has a range error of ``axial_std(d)`` (the
+calibrated :class:`~avp_opt.sim.detection.ErrorModel`, about 1 mm at 1 m and 4 cm at 7.5 m) and a
+bias: the detector's range is short by ``axial_bias(d)`` (about -5 cm at 7.5 m facing a wall),
+and weighting cannot remove a bias, so each detection is first corrected for it. The corrected
+positions are then fused by a Kalman filter whose state is the pad centre in the (estimated)
+world frame:
+
+* measurement ``z = p_obs - b(d) l`` (``l`` the line of sight from the estimated camera, ``d``
+  the range with ``d + b(d) = |p_obs - x_est|``: the true range is not known to the loop), with
+  covariance ``R = sa^2 l l' + (sl^2 + (sr d)^2) (I - l l') + sp^2 I``: the detector's axial and
+  lateral spreads, the attitude estimate's error ``sr`` (rad) swung over the range, and the
+  position estimate's error ``sp`` (m) through which the detection is mapped to the world;
+* prediction: a random walk ``Q = q^2 dt I`` between detections, ``q`` (m/sqrt(s)) the drift of
+  the estimated frame, so that old detections lose weight as the frame drifts;
+* gating: after three detections, a detection whose normalised innovation exceeds the 1e-4 tail
+  of the chi-squared law (3 degrees of freedom) is ignored (a pose-ambiguity flip, a mis-decode).
+
+The normal is the weighted mean of the observed normals (weights ``1 / angle_std(d)^2``),
+normalised; after three detections a normal more than 30 deg from the mean (the detector's
+pose-ambiguity flip) is left out of the mean. :attr:`PadEstimate.covariance` is the filter's
+covariance: the planner's touchdown margin is sized from it (:func:`touchdown_aim`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..scenario import G, PadFrame, Perch, Target
+from ..sim.detection import DEFAULT_ERROR_MODEL, ErrorModel, PadObservation
+from .pad_estimate import target_from_observation
+
+__all__ = ["GATE_CHI2", "FLIP_DEG", "PadEstimate", "PadFilter", "TouchdownAim", "touchdown_aim"]
+
+GATE_CHI2 = 21.1
+"""Innovation gate: the 1 - 1e-4 quantile of the chi-squared law with 3 degrees of freedom."""
+FLIP_DEG = 30.0
+"""A normal this far from the running mean is a pose-ambiguity flip, deg."""
+_GATE_AFTER = 3
+_E3 = np.array([0.0, 0.0, 1.0])
+
+
+@dataclass(frozen=True)
+class PadEstimate:
+    """The fused pad estimate after some detections (world frame).
+
+    ``position`` (m) and ``covariance`` (m^2, 3x3) of the pad centre, the unit outward
+    ``normal``, the number of detections ``used`` (and ``rejected`` by the gates), and ``t``
+    (s), the time of the last detection fused."""
+
+    position: np.ndarray
+    normal: np.ndarray
+    covariance: np.ndarray
+    used: int
+    rejected: int
+    t: float
+
+    @property
+    def normal_std(self) -> float:
+        """Standard deviation of the pad centre along the normal, m: what decides whether the
+        planned touchdown reaches the true plane."""
+        n = self.normal
+        return float(math.sqrt(max(float(n @ self.covariance @ n), 0.0)))
+
+    def target(self, prior: Target) -> Target:
+        """The planner's :class:`~avp_opt.scenario.Target` at this estimate."""
+        return target_from_observation(self.position, self.normal, prior)
+
+
+class PadFilter:
+    """Fuses detections into a :class:`PadEstimate` (module docstring).
+
+    Parameters
+    ----------
+    error_model : the detector's calibrated error model, with its range bias.
+    position_std : the estimate's position error, m (``sp``).
+    attitude_std : the estimate's attitude error, rad (``sr``).
+    drift : the random walk of the estimated frame, m/sqrt(s) (``q``).
+    """
+
+    def __init__(
+        self,
+        error_model: ErrorModel = DEFAULT_ERROR_MODEL,
+        position_std: float = 0.0,
+        attitude_std: float = 0.0,
+        drift: float = 0.0,
+    ) -> None:
+        self.model = error_model
+        self.sp = float(position_std)
+        self.sr = float(attitude_std)
+        self.q = float(drift)
+        self._x: np.ndarray | None = None
+        self._P = np.zeros((3, 3))
+        self._nsum = np.zeros(3)
+        self._t = 0.0
+        self.used = 0
+        self.rejected = 0
+
+    def measurement(
+        self, obs: PadObservation, x_est: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, float]:
+        """The bias-corrected position, its covariance and the estimated range (m) of ``obs``
+        seen from the estimated camera position ``x_est``."""
+        p = np.asarray(obs.position, float)
+        r = p - np.asarray(x_est, float)
+        d_obs = float(np.linalg.norm(r))
+        los = r / d_obs if d_obs > 0.0 else np.array([1.0, 0.0, 0.0])
+        m = self.model
+        d = d_obs
+        for _ in range(4):  # the range d with d + b(d) = d_obs (|b'| << 1: a contraction)
+            d = d_obs - float(m.axial_bias(d))
+        z = p - float(m.axial_bias(d)) * los
+        L = np.outer(los, los)
+        lat2 = float(m.lateral_std(d)) ** 2 + (self.sr * d) ** 2
+        R = float(m.axial_std(d)) ** 2 * L + lat2 * (np.eye(3) - L) + self.sp**2 * np.eye(3)
+        return z, R, d
+
+    def update(self, obs: PadObservation, x_est: np.ndarray) -> PadEstimate:
+        """Fuse ``obs`` (taken while the estimated position was ``x_est``, m) and return the
+        estimate."""
+        z, R, d = self.measurement(obs, x_est)
+        n_obs = np.asarray(obs.normal, float)
+        n_obs = n_obs / np.linalg.norm(n_obs)
+        w_n = 1.0 / max(float(self.model.angle_std(d)), 1e-4) ** 2
+        if self._x is None:
+            self._x, self._P = z, R
+            self._nsum = w_n * n_obs
+            self.used = 1
+        else:
+            P = self._P + self.q**2 * max(obs.t - self._t, 0.0) * np.eye(3)
+            S = P + R
+            nu = z - self._x
+            if self.used >= _GATE_AFTER and float(nu @ np.linalg.solve(S, nu)) > GATE_CHI2:
+                self.rejected += 1
+                self._P = P
+                return self.estimate()
+            K = P @ np.linalg.inv(S)
+            self._x = self._x + K @ nu
+            IK = np.eye(3) - K
+            self._P = IK @ P @ IK.T + K @ R @ K.T  # Joseph form: stays symmetric positive
+            mean = self._nsum / np.linalg.norm(self._nsum)
+            flip = math.degrees(math.acos(float(np.clip(mean @ n_obs, -1.0, 1.0)))) > FLIP_DEG
+            if not (flip and self.used >= _GATE_AFTER):
+                self._nsum = self._nsum + w_n * n_obs
+            self.used += 1
+        self._t = float(obs.t)
+        return self.estimate()
+
+    def estimate(self) -> PadEstimate:
+        """The current estimate (after at least one :meth:`update`)."""
+        if self._x is None:
+            raise RuntimeError("PadFilter.estimate() before any detection")
+        n = self._nsum / np.linalg.norm(self._nsum)
+        return PadEstimate(self._x.copy(), n, self._P.copy(), self.used, self.rejected, self._t)
+
+
+@dataclass(frozen=True)
+class TouchdownAim:
+    """Where the loop aims a plan: the :class:`~avp_opt.scenario.Target` handed to the planner,
+    the ``depth`` (m) of the planned touchdown behind the estimated pad plane, and ``early``
+    (s), how long before the planned touchdown the path crosses that plane."""
+
+    target: Target
+    depth: float
+    early: float
+
+
+def touchdown_aim(
+    estimate: PadEstimate,
+    prior: Target,
+    perch: Perch,
+    sigmas: float,
+    depth_min: float,
+    depth_max: float,
+    velocity: np.ndarray | None = None,
+    acceleration: np.ndarray | None = None,
+) -> TouchdownAim:
+    """The planner's target for ``estimate``: the touchdown planned ``depth`` behind the
+    estimated pad plane, shifted along it so that the path crosses the plane at the pad centre.
+
+    Why. The planned impact closes on the pad at ``v_in`` while the touchdown acceleration
+    ``a_n = alpha - g n_z`` (its component along the outward normal ``n``) points away from it
+    on steep pads: a vehicle aimed exactly at an estimated plane that is ``e`` too near travels
+    only ``v_in^2 / (2 a_n)`` (1.1 cm on a wall) past the planned touchdown and is pulled away
+    without touching. So the touchdown is planned ``depth = clip(sigmas * s_n, depth_min,
+    depth_max)`` behind the plane, ``s_n`` the estimate's standard deviation along ``n``: a pad
+    up to ``depth + v_in^2 / (2 a_n)`` farther than estimated is still touched.
+
+    Where. Near touchdown the path is ``p(t_f - tau) = p_f - v tau + a tau^2 / 2``; it crosses
+    the plane ``depth`` above ``p_f`` at ``tau* = 2 depth / (v_in + sqrt(v_in^2 + 2 a_n depth))``,
+    displaced along the plane by ``-v_t tau* + a_t tau*^2 / 2`` (``v_t``, ``a_t`` the in-plane
+    parts of the touchdown velocity and acceleration). The aim point is moved by the opposite so
+    that the crossing is at the estimated centre. ``velocity`` and ``acceleration`` (m/s, m/s^2,
+    world) are the touchdown's of the plan being flown; without them the perch condition's
+    (``perch.v_in``, ``perch.v_slope``, ``perch.alpha``), and without those (a free impact
+    velocity) no shift. ``depth_max`` (m) keeps the crossing inside the attitude window.
+    """
+    target = estimate.target(prior)
+    # the planner's pad axes (the inclination clipped to 0..90 deg), not the raw normal
+    frame = PadFrame.from_angles(
+        math.radians(target.inclination_deg), math.radians(target.azimuth_deg)
+    )
+    n = frame.normal
+    depth = float(np.clip(sigmas * estimate.normal_std, depth_min, depth_max))
+    v = velocity
+    a = acceleration
+    if v is None and perch.v_in is not None and perch.v_slope is not None:
+        # the planner's touchdown conditions on the estimated pad: v = -v_in n + v_slope u,
+        # a = alpha n - g e3 (eq. "acceleration constraint")
+        v = -perch.v_in * n + perch.v_slope * frame.upslope
+    if a is None:
+        a = perch.alpha * n - G * _E3
+    early = 0.0
+    shift = np.zeros(3)
+    if v is not None and depth > 0.0:
+        v_in = max(-float(n @ v), 1e-3)  # closing speed
+        a_n = float(n @ a)
+        disc = v_in**2 + 2.0 * a_n * depth
+        early = 2.0 * depth / (v_in + math.sqrt(disc)) if disc > 0.0 else depth / v_in
+        P = np.eye(3) - np.outer(n, n)
+        shift = P @ (np.asarray(v, float) * early - 0.5 * np.asarray(a, float) * early**2)
+    aim = np.asarray(target.position, float) - depth * n + shift
+    target = dataclasses.replace(target, position=(float(aim[0]), float(aim[1]), float(aim[2])))
+    return TouchdownAim(target, depth, early)

@@ -1,0 +1,134 @@
+"""The loop's pad estimate (every detection fused, bias removed) and the touchdown aimed behind
+the estimated plane, checked against independent computations."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+from scipy.optimize import brentq
+
+from avp_opt.avp.pad_filter import PadFilter, touchdown_aim
+from avp_opt.scenario import G, PadFrame, Perch, Target
+from avp_opt.sim.detection import ErrorModel, PadObservation
+
+MODEL = ErrorModel(
+    axial0=1e-3,
+    axial2=8e-4,
+    lateral0=1e-4,
+    lateral2=2e-5,
+    angle0=4e-3,
+    angle2=1.3e-3,
+    bias1=-2e-3,
+    bias2=-5e-4,
+)
+PAD = np.array([3.5, 0.0, 1.5])
+NORMAL = np.array([-1.0, 0.0, 0.0])
+
+
+def _obs(t: float, cam: np.ndarray, err: np.ndarray, normal=NORMAL) -> PadObservation:
+    """A detection from the camera at ``cam``: the true centre, the model's bias along the line
+    of sight, plus ``err``."""
+    los = (PAD - cam) / np.linalg.norm(PAD - cam)
+    d = float(np.linalg.norm(PAD - cam))
+    p = PAD + float(MODEL.axial_bias(d)) * los + err
+    return PadObservation(t, p, np.asarray(normal, float), d, None, math.nan, "analytic")
+
+
+def _cams(k: int) -> list[np.ndarray]:
+    return [np.array([0.3 * i, 0.05 * i, 1.5 - 0.02 * i]) for i in range(k)]
+
+
+def test_a_bias_alone_is_removed_exactly() -> None:
+    f = PadFilter(MODEL)
+    for i, cam in enumerate(_cams(6)):
+        est = f.update(_obs(0.1 * i, cam, np.zeros(3)), cam)
+    np.testing.assert_allclose(est.position, PAD, atol=1e-12)
+
+
+def test_fusion_is_the_information_weighted_mean() -> None:
+    """With no random walk and no gate hit, the Kalman filter's answer is the batch weighted
+    least-squares estimate: x = (sum R_i^-1)^-1 sum R_i^-1 z_i, P = (sum R_i^-1)^-1."""
+    rng = np.random.default_rng(3)
+    f = PadFilter(MODEL, position_std=0.005, attitude_std=0.002)
+    info, vec = np.zeros((3, 3)), np.zeros(3)
+    for i, cam in enumerate(_cams(8)):
+        obs = _obs(0.1 * i, cam, rng.normal(0.0, 0.004, 3))
+        z, R, d = f.measurement(obs, cam)
+        assert d + MODEL.axial_bias(d) == pytest.approx(np.linalg.norm(obs.position - cam))
+        Ri = np.linalg.inv(R)
+        info += Ri
+        vec += Ri @ z
+        est = f.update(obs, cam)
+    P = np.linalg.inv(info)
+    np.testing.assert_allclose(est.position, P @ vec, atol=1e-10)
+    np.testing.assert_allclose(est.covariance, P, rtol=1e-8, atol=1e-14)
+    assert est.used == 8 and est.rejected == 0
+    # the normal's standard deviation is the covariance along it
+    assert est.normal_std == pytest.approx(math.sqrt(NORMAL @ P @ NORMAL))
+
+
+def test_a_random_walk_weighs_old_detections_less() -> None:
+    """Two detections far apart in time: with a random walk the later one counts more."""
+    cams = _cams(2)
+    early = _obs(0.0, cams[0], np.array([-0.01, 0.0, 0.0]))
+    late = _obs(2.0, cams[0], np.array([0.01, 0.0, 0.0]))
+    still, walk = PadFilter(MODEL), PadFilter(MODEL, drift=0.02)
+    for f in (still, walk):
+        f.update(early, cams[0])
+    a, b = still.update(late, cams[0]), walk.update(late, cams[0])
+    assert a.position[0] == pytest.approx(PAD[0], abs=5e-4)  # about equal weights: the mean
+    assert b.position[0] > a.position[0] + 0.002
+
+
+def test_outliers_and_flipped_normals_are_gated() -> None:
+    f = PadFilter(MODEL, position_std=0.005)
+    cams = _cams(5)
+    for i in range(3):
+        f.update(_obs(0.1 * i, cams[i], np.zeros(3)), cams[i])
+    before = f.estimate()
+    est = f.update(_obs(0.3, cams[3], np.array([0.0, 0.0, 0.5])), cams[3])
+    assert est.rejected == 1 and est.used == 3
+    np.testing.assert_allclose(est.position, before.position)
+    tilt = math.radians(40.0)
+    flipped = np.array([-math.cos(tilt), math.sin(tilt), 0.0])
+    est = f.update(_obs(0.4, cams[4], np.zeros(3), normal=flipped), cams[4])
+    assert est.used == 4
+    np.testing.assert_allclose(est.normal, NORMAL, atol=1e-12)
+
+
+@pytest.mark.parametrize("incline", [90.0, 60.0])
+def test_the_path_crosses_the_estimated_plane_at_the_pad_centre(incline: float) -> None:
+    """From the aim point, the touchdown's quadratic path (the perch conditions' velocity and
+    acceleration) meets the estimated plane, found by root finding, at the estimated centre,
+    ``early`` seconds before the planned touchdown, and the aim lies ``depth`` behind it."""
+    prior = Target(position=tuple(PAD), inclination_deg=incline)
+    frame = PadFrame.from_angles(math.radians(incline), 0.0)
+    n = frame.normal
+    f = PadFilter(MODEL, position_std=0.004)
+    for i, cam in enumerate(_cams(3)):
+        est = f.update(dataclasses.replace(_obs(0.1 * i, cam, np.zeros(3)), normal=n), cam)
+    perch = Perch()
+    aim = touchdown_aim(est, prior, perch, 3.0, 0.01, 0.05)
+    assert aim.depth == pytest.approx(float(np.clip(3.0 * est.normal_std, 0.01, 0.05)))
+    p_f = np.asarray(aim.target.position)
+    assert float(n @ (p_f - est.position)) == pytest.approx(-aim.depth)
+    v = -perch.v_in * n + perch.v_slope * frame.upslope
+    a = perch.alpha * n - G * np.array([0.0, 0.0, 1.0])
+
+    def path(tau: float) -> np.ndarray:
+        return p_f - v * tau + 0.5 * a * tau**2
+
+    tau = brentq(lambda s: float(n @ (path(s) - est.position)), 0.0, 0.5)
+    assert tau == pytest.approx(aim.early, rel=1e-9)
+    np.testing.assert_allclose(path(tau), est.position, atol=1e-9)
+
+
+def test_no_margin_aims_at_the_estimate() -> None:
+    f = PadFilter(MODEL)
+    est = f.update(_obs(0.0, _cams(1)[0], np.zeros(3)), _cams(1)[0])
+    aim = touchdown_aim(est, Target(position=tuple(PAD)), Perch(), 0.0, 0.0, 0.0)
+    assert aim.depth == 0.0 and aim.early == 0.0
+    np.testing.assert_allclose(aim.target.position, est.position)
