@@ -80,8 +80,25 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--noise",
         type=float,
-        help="state-estimate noise std: m on position, m/s on velocity, a tenth of it in rad and "
-        "rad/s on attitude and rate (default: 5 mm, 2 cm/s, 0.002 rad, 0.01 rad/s)",
+        help="scale S of the state-estimate error model: every standard deviation of "
+        "--noise-model times S (default 1; 0: a perfect estimate). The vio model: a "
+        "time-correlated velocity error of 2.5 cm/s (1 s correlation) integrated into position, "
+        "a correlated attitude error of 0.003 rad, and white noise of 1 mm, 5 mm/s, 0.001 rad, "
+        "0.01 rad/s; the white model: white noise of 5 mm, 2 cm/s, 0.002 rad, 0.01 rad/s",
+    )
+    p.add_argument(
+        "--noise-model",
+        choices=("vio", "white"),
+        default="vio",
+        help="state-estimate error model (default vio: correlated and drifting, as a "
+        "visual-inertial odometry's; white: white noise at 300 Hz)",
+    )
+    p.add_argument(
+        "--noise-in",
+        choices=("estimate", "control"),
+        default="estimate",
+        help="where the error acts: the estimate that the controller, the camera mapping and "
+        "the planner use (default), or the control law alone (the paper's noise protocol)",
     )
     p.add_argument("--drift", type=float, default=0.0, help="state-estimate drift speed, m/s")
     p.add_argument(
@@ -369,17 +386,19 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     import json
 
     from .avp import AvpSettings, run_episode
-    from .avp.settings import VIO_NOISE
-    from .sim.estimator import EstimatorNoise
+    from .avp.settings import NOISE_MODELS
 
     scenario = _scenario_from_args(args)
     extra: dict[str, object] = {}
     if args.latency is not None:
         extra["latency_floor_s"] = args.latency
+    noise = NOISE_MODELS[args.noise_model]
     if args.noise is not None:
-        extra["noise"] = EstimatorNoise.scaled(args.noise, drift_rate=args.drift)
-    elif args.drift:
-        extra["noise"] = dataclasses.replace(VIO_NOISE, drift_rate=args.drift)
+        noise = noise.times(args.noise)
+    if args.drift:
+        noise = dataclasses.replace(noise, drift_rate=args.drift)
+    extra["noise"] = noise
+    extra["noise_in"] = args.noise_in
     if getattr(args, "solver", None):  # the loop's backend (AvpSettings.solver wins otherwise)
         extra["solver"] = args.solver
     if getattr(args, "fov_fallback", None):  # likewise (AvpSettings.fov_fallback wins otherwise)

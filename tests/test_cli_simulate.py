@@ -117,3 +117,34 @@ def test_simulate_solver_flag_is_the_loop_backend(monkeypatch: pytest.MonkeyPatc
         with pytest.raises(SystemExit):
             main(["simulate", "--distance", "1.5", "--detection", "analytic", *argv])
         assert seen.pop() == want
+
+
+def test_simulate_noise_flags_scale_the_named_model(monkeypatch: pytest.MonkeyPatch) -> None:
+    """``--noise S`` multiplies every standard deviation of ``--noise-model`` by S (the rate and
+    the correlation time kept); ``--noise-in control`` is the paper's protocol."""
+    import avp_opt.avp as avp_pkg
+
+    seen: list[object] = []
+
+    def fake(scenario, settings, seed=0):  # noqa: ANN001, ANN202
+        seen.append(settings)
+        raise SystemExit(0)
+
+    monkeypatch.setattr(avp_pkg, "run_episode", fake)
+    base = ["simulate", "--distance", "1.5", "--detection", "analytic"]
+    with pytest.raises(SystemExit):
+        main(base)
+    default = seen.pop()
+    assert default.noise == avp_settings.VIO_NOISE and default.noise_in == "estimate"
+    with pytest.raises(SystemExit):
+        main([*base, "--noise", "2", "--noise-model", "white", "--noise-in", "control"])
+    s = seen.pop()
+    w = avp_settings.WHITE_NOISE
+    assert s.noise.position_std == pytest.approx(2 * w.position_std)
+    assert s.noise.attitude_std == pytest.approx(2 * w.attitude_std)
+    assert s.noise.rate_hz == w.rate_hz and s.noise_in == "control"
+    with pytest.raises(SystemExit):
+        main([*base, "--noise", "0.5"])
+    v = seen.pop().noise
+    assert v.velocity_walk_std == pytest.approx(0.5 * avp_settings.VIO_NOISE.velocity_walk_std)
+    assert v.correlation_time == avp_settings.VIO_NOISE.correlation_time

@@ -21,8 +21,7 @@ MODEL = ErrorModel(
     lateral2=2e-5,
     angle0=4e-3,
     angle2=1.3e-3,
-    bias1=-2e-3,
-    bias2=-5e-4,
+    bias_table=((1.0, -1e-3), (3.0, -6e-3), (5.0, -25e-3)),
 )
 PAD = np.array([3.5, 0.0, 1.5])
 NORMAL = np.array([-1.0, 0.0, 0.0])
@@ -33,7 +32,8 @@ def _obs(t: float, cam: np.ndarray, err: np.ndarray, normal=NORMAL) -> PadObserv
     of sight, plus ``err``."""
     los = (PAD - cam) / np.linalg.norm(PAD - cam)
     d = float(np.linalg.norm(PAD - cam))
-    p = PAD + float(MODEL.axial_bias(d)) * los + err
+    psi = math.degrees(math.acos(abs(float(los @ NORMAL))))
+    p = PAD + float(MODEL.axial_bias(d, psi)) * los + err
     return PadObservation(t, p, np.asarray(normal, float), d, None, math.nan, "analytic")
 
 
@@ -57,7 +57,10 @@ def test_fusion_is_the_information_weighted_mean() -> None:
     for i, cam in enumerate(_cams(8)):
         obs = _obs(0.1 * i, cam, rng.normal(0.0, 0.004, 3))
         z, R, d = f.measurement(obs, cam)
-        assert d + MODEL.axial_bias(d) == pytest.approx(np.linalg.norm(obs.position - cam))
+        # the range solves d + b(d) = |p_obs - x_est| (b at about the true view angle)
+        psi = math.degrees(math.acos(abs(float((PAD - cam) @ NORMAL) / np.linalg.norm(PAD - cam))))
+        d_obs = float(np.linalg.norm(obs.position - cam))
+        assert d + MODEL.axial_bias(d, psi) == pytest.approx(d_obs, abs=1e-4)
         Ri = np.linalg.inv(R)
         info += Ri
         vec += Ri @ z
@@ -75,7 +78,7 @@ def test_a_random_walk_weighs_old_detections_less() -> None:
     cams = _cams(2)
     early = _obs(0.0, cams[0], np.array([-0.01, 0.0, 0.0]))
     late = _obs(2.0, cams[0], np.array([0.01, 0.0, 0.0]))
-    still, walk = PadFilter(MODEL), PadFilter(MODEL, drift=0.02)
+    still, walk = PadFilter(MODEL), PadFilter(MODEL, walk=0.02)
     for f in (still, walk):
         f.update(early, cams[0])
     a, b = still.update(late, cams[0]), walk.update(late, cams[0])
@@ -132,3 +135,25 @@ def test_no_margin_aims_at_the_estimate() -> None:
     aim = touchdown_aim(est, Target(position=tuple(PAD)), Perch(), 0.0, 0.0, 0.0)
     assert aim.depth == 0.0 and aim.early == 0.0
     np.testing.assert_allclose(aim.target.position, est.position)
+
+
+def test_the_bias_model_is_fronto_parallel_and_the_fit_recovers_it() -> None:
+    from avp_opt.sim.detection import CalibrationCell, fit_error_model
+
+    # interpolated, zero at 0, growing like d^2 past the table, fading off the normal
+    assert MODEL.axial_bias(2.0) == pytest.approx(-3.5e-3)
+    assert MODEL.axial_bias(10.0) == pytest.approx(-25e-3 * 4.0)
+    assert MODEL.axial_bias(3.0, 10.0) == pytest.approx(-6e-3 * math.exp(-1.0))
+    rng = np.random.default_rng(0)
+    truth = {2.5: -2e-3, 5.0: -30e-3}
+    cells = []
+    for incl in (90.0, 80.0, 60.0):
+        for d, b in truth.items():
+            g = math.exp(-(((90.0 - incl) / 10.0) ** 2))
+            ax = b * g + 1e-3 * rng.standard_normal(400)
+            lat = 1e-4 * rng.standard_normal((400, 2))
+            ang = np.full(400, 0.01)
+            cells.append(CalibrationCell(incl, d, 400, ax, lat, ang))
+    fitted = fit_error_model(cells)
+    for (d, b), (d_fit, b_fit) in zip(truth.items(), fitted.bias_table, strict=True):
+        assert d_fit == d and b_fit == pytest.approx(b, abs=2e-4)

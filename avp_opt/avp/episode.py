@@ -2,7 +2,9 @@
 
 The loop, at the physics step ``dt`` (1 ms by default):
 
-1. the estimator turns the true state into the estimate (:mod:`avp_opt.sim.estimator`);
+1. the estimator turns the true state into the estimate (:mod:`avp_opt.sim.estimator`), which the
+   controller, the camera's mapping to the world and the planner use (``noise_in =
+   "control"``: the controller alone, the paper's protocol for its noise study);
 2. at ``detection_hz`` the camera sees the tag from the *true* pose and turns it into a pad
    detection through the *estimated* pose (:mod:`avp_opt.sim.detection`), fused with the
    earlier ones into the pad estimate (:mod:`avp_opt.avp.pad_filter`: bias removed, each
@@ -187,7 +189,10 @@ def _pad_filter(settings: AvpSettings, detector: PadDetector) -> PadFilter:
     rendered detector), the estimate's white noise and the frame's random walk."""
     model = getattr(detector, "error_model", DEFAULT_ERROR_MODEL)
     nz = settings.noise
-    return PadFilter(model, nz.position_std, nz.attitude_std, settings.pad_random_walk)
+    if settings.noise_in == "control":  # the camera maps its detections with the true pose
+        return PadFilter(model, walk=settings.pad_random_walk)
+    sr = math.hypot(nz.attitude_std, nz.attitude_walk_std)
+    return PadFilter(model, nz.position_std, sr, settings.pad_random_walk, nz)
 
 
 def _steps(period: float, dt: float) -> int:
@@ -281,7 +286,10 @@ def _run_episode(
         lg.message = "non-finite state estimate at t = 0"
         lg.final = truth
         return summarise(scenario, s, seed, ExitStatus.DIVERGED, lg, loop.plans, detector)
-    first = detector.observe(0.0, truth.x, truth.R, truth.Omega, est.x, est.R)
+    # what the camera mapping, the pad filter and the planner see: the estimate, or the truth
+    # when the noise is in the control law only (the paper's protocol, noise_in = "control")
+    nav = truth if s.noise_in == "control" else est
+    first = detector.observe(0.0, truth.x, truth.R, truth.Omega, nav.x, nav.R)
     if first is not None and not _usable(first):
         log.info("detection at t = 0 ignored: non-finite pad estimate")
         first = None
@@ -289,13 +297,13 @@ def _run_episode(
     if first is None:
         return summarise(scenario, s, seed, ExitStatus.NO_DETECTION, lg, loop.plans, detector)
     pad_filter = _pad_filter(s, detector)
-    loop.latest = pad_filter.update(first, est.x)
+    loop.latest = pad_filter.update(first, nav.x)
     lg.observations.append(first)
     depth = math.nan
     try:
         where = aim(scenario, s, loop.latest)
         depth = where.depth
-        start = dataclasses.replace(scenario.start, position=tuple(est.x), velocity=tuple(est.v))
+        start = dataclasses.replace(scenario.start, position=tuple(nav.x), velocity=tuple(nav.v))
         req = loop_request(scenario.replace(target=where.target, start=start), s)
     except AvpError as e:  # e.g. the estimated start behind the estimated pad plane
         attempt = PlanAttempt(None, f"invalid planning request: {type(e).__name__}: {e}", 0.0)
@@ -349,6 +357,7 @@ def _run_episode(
             status = ExitStatus.TIMEOUT
             break
         est = estimator.estimate(truth)
+        nav = truth if s.noise_in == "control" else est
         if not _finite(est.x, est.v, est.R, est.Omega):
             lg.message = f"non-finite state estimate at t = {t:.3f} s"
             status = ExitStatus.DIVERGED
@@ -357,7 +366,7 @@ def _run_episode(
         switch(t)
         # -- camera ----------------------------------------------------------------------
         if k % det_every == 0 and k > 0:
-            obs = detector.observe(t, truth.x, truth.R, truth.Omega, est.x, est.R)
+            obs = detector.observe(t, truth.x, truth.R, truth.Omega, nav.x, nav.R)
             if obs is not None and not _usable(obs):
                 log.info("detection at t = %.3f s ignored: non-finite pad estimate", t)
                 obs = None
@@ -365,7 +374,7 @@ def _run_episode(
             if obs is not None:
                 if s.pad_estimate == "latest":  # the latest detection alone
                     pad_filter = _pad_filter(s, detector)
-                loop.latest = pad_filter.update(obs, est.x)
+                loop.latest = pad_filter.update(obs, nav.x)
                 lg.observations.append(obs)
         # -- replanning ------------------------------------------------------------------
         if k % replan_every == 0 and k > 0:
@@ -381,7 +390,7 @@ def _run_episode(
                     lat = max(lat, loop.last_latency)
                 t_ex = (k + _steps(lat, dt)) * dt
                 assert loop.latest is not None
-                step = replan_step(scenario, s, cur, t, t_ex, est.x, est.v, loop.latest)
+                step = replan_step(scenario, s, cur, t, t_ex, nav.x, nav.v, loop.latest)
                 ant, result = step.anticipated, step.attempt.result
                 depth = step.aim.depth if step.aim is not None else math.nan
                 record = loop.record(step.attempt, t, t_ex, depth)

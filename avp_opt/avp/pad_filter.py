@@ -2,7 +2,8 @@
 
 A single detection of the tag at distance ``d`` has a range error of ``axial_std(d)`` (the
 calibrated :class:`~avp_opt.sim.detection.ErrorModel`, about 1 mm at 1 m and 4 cm at 7.5 m) and a
-bias: the detector's range is short by ``axial_bias(d)`` (about -5 cm at 7.5 m facing a wall),
+bias: the detector's range is short by ``axial_bias(d, psi)`` (about -6 cm at 7.5 m facing a
+wall, a fronto-parallel effect that fades within 10 to 20 deg of the normal),
 and weighting cannot remove a bias, so each detection is first corrected for it. The corrected
 positions are then fused by a Kalman filter whose state is the pad centre in the (estimated)
 world frame:
@@ -12,27 +13,32 @@ world frame:
   covariance ``R = sa^2 l l' + (sl^2 + (sr d)^2) (I - l l') + sp^2 I``: the detector's axial and
   lateral spreads, the attitude estimate's error ``sr`` (rad) swung over the range, and the
   position estimate's error ``sp`` (m) through which the detection is mapped to the world;
-* prediction: a random walk ``Q = q^2 dt I`` between detections, ``q`` (m/sqrt(s)) the drift of
-  the estimated frame, so that old detections lose weight as the frame drifts;
+* prediction: between detections ``h`` apart, ``Q = (D(h) + q^2 h) I`` with ``D`` the state
+  estimate's drift variance (:meth:`~avp_opt.sim.estimator.EstimatorNoise.drift_variance`: the
+  vehicle flies by an estimate that wanders, so an old detection says less about where the pad
+  is *in the frame the vehicle flies in now*) and ``q`` (m/sqrt(s)) a small random walk of ours,
+  so that old detections lose weight;
 * gating: after three detections, a detection whose normalised innovation exceeds the 1e-4 tail
   of the chi-squared law (3 degrees of freedom) is ignored (a pose-ambiguity flip, a mis-decode).
 
 The normal is the weighted mean of the observed normals (weights ``1 / angle_std(d)^2``),
 normalised; after three detections a normal more than 30 deg from the mean (the detector's
 pose-ambiguity flip) is left out of the mean. :attr:`PadEstimate.covariance` is the filter's
-covariance: the planner's touchdown margin is sized from it (:func:`touchdown_aim`).
+covariance; predicted to the planned touchdown (:meth:`PadEstimate.normal_std_at`) it sizes the
+planner's touchdown margin (:func:`touchdown_aim`).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..scenario import G, PadFrame, Perch, Target
 from ..sim.detection import DEFAULT_ERROR_MODEL, ErrorModel, PadObservation
+from ..sim.estimator import EstimatorNoise
 from .pad_estimate import target_from_observation
 
 __all__ = ["GATE_CHI2", "FLIP_DEG", "PadEstimate", "PadFilter", "TouchdownAim", "touchdown_aim"]
@@ -59,13 +65,24 @@ class PadEstimate:
     used: int
     rejected: int
     t: float
+    drift: EstimatorNoise = field(default_factory=EstimatorNoise)
+    """The state estimate's error model (its drift variance)."""
+    walk: float = 0.0
+    """The filter's own random walk ``q``, m/sqrt(s)."""
 
     @property
     def normal_std(self) -> float:
-        """Standard deviation of the pad centre along the normal, m: what decides whether the
-        planned touchdown reaches the true plane."""
+        """Standard deviation of the pad centre along the normal at :attr:`t`, m."""
         n = self.normal
         return float(math.sqrt(max(float(n @ self.covariance @ n), 0.0)))
+
+    def normal_std_at(self, t: float) -> float:
+        """The same predicted to time ``t`` (s), e.g. the planned touchdown: the drift of the
+        vehicle's estimate since the last detection added. What decides whether the planned
+        touchdown reaches the true plane."""
+        h = max(float(t) - self.t, 0.0)
+        extra = self.drift.drift_variance(h) + self.walk**2 * h
+        return float(math.sqrt(self.normal_std**2 + extra))
 
     def target(self, prior: Target) -> Target:
         """The planner's :class:`~avp_opt.scenario.Target` at this estimate."""
@@ -80,7 +97,8 @@ class PadFilter:
     error_model : the detector's calibrated error model, with its range bias.
     position_std : the estimate's position error, m (``sp``).
     attitude_std : the estimate's attitude error, rad (``sr``).
-    drift : the random walk of the estimated frame, m/sqrt(s) (``q``).
+    walk : a random walk of the pad between detections, m/sqrt(s) (``q``).
+    noise : the state estimate's error model: its drift variance ``D``.
     """
 
     def __init__(
@@ -88,12 +106,14 @@ class PadFilter:
         error_model: ErrorModel = DEFAULT_ERROR_MODEL,
         position_std: float = 0.0,
         attitude_std: float = 0.0,
-        drift: float = 0.0,
+        walk: float = 0.0,
+        noise: EstimatorNoise | None = None,
     ) -> None:
         self.model = error_model
         self.sp = float(position_std)
         self.sr = float(attitude_std)
-        self.q = float(drift)
+        self.q = float(walk)
+        self.noise = noise if noise is not None else EstimatorNoise()
         self._x: np.ndarray | None = None
         self._P = np.zeros((3, 3))
         self._nsum = np.zeros(3)
@@ -105,16 +125,21 @@ class PadFilter:
         self, obs: PadObservation, x_est: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, float]:
         """The bias-corrected position, its covariance and the estimated range (m) of ``obs``
-        seen from the estimated camera position ``x_est``."""
+        seen from the estimated camera position ``x_est`` (the bias at the angle between the
+        line of sight and the mean normal so far, this detection's included: a single
+        fronto-parallel normal is off by several degrees beyond 3.5 m)."""
         p = np.asarray(obs.position, float)
         r = p - np.asarray(x_est, float)
         d_obs = float(np.linalg.norm(r))
         los = r / d_obs if d_obs > 0.0 else np.array([1.0, 0.0, 0.0])
         m = self.model
+        n = np.asarray(obs.normal, float)
+        n = self._nsum + n / max(float(m.angle_std(d_obs)), 1e-4) ** 2 / np.linalg.norm(n)
+        psi = math.degrees(math.acos(min(1.0, abs(float(los @ n)) / float(np.linalg.norm(n)))))
         d = d_obs
         for _ in range(4):  # the range d with d + b(d) = d_obs (|b'| << 1: a contraction)
-            d = d_obs - float(m.axial_bias(d))
-        z = p - float(m.axial_bias(d)) * los
+            d = d_obs - float(m.axial_bias(d, psi))
+        z = p - float(m.axial_bias(d, psi)) * los
         L = np.outer(los, los)
         lat2 = float(m.lateral_std(d)) ** 2 + (self.sr * d) ** 2
         R = float(m.axial_std(d)) ** 2 * L + lat2 * (np.eye(3) - L) + self.sp**2 * np.eye(3)
@@ -132,7 +157,8 @@ class PadFilter:
             self._nsum = w_n * n_obs
             self.used = 1
         else:
-            P = self._P + self.q**2 * max(obs.t - self._t, 0.0) * np.eye(3)
+            h = max(obs.t - self._t, 0.0)
+            P = self._P + (self.noise.drift_variance(h) + self.q**2 * h) * np.eye(3)
             S = P + R
             nu = z - self._x
             if self.used >= _GATE_AFTER and float(nu @ np.linalg.solve(S, nu)) > GATE_CHI2:
@@ -156,7 +182,16 @@ class PadFilter:
         if self._x is None:
             raise RuntimeError("PadFilter.estimate() before any detection")
         n = self._nsum / np.linalg.norm(self._nsum)
-        return PadEstimate(self._x.copy(), n, self._P.copy(), self.used, self.rejected, self._t)
+        return PadEstimate(
+            self._x.copy(),
+            n,
+            self._P.copy(),
+            self.used,
+            self.rejected,
+            self._t,
+            self.noise,
+            self.q,
+        )
 
 
 @dataclass(frozen=True)
@@ -179,6 +214,7 @@ def touchdown_aim(
     depth_max: float,
     velocity: np.ndarray | None = None,
     acceleration: np.ndarray | None = None,
+    t_touchdown: float | None = None,
 ) -> TouchdownAim:
     """The planner's target for ``estimate``: the touchdown planned ``depth`` behind the
     estimated pad plane, shifted along it so that the path crosses the plane at the pad centre.
@@ -188,8 +224,9 @@ def touchdown_aim(
     on steep pads: a vehicle aimed exactly at an estimated plane that is ``e`` too near travels
     only ``v_in^2 / (2 a_n)`` (1.1 cm on a wall) past the planned touchdown and is pulled away
     without touching. So the touchdown is planned ``depth = clip(sigmas * s_n, depth_min,
-    depth_max)`` behind the plane, ``s_n`` the estimate's standard deviation along ``n``: a pad
-    up to ``depth + v_in^2 / (2 a_n)`` farther than estimated is still touched.
+    depth_max)`` behind the plane, ``s_n`` the estimate's standard deviation along ``n`` at the
+    planned touchdown ``t_touchdown`` (s; default the last detection's time: no drift added): a
+    pad up to ``depth + v_in^2 / (2 a_n)`` farther than estimated is still touched.
 
     Where. Near touchdown the path is ``p(t_f - tau) = p_f - v tau + a tau^2 / 2``; it crosses
     the plane ``depth`` above ``p_f`` at ``tau* = 2 depth / (v_in + sqrt(v_in^2 + 2 a_n depth))``,
@@ -206,7 +243,8 @@ def touchdown_aim(
         math.radians(target.inclination_deg), math.radians(target.azimuth_deg)
     )
     n = frame.normal
-    depth = float(np.clip(sigmas * estimate.normal_std, depth_min, depth_max))
+    t_td = estimate.t if t_touchdown is None else t_touchdown
+    depth = float(np.clip(sigmas * estimate.normal_std_at(t_td), depth_min, depth_max))
     v = velocity
     a = acceleration
     if v is None and perch.v_in is not None and perch.v_slope is not None:

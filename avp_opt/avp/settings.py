@@ -21,10 +21,36 @@ __all__ = [
 ]
 
 VIO_NOISE = EstimatorNoise(
+    position_std=0.001,
+    velocity_std=0.005,
+    attitude_std=0.001,
+    rate_std=0.01,
+    rate_hz=300.0,
+    velocity_walk_std=0.025,
+    attitude_walk_std=0.003,
+    correlation_time=1.0,
+)
+"""The default estimate error: a visual-inertial odometry's, smooth, correlated in time and
+drifting (:mod:`avp_opt.sim.estimator`). A Gauss-Markov velocity error of 2.5 cm/s with a 1 s
+correlation time, integrated into position
+(:meth:`~avp_opt.sim.estimator.EstimatorNoise.drift_variance`), gives a position error per axis
+with an RMS over a 1.8 s (3.5 m) approach of 2.1 cm and over 2.6 s (7.5 m) of 2.9 cm, within
+the paper's own VIO estimation RMSE of 2 to 12 cm per axis over its 1.5 to 4.5 m flights (table
+"tracking error", ``tab:tracking_error``), and a standard deviation at the end of the approach
+of 3.5 and 4.6 cm, 1.0 and 0.6 % of the distance: the drift of VIO pipelines on the EuRoC MAV
+sequences is of that order (J. Delmerico and D. Scaramuzza, "A benchmark comparison of
+monocular visual-inertial odometry algorithms for flying robots", ICRA 2018). Attitude: a
+Gauss-Markov error of 0.003 rad (0.17 deg; gravity keeps roll and pitch observable). White noise
+on top: 1 mm, 5 mm/s, 0.001 rad, and 0.01 rad/s on the body rate (the gyro's) at 300 Hz."""
+WHITE_NOISE = EstimatorNoise(
     position_std=0.005, velocity_std=0.02, attitude_std=0.002, rate_std=0.01, rate_hz=300.0
 )
-"""The default estimate noise (ours; the paper gives none for its simulations): white noise of
-5 mm, 2 cm/s, 0.11 deg and 0.6 deg/s at 300 Hz, of the order of a good VIO over a few metres."""
+"""White noise of 5 mm, 2 cm/s, 0.11 deg and 0.6 deg/s at 300 Hz (the default before the VIO
+model; ``avp-opt simulate --noise-model white``)."""
+NOISE_MODELS = {"vio": VIO_NOISE, "white": WHITE_NOISE}
+"""The named estimate-error models of ``avp-opt simulate --noise-model``."""
+NOISE_IN = ("estimate", "control")
+"""Where the estimate error acts (:attr:`AvpSettings.noise_in`)."""
 
 MODES = ("avp", "oneshot")
 """Episode modes: Active Visual Perching or the one-shot baseline."""
@@ -102,6 +128,10 @@ class AvpSettings:
     """The episode ends as a time-out this long after the planned touchdown without contact, s."""
     noise: EstimatorNoise = field(default_factory=lambda: VIO_NOISE)
     """State-estimate noise and drift; default :data:`VIO_NOISE`."""
+    noise_in: str = "estimate"
+    """``"estimate"``: the noisy estimate is what the controller, the camera's mapping and the
+    planner see; ``"control"``: the controller alone (the paper's protocol for figure "Sensor
+    noise": the noise is injected in the control law)."""
     image_noise_std: float = 2.0
     """Sensor noise of the rendered frames, grey levels."""
     motion_blur: bool = True
@@ -203,6 +233,10 @@ class AvpSettings:
             or self.keep_frames < 0
         ):
             raise ScenarioError(f"keep_frames must be an integer >= 0, got {self.keep_frames!r}")
+        if self.noise_in not in NOISE_IN:
+            raise ScenarioError(
+                f"noise_in must be one of {', '.join(NOISE_IN)}, got {self.noise_in!r}"
+            )
         if self.pad_estimate not in PAD_ESTIMATES:
             raise ScenarioError(
                 f"pad_estimate must be one of {', '.join(PAD_ESTIMATES)}, got {self.pad_estimate!r}"

@@ -30,7 +30,7 @@ import numpy as np
 
 from ..errors import AvpError
 from ..models import body_rate_function, evaluate_many
-from ..planner import PlanResult, plan
+from ..planner import PlanResult, initial_duration, plan
 from ..scenario import Scenario
 from ..trajectory import Trajectory
 from .anticipation import AnticipatedState, anticipate
@@ -76,13 +76,19 @@ def aim(
     current: Trajectory | None = None,
 ) -> TouchdownAim:
     """The target a plan of the loop aims at for the pad estimate ``pad``
-    (:func:`~avp_opt.avp.pad_filter.touchdown_aim` with the loop's margin settings); with a free
-    impact velocity the touchdown velocity and acceleration of ``current`` (the plan being flown)
-    place the crossing."""
+    (:func:`~avp_opt.avp.pad_filter.touchdown_aim` with the loop's margin settings, the estimate
+    predicted to the planned touchdown: that of ``current``, the plan being flown, or for a first
+    plan the planner's duration from the last detection); with a free impact velocity the
+    touchdown velocity and acceleration of ``current`` place the crossing."""
     v = a = None
     if current is not None and (scenario.perch.v_in is None or scenario.perch.v_slope is None):
         v = np.asarray(current.evaluate(current.t_final, 1), float)[:3]
         a = np.asarray(current.evaluate(current.t_final, 2), float)[:3]
+    # the margin covers the estimate's drift until the planned touchdown
+    if current is not None:
+        t_td = current.t_final
+    else:  # the first plan's duration, from the estimate (the scenario's target is the truth)
+        t_td = pad.t + initial_duration(scenario.replace(target=pad.target(scenario.target)))
     return touchdown_aim(
         pad,
         scenario.target,
@@ -92,6 +98,7 @@ def aim(
         settings.touchdown_depth_max,
         velocity=v,
         acceleration=a,
+        t_touchdown=t_td,
     )
 
 

@@ -151,9 +151,14 @@ class ErrorModel:
     standard deviation ``angle0 + angle2 d**2`` (rad); the angle between the true and the
     perturbed normal then has an RMS of ``sqrt(2)`` times that. ``min_side_px`` is the visibility
     threshold on the shortest projected side of the black square (px). The range has a bias
-    ``bias1 d + bias2 d**2`` (m, signed along the line of sight: negative is short), the
-    detector's systematic error: the analytic mode adds it, and the loop's pad filter removes it
-    (:mod:`avp_opt.avp.pad_filter`), since weighting detections cannot.
+    (m, signed along the line of sight: negative is short), the detector's systematic error,
+    which the analytic mode adds and the loop's pad filter removes
+    (:mod:`avp_opt.avp.pad_filter`), since weighting detections cannot: ``b(d) exp(-(psi /
+    bias_width_deg)^2)``, ``b`` interpolated linearly in ``bias_table`` (``(distance m, bias m)``
+    pairs, 0 at 0, beyond the last pair growing like ``d**2``), ``psi`` the angle between the
+    line of sight and the pad normal: the short range is a fronto-parallel effect (measured with
+    the default camera at 7.5 m: -63 mm facing the tag, -51 mm 5 deg off, -26 mm 10 deg off,
+    -12 to -20 mm 20 to 45 deg off).
     """
 
     axial0: float
@@ -163,23 +168,40 @@ class ErrorModel:
     angle0: float
     angle2: float
     min_side_px: float = DEFAULT_MIN_SIDE_PX
-    bias1: float = 0.0
-    bias2: float = 0.0
+    bias_table: tuple[tuple[float, float], ...] = ()
+    bias_width_deg: float = 10.0
 
     def __post_init__(self) -> None:
         for name in ("axial0", "axial2", "lateral0", "lateral2", "angle0", "angle2"):
             value = float(getattr(self, name))
             if not (math.isfinite(value) and value >= 0.0):
                 raise ScenarioError(f"ErrorModel.{name} must be finite and >= 0, got {value}")
-        for name in ("bias1", "bias2"):
-            if not math.isfinite(float(getattr(self, name))):
-                raise ScenarioError(f"ErrorModel.{name} must be finite, got {getattr(self, name)}")
+        table = np.asarray(self.bias_table, float).reshape(-1, 2)
+        if not (np.all(np.isfinite(table)) and np.all(np.diff(table[:, 0]) > 0.0)):
+            raise ScenarioError(
+                "ErrorModel.bias_table must be finite (distance, bias) pairs in increasing "
+                f"distance, got {self.bias_table!r}"
+            )
+        if table.size and table[0, 0] <= 0.0:
+            raise ScenarioError("ErrorModel.bias_table distances must be positive")
+        if not (math.isfinite(self.bias_width_deg) and self.bias_width_deg > 0.0):
+            raise ScenarioError(
+                f"ErrorModel.bias_width_deg must be positive, got {self.bias_width_deg}"
+            )
         if not self.min_side_px >= 0.0:
             raise ScenarioError(f"ErrorModel.min_side_px must be >= 0, got {self.min_side_px}")
 
-    def axial_bias(self, d: float | np.ndarray) -> Any:
-        """Mean range error along the line of sight at distance ``d`` (m), m (negative: short)."""
-        return self.bias1 * np.asarray(d) + self.bias2 * np.square(d)
+    def axial_bias(self, d: float | np.ndarray, psi_deg: float | np.ndarray = 0.0) -> Any:
+        """Mean range error along the line of sight at distance ``d`` (m) and ``psi_deg`` off
+        the pad normal (deg), m (negative: short)."""
+        if not self.bias_table:
+            return np.zeros_like(np.asarray(d, float))
+        table = np.asarray(self.bias_table, float)
+        dd = np.concatenate([[0.0], table[:, 0]])
+        bb = np.concatenate([[0.0], table[:, 1]])
+        d = np.asarray(d, float)
+        b = np.where(d <= dd[-1], np.interp(d, dd, bb), bb[-1] * (d / dd[-1]) ** 2)
+        return b * np.exp(-((np.asarray(psi_deg, float) / self.bias_width_deg) ** 2))
 
     def axial_std(self, d: float | np.ndarray) -> Any:
         """Position error std along the line of sight at distance ``d`` (m), m."""
@@ -202,6 +224,11 @@ class ErrorModel:
 #   d = 1.0: axial 0.29e-3 (model 0.79e-3), lateral 0.081e-3 (0.107e-3), tilt 0.16 (0.29)
 #   d = 3.5: axial 7.5e-3  (model 9.7e-3),  lateral 0.38e-3  (0.34e-3),  tilt 1.91 (1.13)
 #   d = 7.5: axial 57e-3   (model 44e-3),   lateral 1.14e-3  (1.23e-3),  tilt 3.59 (4.42)
+# The range bias, facing the tag (150 frames per distance, seed 1; 40 at 1 and 1.5 m, seed 0):
+#     calibration_samples(Scenario(), (2.5, 3.5, 5.0, 7.5), (90.0, 85.0, ..., 30.0), 150, seed=1)
+# mean axial error at 90 deg (mm, standard error): 1.0 m -0.06 (0.05), 1.5 m -0.27 (0.10),
+# 2.5 m -2.30 (0.25), 3.5 m -7.52 (0.61), 5.0 m -29.1 (1.4), 7.5 m -62.8 (3.9); at 7.5 m
+# 85 deg -50.9, 80 deg -25.7, 70 deg -11.8, 60 deg -19.6, 45 deg -17.3, 30 deg -8.3 (3.5 to 5.1).
 DEFAULT_ERROR_MODEL = ErrorModel(
     axial0=0.0,
     axial2=7.892e-4,
@@ -210,6 +237,15 @@ DEFAULT_ERROR_MODEL = ErrorModel(
     angle0=3.769e-3,
     angle2=1.304e-3,
     min_side_px=DEFAULT_MIN_SIDE_PX,
+    bias_table=(
+        (1.0, -0.06e-3),
+        (1.5, -0.27e-3),
+        (2.5, -2.30e-3),
+        (3.5, -7.52e-3),
+        (5.0, -29.1e-3),
+        (7.5, -62.8e-3),
+    ),
+    bias_width_deg=10.0,
 )
 """The calibrated error model of the default camera and tag (see the comment in the source)."""
 
@@ -660,9 +696,11 @@ class AnalyticDetector(_Base):
         e1, e2 = _perpendicular_basis(los)
         z = self.rng.standard_normal(5)
         m = self.error_model
+        n_w = np.asarray(self.pad.normal, dtype=float)
+        psi = math.degrees(math.acos(min(1.0, abs(float((R_wc @ los) @ n_w)))))
         p_meas = (
             p_cam
-            + (float(m.axial_bias(d)) + float(m.axial_std(d)) * z[0]) * los
+            + (float(m.axial_bias(d, psi)) + float(m.axial_std(d)) * z[0]) * los
             + float(m.lateral_std(d)) * (z[1] * e1 + z[2] * e2)
         )
         n_cam = R_wc.T @ np.asarray(self.pad.normal, dtype=float)
@@ -902,8 +940,9 @@ def fit_error_model(
     ``d**2.7`` for the default camera, its range bias growing with distance), so no ``d**2``
     law fits everywhere; this weighting keeps the model within about a factor 3 of the
     measured spreads from 1 m to 7.5 m (over at short range, slightly under at the longest).
-    The range bias ``bias1 d + bias2 d**2`` is the least-squares fit of the mean axial error per
-    distance (each weighted by one over its spread), and the axial spread is taken about it.
+    The fronto-parallel range bias of each distance (``bias_table``) is the least-squares fit
+    of the cells' mean axial errors by ``b exp(-(psi / bias_width_deg)^2)``, ``psi = 90 deg -
+    inclination``; the spreads include the bias (conservative).
 
     Raises
     ------
@@ -921,23 +960,23 @@ def fit_error_model(
         )
     d = np.array(sorted(by_distance))
     spreads = np.array([pooled_spreads(by_distance[k]) for k in d])
-    # the range bias: the mean axial error per distance (flips excluded), fitted by
-    # b1 d + b2 d^2 (least squares, each distance weighted by 1 / its spread); the axial
-    # spread is then taken about the fitted bias
-    axial = [np.concatenate([c.axial[~c.flips] for c in by_distance[k]]) for k in d]
-    mean = np.array([float(np.mean(a)) for a in axial])
-    w = 1.0 / np.maximum(spreads[:, 0], 1e-9)
-    (b1, b2), *_ = np.linalg.lstsq(np.column_stack([d, d**2]) * w[:, None], mean * w, rcond=None)
-    spreads[:, 0] = [
-        float(np.sqrt(np.mean((a - b1 * k - b2 * k**2) ** 2)))
-        for a, k in zip(axial, d, strict=True)
-    ]
+    # the fronto-parallel range bias per distance: the least-squares b of mean_j = b g_j over
+    # the cells of that distance, g_j = exp(-(psi_j / width)^2) with psi_j = 90 deg - the
+    # inclination (the calibration's camera looks horizontally at the pad centre)
+    width = ErrorModel.bias_width_deg
+    table = []
+    for k in d:
+        num = den = 0.0
+        for c in by_distance[k]:
+            ax = c.axial[~c.flips]
+            g = math.exp(-(((90.0 - c.inclination_deg) / width) ** 2))
+            num += g * float(np.sum(ax))
+            den += g * g * ax.size
+        table.append((float(k), num / den if den > 1e-12 else 0.0))
     a0, a2 = _fit_quadratic(d, spreads[:, 0])
     l0, l2 = _fit_quadratic(d, spreads[:, 1])
     g0, g2 = _fit_quadratic(d, spreads[:, 2])
-    return ErrorModel(
-        a0, a2, l0, l2, g0, g2, min_side_px=min_side_px, bias1=float(b1), bias2=float(b2)
-    )
+    return ErrorModel(a0, a2, l0, l2, g0, g2, min_side_px=min_side_px, bias_table=tuple(table))
 
 
 def calibrate_error_model(
