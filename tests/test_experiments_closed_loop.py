@@ -161,11 +161,15 @@ def test_noise_cli_quick_writes_its_files_and_noise_zero_is_noise_free(tmp_path)
     assert all((tmp_path / f"noise.{ext}").stat().st_size > 0 for ext in ("csv", "md", "png"))
     with (tmp_path / "noise.csv").open() as fh:
         rows = list(csv.DictReader(fh))
-    assert {(r["noise_std"], r["mode"]) for r in rows} == {
-        (s, m) for s in ("0.0", "0.05") for m in ("oneshot", "avp")
+    cells = {(r["noise_in"], r["noise_std"], r["noise_scale"], r["mode"]) for r in rows}
+    assert cells == {
+        (p, std, scale, m)
+        for p, std, scale in (("control", "0.05", ""), ("estimate", "vio", "0.0"))
+        + (("estimate", "vio", "1.0"),)
+        for m in ("oneshot", "avp")
     }
-    zero = next(r for r in rows if r["noise_std"] == "0.0" and r["mode"] == "oneshot")
-    task = EpisodeTask(1.7, "oneshot", "analytic", int(zero["seed"]), noise_std=0.0)
+    zero = next(r for r in rows if r["noise_scale"] == "0.0" and r["mode"] == "oneshot")
+    task = EpisodeTask(1.7, "oneshot", "analytic", int(zero["seed"]), noise_scale=0.0)
     settings = dataclasses.replace(episode_settings(task), noise=EstimatorNoise())
     res = run_episode(scenario_for(task), settings, seed=task.seed)
     # the noise-free estimate is the truth, sampled at 300 Hz and held for up to 3 steps
@@ -175,5 +179,6 @@ def test_noise_cli_quick_writes_its_files_and_noise_zero_is_noise_free(tmp_path)
     tr = math.sqrt(sum(res.tracking_rmse[a] ** 2 for a in "xyz"))
     # a rerun of the episode: equal up to the solvers' alignment- and BLAS-dependent round-off
     assert float(zero["tracking_rmse_m"]) == pytest.approx(tr, rel=1e-6)
-    noisy = next(r for r in rows if r["noise_std"] == "0.05" and r["mode"] == "oneshot")
+    # the VIO-like error drifts the estimate: the true path leaves the reference
+    noisy = next(r for r in rows if r["noise_scale"] == "1.0" and r["mode"] == "oneshot")
     assert float(noisy["tracking_rmse_m"]) > 3 * tr

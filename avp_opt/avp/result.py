@@ -130,9 +130,10 @@ class EpisodeResult:
     localisation_error_m: float
     """Distance between the last pad estimate used and the true pad centre, m."""
     pad_estimate: dict[str, float]
-    """The last pad estimate a flown plan aimed at: its error along the true normal
-    (``error_normal_m``, positive when the estimated plane is too near, in front of the true
-    one), its standard deviation along the normal (``std_normal_m``), the depth of the planned
+    """The last pad estimate a flown plan aimed at: its error along the true normal in the frame
+    the vehicle flies in (``error_normal_m``: the estimate minus the true pad centre minus the
+    vehicle's own estimate error at the end; positive when the estimated plane is too near, in
+    front of the true one), its standard deviation along the normal (``std_normal_m``), the depth of the planned
     touchdown behind it (``aim_depth_m``) and the detections fused (``detections``)."""
     path_length_m: float
     """Length of the flown path (the true centre of mass) to contact or the end, m."""
@@ -312,8 +313,11 @@ def summarise(
     if used is not None and used.pad_estimate is not None:
         est = used.pad_estimate
         loc = float(np.linalg.norm(est.position - s_true))
+        # in the frame the vehicle flies in: its own estimate error at the end taken out (a
+        # drifting estimate moves the pad estimate and the vehicle alike)
+        drift = np.asarray(lg.x_est[-1]) - np.asarray(lg.x[-1]) if lg.x else np.zeros(3)
         pad_info = {
-            "error_normal_m": float(pad.normal @ (est.position - s_true)),
+            "error_normal_m": float(pad.normal @ (est.position - s_true - drift)),
             "std_normal_m": est.normal_std,
             "aim_depth_m": float(used.aim_depth),
             "detections": float(est.used),

@@ -13,6 +13,7 @@ fov-ablation       table "FoV ablation": FoV constraint on/off x impact velocity
 start-offsets      table "FoV lateral motion": lateral and height offsets of the start
 anticipation       table "anti error": anticipated against actual state at each switch
 oneshot-vs-avp     table "sim center error": interception error and success, one-shot vs AVP
+lateral-error      table "lateral error": AVP's interception error from off-axis starts
 noise              figure "Sensor noise": tracking RMSE against estimate noise
 localization       figure "target localization": tag localisation error against distance
 solver-timing      table "solving time": QP backends against the SQP discretisation
@@ -50,6 +51,7 @@ EXPERIMENT_NAMES = (
     "fov-closed-loop",
     "anticipation",
     "oneshot-vs-avp",
+    "lateral-error",
     "noise",
     "localization",
     "solver-timing",

@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from ..avp import AvpSettings, EpisodeResult, run_episode
+from ..avp.settings import VIO_NOISE
 from ..errors import AvpError
 from ..scenario import Scenario, scenario_from_flags
 from ..sim.estimator import EstimatorNoise
@@ -66,13 +67,24 @@ class EpisodeTask:
     lateral: float = 0.0
     """The pad this far to the side of the start (``lateral`` of
     :func:`~avp_opt.scenario.scenario_from_flags`), m."""
+    noise_scale: float | None = None
+    """With ``noise_std`` None: the default VIO-like model times this
+    (:meth:`EstimatorNoise.times`); None: the model itself."""
+    noise_in: str = "estimate"
+    """Where the noise acts (:attr:`AvpSettings.noise_in`: ``"control"`` is the paper's
+    protocol)."""
+    height: float = 0.0
+    """The pad this much above the start, m."""
 
 
 def scenario_for(task: EpisodeTask) -> Scenario:
     """The task's scenario: the pad ``distance`` m ahead (``lateral`` m to the side), the FoV
     step ``fov``, every other field the default."""
     sc = scenario_from_flags(
-        distance=task.distance, incline_deg=task.incline_deg, lateral=task.lateral
+        distance=task.distance,
+        incline_deg=task.incline_deg,
+        lateral=task.lateral,
+        height=task.height,
     )
     if task.fov is None:
         return sc
@@ -88,9 +100,13 @@ def scenario_for(task: EpisodeTask) -> Scenario:
 def episode_settings(task: EpisodeTask) -> AvpSettings:
     """The task's :class:`AvpSettings`: the defaults with its mode, detection and noise and no
     frames kept (the loop's backend is the default, :data:`avp_opt.scenario.DEFAULT_SOLVER`)."""
-    s = AvpSettings(mode=task.mode, detection=task.detection, keep_frames=0)
+    s = AvpSettings(
+        mode=task.mode, detection=task.detection, keep_frames=0, noise_in=task.noise_in
+    )
     if task.noise_std is not None:
         s = dataclasses.replace(s, noise=EstimatorNoise.scaled(task.noise_std))
+    elif task.noise_scale is not None:
+        s = dataclasses.replace(s, noise=VIO_NOISE.times(task.noise_scale))
     return s
 
 
@@ -136,6 +152,10 @@ def episode_row(
         "noise_std": "vio" if task.noise_std is None else task.noise_std,
         "seed": task.seed,
     }
+    if task.noise_scale is not None or task.noise_in != "estimate":
+        row.update(noise_scale=task.noise_scale, noise_in=task.noise_in)
+    if task.height:
+        row.update(height_m=task.height)
     if task.fov is not None or task.lateral or task.incline_deg != 90.0:
         row.update(incline_deg=task.incline_deg, lateral_m=task.lateral, fov=task.fov or "default")
     if result is None:
@@ -147,6 +167,7 @@ def episode_row(
         row.update(switches=0, replan_failures=0, visibility_time=_NAN, contact_time_s=_NAN)
         row.update(frames_detected=_NAN, frames=0)
         row.update({f"first_det_{k}_m": _NAN for k in _PAD_AXES})
+        row.update(path_length_m=_NAN, pad_error_normal_m=_NAN, aim_depth_m=_NAN)
         return row
     ie, tr = result.interception_error, result.tracking_rmse
     row.update(
@@ -173,6 +194,11 @@ def episode_row(
     # detection attempt, at detection_hz, from the first plan to the end) with the tag detected
     row.update(frames_detected=float(np.mean(seen)) if seen else _NAN, frames=len(seen))
     row.update(first_detection_error(result, scenario))
+    row.update(
+        path_length_m=result.path_length_m,
+        pad_error_normal_m=result.pad_estimate["error_normal_m"],
+        aim_depth_m=result.pad_estimate["aim_depth_m"],
+    )
     return row
 
 
