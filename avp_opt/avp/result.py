@@ -133,8 +133,9 @@ class EpisodeResult:
     """The last pad estimate a flown plan aimed at: its error along the true normal in the frame
     the vehicle flies in (``error_normal_m``: the estimate minus the true pad centre minus the
     vehicle's own estimate error at the end; positive when the estimated plane is too near, in
-    front of the true one), its standard deviation along the normal (``std_normal_m``), the depth of the planned
-    touchdown behind it (``aim_depth_m``) and the detections fused (``detections``)."""
+    front of the true one), its standard deviation along the normal (``std_normal_m``), the
+    depth of the planned touchdown behind it (``aim_depth_m``) and the detections fused
+    (``detections``)."""
     path_length_m: float
     """Length of the flown path (the true centre of mass) to contact or the end, m."""
     message: str
