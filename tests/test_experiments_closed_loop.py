@@ -182,3 +182,19 @@ def test_noise_cli_quick_writes_its_files_and_noise_zero_is_noise_free(tmp_path)
     # the VIO-like error drifts the estimate: the true path leaves the reference
     noisy = next(r for r in rows if r["noise_scale"] == "1.0" and r["mode"] == "oneshot")
     assert float(noisy["tracking_rmse_m"]) > 3 * tr
+
+
+def test_interception_counts_a_miss_as_infinite_in_the_median():
+    from avp_opt.experiments.closed_loop import interception
+
+    def row(lat, up, ok, status="contact"):
+        return {"err_lateral_m": lat, "err_upslope_m": up, "success": ok, "exit_status": status}
+
+    rows = [row(0.03, 0.04, True), row(0.06, 0.08, True), row(0.3, 0.0, False)]
+    med, rms = interception(rows)
+    assert med == pytest.approx(0.1)  # the middle of 0.05, 0.1 and inf (off the pad: a miss)
+    # RMS over the contacts, the off-pad one included
+    assert rms == pytest.approx(math.sqrt((0.05**2 + 0.1**2 + 0.3**2) / 3))
+    more = [*rows, row(0.0, 0.0, False, "timeout"), row(0.0, 0.0, False, "timeout")]
+    assert math.isinf(interception(more)[0])  # 3 of 5 missed
+    assert interception(more)[1] == pytest.approx(rms)  # time-outs are no contacts

@@ -38,6 +38,7 @@ __all__ = [
     "rms_ci",
     "run_task",
     "scenario_for",
+    "interception",
     "success_ci",
 ]
 
@@ -213,6 +214,20 @@ def run_task(task: EpisodeTask) -> dict[str, Any]:
     except AvpError as e:
         return episode_row(task, scenario, None, f"{type(e).__name__}: {e}")
     return episode_row(task, scenario, result)
+
+
+def _inplane(r: dict[str, Any]) -> float:
+    return math.hypot(float(r["err_lateral_m"]), float(r["err_upslope_m"]))
+
+
+def interception(rows: list[dict[str, Any]]) -> tuple[float, float]:
+    """``(median, rms)`` of the in-plane interception error, m: the median over all episodes, a
+    miss (no perch) counting as infinite; the RMS over the contacts."""
+    med = [(_inplane(r) if r["success"] else math.inf) for r in rows]
+    hits = [_inplane(r) for r in rows if r["exit_status"] == "contact"]
+    median = float(np.median(med)) if med else math.nan
+    rms = float(math.sqrt(np.mean(np.square(hits)))) if hits else math.nan
+    return median, rms
 
 
 def rms_ci(values: Iterable[float], level: float = 0.95) -> tuple[float, float, float]:

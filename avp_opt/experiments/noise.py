@@ -34,7 +34,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from .base import Comparison, Experiment, ExperimentOutput, RunConfig
-from .closed_loop import EpisodeTask, ci_or_none, run_task, success_ci
+from .closed_loop import EpisodeTask, ci_or_none, interception, run_task, success_ci
 from .executor import task_seeds
 from .stats import mean_ci
 
@@ -82,20 +82,6 @@ def _tracking(rows: list[dict[str, Any]]) -> tuple[float, float, float]:
 
 def _errors(rows: list[dict[str, Any]]) -> int:
     return sum(r["exit_status"] == "error" for r in rows)
-
-
-def _inplane(r: dict[str, Any]) -> float:
-    return math.hypot(float(r["err_lateral_m"]), float(r["err_upslope_m"]))
-
-
-def interception(rows: list[dict[str, Any]]) -> tuple[float, float]:
-    """``(median, rms)`` of the in-plane interception error, m: the median over all episodes, a
-    miss (no perch) counting as infinite; the RMS over the contacts."""
-    med = [(_inplane(r) if r["success"] else math.inf) for r in rows]
-    hits = [_inplane(r) for r in rows if r["exit_status"] == "contact"]
-    median = float(np.median(med)) if med else math.nan
-    rms = float(math.sqrt(np.mean(np.square(hits)))) if hits else math.nan
-    return median, rms
 
 
 def _level(protocol: str, level: float) -> str:

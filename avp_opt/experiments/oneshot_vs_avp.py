@@ -1,17 +1,21 @@
 """Table "sim center error" (``tab:sim_center_error``): where the vehicle meets the pad, one-shot
 against AVP, and how often it perches.
 
-For each distance (1.5, 3.5, 7.5 m from a 90-degree pad) and mode, the paper's number is the
-RMSE over trials of the contact point's offset from the pad centre along the two in-plane axes,
-s2 (our ``lateral``) and s3 (our ``upslope``). Ours is the same RMS over the episodes that made
-contact, with the interval of :func:`~avp_opt.experiments.closed_loop.rms_ci`; the success rate
-(contact on the pad with the criteria of :class:`~avp_opt.avp.SuccessCriteria`) gets a Wilson
-interval. One-shot and AVP share the seed of a trial, so they start from the same first
-detection. The tracking RMSE per axis is set beside the real-flight table "avp oneshot"
-(``tab:avp_oneshot``, Vicon localisation, 1.5 and 3.5 m; we do not fly its 4.5 m).
+For each cell (1.5, 3.5 and 7.5 m from a 90-degree pad, and 3.5 m from a 60-degree pad) and
+mode, the paper's number is the RMSE over trials of the contact point's offset from the pad
+centre along the two in-plane axes, s2 (our ``lateral``) and s3 (our ``upslope``); the paper
+simulates the 90-degree cells only. Ours is the same RMS over the episodes that made contact,
+with the interval of :func:`~avp_opt.experiments.closed_loop.rms_ci`; the success rate (contact
+on the pad with the criteria of :class:`~avp_opt.avp.SuccessCriteria`) gets a Wilson interval,
+with the paper's real-flight success rates beside it (one-shot / AVP: 80 / 90 % at 1.5 m, 70 /
+90 % at 3.5 m, 0 / 60 % at 4.5 m, 10 trials each); the interception error over all episodes is
+the median in-plane error with a miss counting as infinite. One-shot and AVP share the seed of
+a trial, so they start from the same first detection. The tracking RMSE per axis is set beside
+the real-flight table "avp oneshot" (``tab:avp_oneshot``, Vicon localisation, 1.5 and 3.5 m; we
+do not fly its 4.5 m).
 
-Full run: 5 trials per cell (the paper's count), rendered detection, the default VIO-like
-estimate noise. ``--quick``: 1 trial at 1.5 m with the analytic detector.
+Full run: 50 trials per cell, rendered detection, the default VIO-like estimate error.
+``--quick``: 1 trial at 1.5 m with the analytic detector.
 """
 
 from __future__ import annotations
@@ -23,14 +27,31 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from .base import Comparison, Experiment, ExperimentOutput, RunConfig
-from .closed_loop import AXES, EpisodeTask, ci_or_none, rms_ci, run_task, success_ci
+from .closed_loop import (
+    AXES,
+    EpisodeTask,
+    ci_or_none,
+    interception,
+    rms_ci,
+    run_task,
+    success_ci,
+)
 from .executor import task_seeds
-from .stats import mean_ci
 
-__all__ = ["EXPERIMENT", "PAPER_SIM", "PAPER_REAL", "run"]
+__all__ = ["CELLS", "EXPERIMENT", "PAPER_REAL", "PAPER_SIM", "PAPER_SUCCESS", "run"]
 
 MODES = ("oneshot", "avp")
+CELLS = ((1.5, 90.0), (3.5, 90.0), (7.5, 90.0), (3.5, 60.0))
+"""``(distance m, inclination deg)`` of the full run."""
 DISTANCES = (1.5, 3.5, 7.5)
+PAPER_SUCCESS = {
+    (1.5, "oneshot"): 80.0,
+    (1.5, "avp"): 90.0,
+    (3.5, "oneshot"): 70.0,
+    (3.5, "avp"): 90.0,
+}
+"""The paper's real-flight success rates, %, 10 trials each (section "Real-world experiments"; at
+4.5 m, a distance we do not fly, one-shot fails and AVP succeeds in 60 %)."""
 PAPER_SIM = {
     ("s2", 1.5, "oneshot"): 0.03,
     ("s2", 1.5, "avp"): 0.02,
@@ -73,10 +94,14 @@ _KEY = {"s2": "err_lateral_m", "s3": "err_upslope_m"}
 _LABEL = {"oneshot": "one-shot", "avp": "AVP"}
 
 
-def _cells(rows: list[dict[str, Any]]) -> dict[tuple[float, str], list[dict[str, Any]]]:
-    by: dict[tuple[float, str], list[dict[str, Any]]] = {}
+Cell = tuple[float, float, str]
+
+
+def _cells(rows: list[dict[str, Any]]) -> dict[Cell, list[dict[str, Any]]]:
+    by: dict[Cell, list[dict[str, Any]]] = {}
     for r in rows:
-        by.setdefault((float(r["distance_m"]), r["mode"]), []).append(r)
+        key = (float(r["distance_m"]), float(r.get("incline_deg", 90.0)), r["mode"])
+        by.setdefault(key, []).append(r)
     return by
 
 
@@ -84,20 +109,25 @@ def _contacts(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return [r for r in rows if r["exit_status"] == "contact"]
 
 
-def _comparisons(by: dict[tuple[float, str], list[dict[str, Any]]]) -> list[Comparison]:
+def _where(d: float, inc: float) -> str:
+    return f"{d:g} m" + ("" if inc == 90.0 else f", {inc:g} deg")
+
+
+def _comparisons(by: dict[Cell, list[dict[str, Any]]]) -> list[Comparison]:
     out = []
-    for (d, mode), rows in by.items():
+    for (d, inc, mode), rows in by.items():
         hits = _contacts(rows)
-        who = f"{_LABEL[mode]}, {d:g} m"
+        who = f"{_LABEL[mode]}, {_where(d, inc)}"
+        wall = inc == 90.0
         for axis, key in _KEY.items():
             rms, lo, hi = rms_ci([r[key] for r in hits])
-            real = PAPER_REAL.get((axis, d, mode))
+            real = PAPER_REAL.get((axis, d, mode)) if wall else None
             note = "RMS over contacts" + ("" if real is None else f"; real flights: {real:g} m")
             out.append(
                 Comparison(
                     f"{axis} error, {who}",
                     rms,
-                    PAPER_SIM[(axis, d, mode)],
+                    PAPER_SIM.get((axis, d, mode)) if wall else None,
                     "m",
                     ci_or_none(lo, hi),
                     len(hits),
@@ -105,20 +135,33 @@ def _comparisons(by: dict[tuple[float, str], list[dict[str, Any]]]) -> list[Comp
                 )
             )
         rate, lo, hi = success_ci(rows)
+        paper = PAPER_SUCCESS.get((d, mode)) if wall else None
         out.append(
             Comparison(
                 f"success rate, {who}",
                 100.0 * rate,
-                None,
+                paper,
                 "%",
                 (100.0 * lo, 100.0 * hi),
                 len(rows),
-                "Wilson; not tabled by the paper",
+                "Wilson" + ("; paper: real flights, 10 trials" if paper is not None else ""),
             )
         )
-    for (d, mode), rows in by.items():
+        med, rms = interception(rows)
+        out.append(
+            Comparison(
+                f"interception error, {who}",
+                med,
+                None,
+                "m",
+                None,
+                len(rows),
+                f"median in-plane, a miss infinite; RMS over contacts {rms:.3f} m",
+            )
+        )
+    for (d, inc, mode), rows in by.items():
         for a in AXES:
-            if (a, d, mode) not in PAPER_REAL:
+            if inc != 90.0 or (a, d, mode) not in PAPER_REAL:
                 continue
             rms, lo, hi = rms_ci([r[f"tracking_{a}_m"] for r in rows])
             out.append(
@@ -135,22 +178,23 @@ def _comparisons(by: dict[tuple[float, str], list[dict[str, Any]]]) -> list[Comp
     return out
 
 
-def _figure(by: dict[tuple[float, str], list[dict[str, Any]]]) -> Any:
+def _figure(by: dict[Cell, list[dict[str, Any]]]) -> Any:
     fig, axes = plt.subplots(1, 3, figsize=(13, 3.8))
-    dists = sorted({d for d, _ in by})
-    markers = dict(zip(DISTANCES, "o^s", strict=True))
+    cells = sorted({(d, inc) for d, inc, _ in by}, key=lambda c: (-c[1], c[0]))
+    markers = dict(zip(cells, "o^sD", strict=False))
     colours = {"oneshot": "tab:red", "avp": "tab:blue"}
     ax = axes[0]
     ax.add_patch(plt.Circle((0, 0), 15.0, fill=False, ls="--", color="0.5"))
-    for (d, mode), rows in sorted(by.items()):
+    for (d, inc, mode), rows in sorted(by.items()):
         hits = _contacts(rows)
         ax.scatter(
             [100 * r["err_lateral_m"] for r in hits],
             [100 * r["err_upslope_m"] for r in hits],
             c=colours[mode],
-            marker=markers.get(d, "o"),
-            label=f"{_LABEL[mode]} {d:g} m",
-            alpha=0.8,
+            marker=markers.get((d, inc), "o"),
+            label=f"{_LABEL[mode]} {_where(d, inc)}",
+            alpha=0.6,
+            s=14,
         )
     ax.set_aspect("equal")
     ax.set_xlim(-20, 20)
@@ -159,89 +203,94 @@ def _figure(by: dict[tuple[float, str], list[dict[str, Any]]]) -> Any:
     ax.set_ylabel("s3, up-slope (cm)")
     ax.set_title("contact points (pad: dashed)")
     ax.legend(fontsize=6, loc="lower left", ncol=2)
-    pos = np.arange(len(dists))
-    for ax, axis in zip(axes[1:], _KEY, strict=True):
-        for shift, mode in ((-0.2, "oneshot"), (0.2, "avp")):
-            st = [rms_ci([r[_KEY[axis]] for r in _contacts(by[(d, mode)])]) for d in dists]
-            m = np.array([s[0] for s in st])
-            err = np.nan_to_num(np.array([[s[0] - s[1], s[2] - s[0]] for s in st]).T)
-            ax.bar(pos + shift, 100 * m, 0.4, yerr=100 * err, color=colours[mode], alpha=0.7)
-            paper = [PAPER_SIM[(axis, d, mode)] for d in dists]
-            ax.plot(pos + shift, 100 * np.array(paper), "k*", ms=10)
-        ax.set_xticks(pos, [f"{d:g} m" for d in dists])
-        ax.set_ylabel(f"{axis} RMS error (cm)")
-        ax.set_title(f"{axis}: bars ours (95 % CI), stars the paper")
-    fig.suptitle('Interception error, one-shot (red) vs AVP (blue) (table "sim center error")')
+    pos = np.arange(len(cells))
+    names = [_where(d, inc) for d, inc in cells]
+    bx, cx = axes[1:]
+    for shift, mode in ((-0.2, "oneshot"), (0.2, "avp")):
+        sc = np.array([success_ci(by[(d, inc, mode)]) for d, inc in cells])
+        err = np.array([100 * (sc[:, 0] - sc[:, 1]), 100 * (sc[:, 2] - sc[:, 0])])
+        bx.bar(pos + shift, 100 * sc[:, 0], 0.4, yerr=err, color=colours[mode], alpha=0.7)
+        paper = [
+            PAPER_SUCCESS.get((d, mode), np.nan) if inc == 90.0 else np.nan for d, inc in cells
+        ]
+        bx.plot(pos + shift, paper, "k*", ms=10)
+        med = [interception(by[(d, inc, mode)])[0] for d, inc in cells]
+        cx.bar(
+            pos + shift,
+            [100 * v if math.isfinite(v) else 0.0 for v in med],
+            0.4,
+            color=colours[mode],
+            alpha=0.7,
+        )
+    bx.set_xticks(pos, names)
+    bx.set_ylim(0, 105)
+    bx.set_ylabel("success (%)")
+    bx.set_title("success, Wilson 95 % CI; stars: paper (real flights)")
+    cx.set_xticks(pos, names)
+    cx.set_ylabel("median in-plane error (cm)")
+    cx.set_title("interception error, median (a miss infinite)")
+    fig.suptitle('One-shot (red) vs AVP (blue) (table "sim center error")')
     fig.tight_layout()
     return fig
 
 
-def _summary(by: dict[tuple[float, str], list[dict[str, Any]]], trials: int) -> str:
-    dists = sorted({d for d, _ in by})
+def _summary(by: dict[Cell, list[dict[str, Any]]], trials: int) -> str:
+    cells = sorted({(d, inc) for d, inc, _ in by}, key=lambda c: (-c[1], c[0]))
 
-    def inplane(d: float, mode: str) -> float:
-        hits = _contacts(by[(d, mode)])
-        return math.hypot(
-            rms_ci([r["err_lateral_m"] for r in hits])[0],
-            rms_ci([r["err_upslope_m"] for r in hits])[0],
-        )
+    def rate(c: tuple[float, float], mode: str) -> float:
+        return 100 * success_ci(by[(*c, mode)])[0]
 
-    def rate(d: float, mode: str) -> float:
-        return 100 * success_ci(by[(d, mode)])[0]
+    def med(c: tuple[float, float], mode: str) -> float:
+        return interception(by[(*c, mode)])[0]
 
-    cells = "; ".join(
-        f"{d:g} m: one-shot {100 * inplane(d, 'oneshot'):.1f} cm, AVP "
-        f"{100 * inplane(d, 'avp'):.1f} cm, success {rate(d, 'oneshot'):.0f} % / "
-        f"{rate(d, 'avp'):.0f} %"
-        for d in dists
+    def cm(v: float) -> str:
+        return f"{100 * v:.1f} cm" if math.isfinite(v) else "a miss"
+
+    text = "; ".join(
+        f"{_where(*c)}: success one-shot {rate(c, 'oneshot'):.0f} %, AVP {rate(c, 'avp'):.0f} %; "
+        f"median error {cm(med(c, 'oneshot'))} / {cm(med(c, 'avp'))}"
+        for c in cells
     )
-    better = sum(inplane(d, "avp") < inplane(d, "oneshot") for d in dists)
-    gaps = [inplane(d, "oneshot") - inplane(d, "avp") for d in dists]
-    widens = len(gaps) > 1 and all(b > a for a, b in zip(gaps, gaps[1:], strict=False))
-    gap = "the gap widens with the distance" if widens else "but the gap does not widen steadily"
-    often = all(rate(d, "avp") >= rate(d, "oneshot") for d in dists)
-    oneshot = [r for d in dists for r in by[(d, "oneshot")]]
-    misses = sum(r["exit_status"] == "timeout" for r in oneshot)
-    s2 = max(rms_ci([r["err_lateral_m"] for r in _contacts(by[(d, "avp")])])[0] for d in dists)
-    rng = ", ".join(
-        f"{100 * mean_ci([r['first_det_normal_m'] for r in by[(d, 'oneshot')]])[0]:+.1f}"
-        for d in dists
+    often = [c for c in cells if rate(c, "avp") >= rate(c, "oneshot")]
+    closer = [c for c in cells if med(c, "avp") <= med(c, "oneshot")]
+    fails = [
+        f"{_LABEL[m]} {_where(d, inc)} seed {r['seed']}: {r['exit_status']}"
+        + (f" ({r['failed']})" if r["failed"] else "")
+        for (d, inc, m), rows in sorted(by.items())
+        for r in rows
+        if not r["success"]
+    ]
+    failed = (
+        " Failed episodes: " + "; ".join(fails[:40]) + ("; ..." if len(fails) > 40 else "") + "."
+        if fails
+        else " Every episode perched."
     )
     return (
-        f"Over {trials} trial(s) per cell (rendered AprilTag detection in the full run, "
-        f"VIO-like estimate noise), the in-plane RMS interception error (over the contacts) "
-        f"and the success rates are {cells}. AVP meets the pad closer to its centre than "
-        f"one-shot at {better} of {len(dists)} distance(s) and perches "
-        f"{'at least as often at every distance' if often else 'less often somewhere'}; "
-        "like the paper, our errors are mostly along s3, "
-        f"{gap}, and AVP's s3 error (a few cm) is of the paper's size. Where we differ: our s2 "
-        "errors are much smaller than "
-        f"the paper's (AVP at most {100 * s2:.1f} cm against 2-3 cm; our start is exactly "
-        "aligned and nothing pushes the vehicle sideways), and our one-shot fails in a way "
-        "the paper does not report. The one-shot plan aims at its single first detection, "
-        "whose error along the pad normal (the range) is on average "
-        f"{rng} cm at the distances above (positive: the pad estimated too near); the "
-        "planned impact goes 0.3 m/s into the pad while sliding 2 m/s along it, so a range "
-        "error moves the contact along s3 by several times itself (up when the pad is "
-        "estimated too far), and when the pad is estimated more than about a "
-        "centimetre too near, the touchdown acceleration turns the vehicle away before the "
-        f"patch touches: {misses} of {len(oneshot)} one-shot episodes end that way, as a "
-        "time-out. The sign of our rendered detector's range error changes with the "
-        "distance, hence one-shot failures that do not grow monotonically with it. AVP "
-        "re-detects at shorter range and replans, which removes most of that error. The "
-        "paper's one-shot errors come from a detector and a simulator we do not have; the "
+        f"Over {trials} trial(s) per cell and mode (rendered AprilTag detection in the full run, "
+        f"the VIO-like estimate error), {text}. AVP perches at least as often as one-shot in "
+        f"{len(often)} of {len(cells)} cells and meets the pad at least as close to the centre "
+        f"(median in-plane error, a miss infinite) in {len(closer)} of {len(cells)}, the "
+        "paper's claim. Both modes aim the touchdown a margin behind the estimated pad plane "
+        "(three standard deviations of the pad estimate along its normal, predicted to the "
+        "touchdown): without it a pad estimated a centimetre too near is never touched. "
+        "The paper's one-shot errors come from a detector and a simulator we do not have; the "
         "success criteria (a 0.15 m pad disc, b3 within 20 deg, speed bounds) are ours, the "
-        "paper does not state its own."
+        f"paper does not state its own.{failed}"
     )
 
 
 def run(config: RunConfig) -> ExperimentOutput:
-    """Fly one-shot and AVP at each distance (module docstring) and compare."""
-    trials = config.trials_or(5, 1)
-    distances = (1.5,) if config.quick else DISTANCES
+    """Fly one-shot and AVP in each cell (module docstring) and compare."""
+    trials = config.trials_or(50, 1)
+    cells = ((1.5, 90.0),) if config.quick else CELLS
     detection = "analytic" if config.quick else "rendered"
     seeds = task_seeds(config.seed, trials)
-    tasks = [EpisodeTask(d, m, detection, s) for d in distances for m in MODES for s in seeds]
+    tasks = [
+        EpisodeTask(d, m, detection, s, incline_deg=inc)
+        for d, inc in cells
+        for m in MODES
+        for s in seeds
+    ]
     rows = config.executor.map(run_task, tasks, desc="oneshot-vs-avp")
     by = _cells(rows)
     return ExperimentOutput(
@@ -254,10 +303,9 @@ def run(config: RunConfig) -> ExperimentOutput:
         figure=_figure(by),
         settings={
             "trials per cell": trials,
-            "distances m": " ".join(f"{d:g}" for d in distances),
-            "inclination deg": 90.0,
+            "cells (m, deg)": " ".join(f"{d:g}/{inc:g}" for d, inc in cells),
             "detection": detection,
-            "estimate noise": "VIO-like (5 mm, 2 cm/s)",
+            "estimate error": "VIO-like (VIO_NOISE)",
             "pad radius m": 0.15,
             "seed": config.seed,
             "executor": config.executor.name,
