@@ -236,22 +236,23 @@ def _summary(rows: list[dict], paper: list, half_deg: float) -> str:
         if centre is None or p_centre is None or pair is None or (s2, s3) == (0.0, 0.0):
             continue
         if r["start_in_view"]:
-            drops.append((r["time_pct"] - centre["time_pct"], pair[0] - p_centre[0]))
+            drops.append((r["time_pct"] - centre["time_pct"], pair[0] - p_centre[0], d, s2, s3))
     text = f"{len(ok)} of {len(rows)} cells planned. "
     if drops:
-        worst = min(drops)
+        worst = min(drops)  # (ours pp, paper pp, distance, s2, s3)
         text += (
             "Among the offset starts that see the tag, the time share moves from the aligned "
-            f"start's by {min(o for o, _ in drops):+.0f} to {max(o for o, _ in drops):+.0f} pp "
-            f"for us and by {min(p for _, p in drops):+.0f} to {max(p for _, p in drops):+.0f} "
-            f"pp in the paper (worst ours {worst[0]:+.0f} pp): "
+            f"start's by {min(o[0] for o in drops):+.0f} to {max(o[0] for o in drops):+.0f} pp "
+            f"for us and by {min(o[1] for o in drops):+.0f} to {max(o[1] for o in drops):+.0f} "
+            f"pp in the paper (worst ours {worst[0]:+.0f} pp, at {worst[2]:g} m, s2 "
+            f"{worst[3]:+g}, s3 {worst[4]:+g}): "
             + (
-                "like the paper, small offsets hardly matter"
+                "like the paper, offsets hardly matter"
                 if worst[0] > -10.0
-                else "unlike the paper, which finds offsets of no major impact, large lateral "
-                "offsets cost us much of the visibility: our start and touchdown yaw face along "
-                "the pad normal, so a lateral offset puts the pad off the optical axis for most "
-                "of the manoeuvre, and the one-shot FoV step cannot turn the vehicle towards it"
+                else "unlike the paper, which finds offsets of no major impact, our largest "
+                "offsets at short range cost visibility: the pad starts far off the optical axis "
+                "and the time to turn the camera towards it, within the touchdown yaw and the "
+                "thrust limits, is short"
             )
             + ". "
         )
