@@ -46,7 +46,8 @@ def test_a_pad_estimated_too_near_is_touched_with_the_margin(mode: str) -> None:
     hit = run_episode(sc, base, seed=0, detector=TooNear(sc, NEAR))
     assert hit.exit_status is ExitStatus.CONTACT and hit.success, hit.table()
     info = hit.pad_estimate
-    assert info["error_normal_m"] == pytest.approx(NEAR, abs=1e-9)
+    # in the frame the vehicle flies in: its held estimate (300 Hz) lags the truth by a few ms
+    assert info["error_normal_m"] == pytest.approx(NEAR, abs=1e-3)
     assert info["aim_depth_m"] == pytest.approx(base.touchdown_depth_min)
     # an exact estimate: the path crosses the pad plane before the planned touchdown, shifted
     # up the slope so that it crosses at the centre (unshifted, 2 m/s x 28 ms = 5.6 cm short)

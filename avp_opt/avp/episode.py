@@ -309,6 +309,20 @@ def _run_episode(
         attempt = PlanAttempt(None, f"invalid planning request: {type(e).__name__}: {e}", 0.0)
     else:
         attempt = plan_attempt(req, s, 0.0, None)
+        if attempt.result is not None:
+            # aimed again with the plan's own touchdown velocity (a sideways part moves the
+            # crossing) and planned once more, while hovering
+            try:
+                again = aim(scenario, s, loop.latest, attempt.result.trajectory)
+                moved = np.subtract(again.target.position, where.target.position)
+                if float(np.linalg.norm(moved)) > 1e-3:
+                    second = plan_attempt(req.replace(target=again.target), s, 0.0, None)
+                    if second.result is not None:
+                        latency = attempt.latency_s + second.latency_s
+                        attempt = dataclasses.replace(second, latency_s=latency)
+                        depth = again.depth
+            except AvpError:
+                pass  # keep the first answer
     loop.record(attempt, 0.0, 0.0, depth)
     result = attempt.result
     if result is None:

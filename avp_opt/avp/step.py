@@ -78,10 +78,12 @@ def aim(
     """The target a plan of the loop aims at for the pad estimate ``pad``
     (:func:`~avp_opt.avp.pad_filter.touchdown_aim` with the loop's margin settings, the estimate
     predicted to the planned touchdown: that of ``current``, the plan being flown, or for a first
-    plan the planner's duration from the last detection); with a free impact velocity the
-    touchdown velocity and acceleration of ``current`` place the crossing."""
+    plan the planner's duration from the last detection); the touchdown velocity and
+    acceleration of ``current`` place the crossing (the perch conditions fix the velocity along
+    the normal and up the slope, not across: a plan that turns to keep the tag in view may
+    touch down moving sideways), without it those of the perch conditions."""
     v = a = None
-    if current is not None and (scenario.perch.v_in is None or scenario.perch.v_slope is None):
+    if current is not None:  # its touchdown velocity: the lateral part is free (a FoV turn)
         v = np.asarray(current.evaluate(current.t_final, 1), float)[:3]
         a = np.asarray(current.evaluate(current.t_final, 2), float)[:3]
     # the margin covers the estimate's drift until the planned touchdown
