@@ -157,3 +157,21 @@ def test_the_bias_model_is_fronto_parallel_and_the_fit_recovers_it() -> None:
     fitted = fit_error_model(cells)
     for (d, b), (d_fit, b_fit) in zip(truth.items(), fitted.bias_table, strict=True):
         assert d_fit == d and b_fit == pytest.approx(b, abs=2e-4)
+
+
+def test_a_sideways_touchdown_velocity_moves_the_aim_across() -> None:
+    """With the touchdown velocity of a plan that arrives moving sideways, the crossing is still
+    at the centre: the aim moves across by that velocity times ``early``."""
+    prior = Target(position=tuple(PAD), inclination_deg=90.0)
+    frame = PadFrame.from_angles(math.radians(90.0), 0.0)
+    n = frame.normal
+    f = PadFilter(MODEL, position_std=0.004)
+    cam = _cams(1)[0]
+    est = f.update(dataclasses.replace(_obs(0.0, cam, np.zeros(3)), normal=n), cam)
+    v = -0.3 * n - 2.0 * frame.upslope + 1.5 * frame.lateral
+    a = 4.0 * n - G * np.array([0.0, 0.0, 1.0])
+    aim = touchdown_aim(est, prior, Perch(), 3.0, 0.01, 0.05, velocity=v, acceleration=a)
+    p_f = np.asarray(aim.target.position)
+    assert float((p_f - est.position) @ frame.lateral) == pytest.approx(1.5 * aim.early)
+    tau = brentq(lambda s: float(n @ (p_f - v * s + 0.5 * a * s**2 - est.position)), 0.0, 0.5)
+    np.testing.assert_allclose(p_f - v * tau + 0.5 * a * tau**2, est.position, atol=1e-9)
