@@ -115,7 +115,14 @@ def test_the_path_crosses_the_estimated_plane_at_the_pad_centre(incline: float) 
         est = f.update(dataclasses.replace(_obs(0.1 * i, cam, np.zeros(3)), normal=n), cam)
     perch = Perch()
     aim = touchdown_aim(est, prior, perch, 3.0, 0.01, 0.05)
-    assert aim.depth == pytest.approx(float(np.clip(3.0 * est.normal_std, 0.01, 0.05)))
+    a_n = perch.alpha - G * float(n[2])
+    if a_n <= 0.0:  # gravity keeps the vehicle closing after the touchdown: no margin
+        assert aim.depth == 0.0 and aim.early == 0.0
+        np.testing.assert_allclose(aim.target.position, est.position, atol=1e-12)
+        return
+    half = 0.5 * perch.t_k  # the crossing inside the first half of the attitude window
+    cap = perch.v_in * half + 0.5 * a_n * half**2
+    assert aim.depth == pytest.approx(min(float(np.clip(3.0 * est.normal_std, 0.01, 0.05)), cap))
     p_f = np.asarray(aim.target.position)
     assert float(n @ (p_f - est.position)) == pytest.approx(-aim.depth)
     v = -perch.v_in * n + perch.v_slope * frame.upslope

@@ -235,7 +235,17 @@ def touchdown_aim(
     that the crossing is at the estimated centre. ``velocity`` and ``acceleration`` (m/s, m/s^2,
     world) are the touchdown's of the plan being flown; without them the perch condition's
     (``perch.v_in``, ``perch.v_slope``, ``perch.alpha``), and without those (a free impact
-    velocity) no shift. ``depth_max`` (m) keeps the crossing inside the attitude window.
+    velocity) no shift.
+
+    Limits. The depth is at most ``depth_max`` (m) and at most the distance the path closes in
+    the first half of the attitude window ``perch.t_k`` (``v_in t_k / 2 + a_n t_k^2 / 8``, 3.4
+    cm on a wall), so that the vehicle crosses the plane with its attitude already inside the
+    window, with room left for a pad estimated too far. Where ``a_n <= 0`` (a pad inclined
+    below about 66 degrees at ``alpha`` = 4 m/s^2: gravity keeps the vehicle closing after the
+    planned touchdown, as the reference does) no margin is needed and none is taken: a margin
+    there only moves the contact earlier, before the attitude window (measured on a 60-degree
+    pad at 3.5 m, analytic detection, 10 seeds: 3 contacts with ``b3`` more than 20 deg off
+    the normal with a 4 cm margin).
     """
     target = estimate.target(prior)
     # the planner's pad axes (the inclination clipped to 0..90 deg), not the raw normal
@@ -244,7 +254,6 @@ def touchdown_aim(
     )
     n = frame.normal
     t_td = estimate.t if t_touchdown is None else t_touchdown
-    depth = float(np.clip(sigmas * estimate.normal_std_at(t_td), depth_min, depth_max))
     v = velocity
     a = acceleration
     if v is None and perch.v_in is not None and perch.v_slope is not None:
@@ -253,11 +262,18 @@ def touchdown_aim(
         v = -perch.v_in * n + perch.v_slope * frame.upslope
     if a is None:
         a = perch.alpha * n - G * _E3
+    a_n = float(n @ a)
+    depth = 0.0
+    if a_n > 0.0:  # the touchdown acceleration pulls away: a margin is needed
+        depth = float(np.clip(sigmas * estimate.normal_std_at(t_td), depth_min, depth_max))
+        if v is not None:  # the crossing in the first half of the attitude window
+            v_close = max(-float(n @ v), 0.0)
+            half = 0.5 * perch.t_k
+            depth = min(depth, v_close * half + 0.5 * a_n * half**2)
     early = 0.0
     shift = np.zeros(3)
     if v is not None and depth > 0.0:
         v_in = max(-float(n @ v), 1e-3)  # closing speed
-        a_n = float(n @ a)
         disc = v_in**2 + 2.0 * a_n * depth
         early = 2.0 * depth / (v_in + math.sqrt(disc)) if disc > 0.0 else depth / v_in
         P = np.eye(3) - np.outer(n, n)
