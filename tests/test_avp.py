@@ -297,7 +297,10 @@ def test_peak_body_rate_against_finite_differences_of_the_rotation(wall_plan) ->
 
 def test_replans_above_the_body_rate_cap_are_rejected() -> None:
     s = scenario_from_flags(distance=1.5, incline_deg=90.0)
-    r = run_episode(s, dataclasses.replace(FAST, max_body_rate=0.5), seed=0)
+    # a perfect estimate: the first plan alone must reach the pad (under the VIO-like drift a
+    # plan flown blind can miss it, which is not what this test is about)
+    settings = dataclasses.replace(FAST, max_body_rate=0.5, noise=EstimatorNoise())
+    r = run_episode(s, settings, seed=0)
     assert r.replans == 0 and r.replan_failures > 10
     assert all("rejected" in p.error for p in r.plans[1:])
     assert r.exit_status is ExitStatus.CONTACT  # the first plan is flown to the end

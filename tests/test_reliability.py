@@ -350,7 +350,9 @@ class _NanDetector:
 
 def test_nan_detections_are_ignored() -> None:
     s = _wall()
-    settings = dataclasses.replace(FAST, replan_hz=10.0)
+    # a perfect estimate: the plans aim at the first detection alone, and under the VIO-like
+    # drift a vehicle that never sees the pad again can miss it (not what this test is about)
+    settings = dataclasses.replace(FAST, replan_hz=10.0, noise=EstimatorNoise())
     det = _NanDetector(s, lambda t: t > 0.0)  # every detection after the first
     r = run_episode(s, settings, seed=0, detector=det)
     assert r.exit_status is ExitStatus.CONTACT
