@@ -111,6 +111,11 @@ class Perch:
     """Distance from the centre of mass to the contact patch under the vehicle along ``-b3``, m.
     The centre of mass touches down at ``s + standoff n`` so that the patch meets the pad
     centre; 0 is the paper's convention (centre of mass on the pad centre)."""
+    aim: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """Offset of the planned touchdown from ``s + standoff n``, world frame, m: the closed loop's
+    margin behind the estimated pad plane and its shift along it
+    (:func:`avp_opt.avp.pad_filter.touchdown_aim`); the FoV constraint keeps looking at the tag
+    at ``s``. 0 (the default) elsewhere."""
 
 
 @dataclass(frozen=True)
@@ -299,9 +304,10 @@ class Scenario:
 
     @property
     def touchdown_position(self) -> np.ndarray:
-        """Centre of mass at touchdown, m: ``s + standoff n`` (the pad centre ``s`` when
-        ``perch.standoff`` is 0, the paper's convention)."""
-        return np.asarray(self.target.position, float) + self.perch.standoff * self.pad.normal
+        """Centre of mass at touchdown, m: ``s + standoff n + aim`` (the pad centre ``s`` when
+        ``perch.standoff`` and ``perch.aim`` are 0, the paper's convention)."""
+        s = np.asarray(self.target.position, float)
+        return s + self.perch.standoff * self.pad.normal + np.asarray(self.perch.aim, float)
 
     @property
     def touchdown_acceleration(self) -> np.ndarray:
@@ -351,8 +357,11 @@ class Scenario:
             ("start.jerk", s.jerk),
             ("start.snap", s.snap),
             ("camera.offset", c.offset),
+            ("perch.aim", p.aim),
         ):
             _check_vector(name, vec, 3)
+        if float(np.linalg.norm(np.asarray(p.aim, float))) > 1.0:
+            raise ScenarioError(f"perch.aim = {p.aim} m is more than 1 m from the pad")
         _check_vector("vehicle.inertia", v.inertia, 3)
         for name, val in (
             ("target.inclination_deg", t.inclination_deg),

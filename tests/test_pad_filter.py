@@ -118,12 +118,15 @@ def test_the_path_crosses_the_estimated_plane_at_the_pad_centre(incline: float) 
     a_n = perch.alpha - G * float(n[2])
     if a_n <= 0.0:  # gravity keeps the vehicle closing after the touchdown: no margin
         assert aim.depth == 0.0 and aim.early == 0.0
+        np.testing.assert_allclose(aim.offset, 0.0, atol=1e-15)
         np.testing.assert_allclose(aim.target.position, est.position, atol=1e-12)
         return
     half = 0.5 * perch.t_k  # the crossing inside the first half of the attitude window
     cap = perch.v_in * half + 0.5 * a_n * half**2
     assert aim.depth == pytest.approx(min(float(np.clip(3.0 * est.normal_std, 0.01, 0.05)), cap))
-    p_f = np.asarray(aim.target.position)
+    # the target stays at the estimate (the FoV looks at the tag), the touchdown moves
+    np.testing.assert_allclose(aim.target.position, est.position, atol=1e-12)
+    p_f = np.asarray(aim.target.position) + np.asarray(aim.offset)
     assert float(n @ (p_f - est.position)) == pytest.approx(-aim.depth)
     v = -perch.v_in * n + perch.v_slope * frame.upslope
     a = perch.alpha * n - G * np.array([0.0, 0.0, 1.0])
@@ -142,6 +145,7 @@ def test_no_margin_aims_at_the_estimate() -> None:
     aim = touchdown_aim(est, Target(position=tuple(PAD)), Perch(), 0.0, 0.0, 0.0)
     assert aim.depth == 0.0 and aim.early == 0.0
     np.testing.assert_allclose(aim.target.position, est.position)
+    assert aim.offset == (0.0, 0.0, 0.0)
 
 
 def test_the_bias_model_is_fronto_parallel_and_the_fit_recovers_it() -> None:
@@ -178,7 +182,25 @@ def test_a_sideways_touchdown_velocity_moves_the_aim_across() -> None:
     v = -0.3 * n - 2.0 * frame.upslope + 1.5 * frame.lateral
     a = 4.0 * n - G * np.array([0.0, 0.0, 1.0])
     aim = touchdown_aim(est, prior, Perch(), 3.0, 0.01, 0.05, velocity=v, acceleration=a)
-    p_f = np.asarray(aim.target.position)
+    p_f = np.asarray(aim.target.position) + np.asarray(aim.offset)
     assert float((p_f - est.position) @ frame.lateral) == pytest.approx(1.5 * aim.early)
     tau = brentq(lambda s: float(n @ (p_f - v * s + 0.5 * a * s**2 - est.position)), 0.0, 0.5)
     np.testing.assert_allclose(p_f - v * tau + 0.5 * a * tau**2, est.position, atol=1e-9)
+
+
+def test_the_touchdown_offset_moves_the_touchdown_not_the_tag() -> None:
+    from avp_opt.codegen.layout import reference_scenario
+    from avp_opt.errors import ScenarioError
+    from avp_opt.scenario import Scenario
+
+    base = Scenario()
+    moved = base.replace(perch=dataclasses.replace(base.perch, aim=(0.01, 0.0, 0.05)))
+    np.testing.assert_allclose(
+        moved.touchdown_position - base.touchdown_position, (0.01, 0.0, 0.05), atol=1e-15
+    )
+    assert moved.target == base.target
+    ref = reference_scenario(moved)  # the C library has no offset: the target carries it
+    np.testing.assert_allclose(ref.touchdown_position, moved.touchdown_position, atol=1e-15)
+    assert ref.perch.aim == (0.0, 0.0, 0.0)
+    with pytest.raises(ScenarioError):
+        base.replace(perch=dataclasses.replace(base.perch, aim=(2.0, 0.0, 0.0)))

@@ -304,7 +304,8 @@ def _run_episode(
         where = aim(scenario, s, loop.latest)
         depth = where.depth
         start = dataclasses.replace(scenario.start, position=tuple(nav.x), velocity=tuple(nav.v))
-        req = loop_request(scenario.replace(target=where.target, start=start), s)
+        perch = dataclasses.replace(scenario.perch, aim=where.offset)
+        req = loop_request(scenario.replace(target=where.target, start=start, perch=perch), s)
     except AvpError as e:  # e.g. the estimated start behind the estimated pad plane
         attempt = PlanAttempt(None, f"invalid planning request: {type(e).__name__}: {e}", 0.0)
     else:
@@ -314,9 +315,10 @@ def _run_episode(
             # crossing) and planned once more, while hovering
             try:
                 again = aim(scenario, s, loop.latest, attempt.result.trajectory)
-                moved = np.subtract(again.target.position, where.target.position)
+                moved = np.subtract(again.offset, where.offset)
                 if float(np.linalg.norm(moved)) > 1e-3:
-                    second = plan_attempt(req.replace(target=again.target), s, 0.0, None)
+                    perch2 = dataclasses.replace(req.perch, aim=again.offset)
+                    second = plan_attempt(req.replace(perch=perch2), s, 0.0, None)
                     if second.result is not None:
                         latency = attempt.latency_s + second.latency_s
                         attempt = dataclasses.replace(second, latency_s=latency)

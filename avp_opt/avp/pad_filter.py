@@ -30,7 +30,6 @@ planner's touchdown margin (:func:`touchdown_aim`).
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -196,11 +195,13 @@ class PadFilter:
 
 @dataclass(frozen=True)
 class TouchdownAim:
-    """Where the loop aims a plan: the :class:`~avp_opt.scenario.Target` handed to the planner,
-    the ``depth`` (m) of the planned touchdown behind the estimated pad plane, and ``early``
-    (s), how long before the planned touchdown the path crosses that plane."""
+    """Where the loop aims a plan: the :class:`~avp_opt.scenario.Target` at the estimate (what
+    the FoV constraint looks at), the touchdown ``offset`` from it (world, m:
+    ``perch.aim``), the ``depth`` (m) of the planned touchdown behind the estimated pad plane,
+    and ``early`` (s), how long before the planned touchdown the path crosses that plane."""
 
     target: Target
+    offset: tuple[float, float, float]
     depth: float
     early: float
 
@@ -216,8 +217,12 @@ def touchdown_aim(
     acceleration: np.ndarray | None = None,
     t_touchdown: float | None = None,
 ) -> TouchdownAim:
-    """The planner's target for ``estimate``: the touchdown planned ``depth`` behind the
-    estimated pad plane, shifted along it so that the path crosses the plane at the pad centre.
+    """The planner's target for ``estimate`` and the touchdown offset from it: the touchdown
+    planned ``depth`` behind the estimated pad plane, shifted along it so that the path crosses
+    the plane at the pad centre. The target stays at the estimate: the FoV constraint looks at
+    the tag, not at the aim point (measured, 3.5 m wall, rendered, seeds 0-2: with the target
+    moved to the aim point instead, the tag was detected in 44 to 50 % of the frames, as with
+    the FoV constraint off).
 
     Why. The planned impact closes on the pad at ``v_in`` while the touchdown acceleration
     ``a_n = alpha - g n_z`` (its component along the outward normal ``n``) points away from it
@@ -278,6 +283,5 @@ def touchdown_aim(
         early = 2.0 * depth / (v_in + math.sqrt(disc)) if disc > 0.0 else depth / v_in
         P = np.eye(3) - np.outer(n, n)
         shift = P @ (np.asarray(v, float) * early - 0.5 * np.asarray(a, float) * early**2)
-    aim = np.asarray(target.position, float) - depth * n + shift
-    target = dataclasses.replace(target, position=(float(aim[0]), float(aim[1]), float(aim[2])))
-    return TouchdownAim(target, depth, early)
+    off = -depth * n + shift
+    return TouchdownAim(target, (float(off[0]), float(off[1]), float(off[2])), depth, early)

@@ -222,8 +222,9 @@ def replan_step(
     try:
         where = aim(scenario, settings, pad, current)
         pl = dataclasses.replace(scenario.planner, duration=current.t_final - t_ex)
+        perch = dataclasses.replace(scenario.perch, aim=where.offset)
         request = loop_request(
-            scenario.replace(target=where.target, start=ant.start(), planner=pl),
+            scenario.replace(target=where.target, start=ant.start(), planner=pl, perch=perch),
             settings,
             replan=True,
         )

@@ -23,6 +23,8 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from ..errors import CodegenError
 from ..scenario import Scenario
 
@@ -120,7 +122,8 @@ def reference_scenario(scenario: Scenario) -> Scenario:
     """The scenario whose Python plan the C library reproduces: the paper's FoV passes
     (``fov_method = "passes"``: the C library implements them, not the SCP), the FoV fallback
     "drop-all" (the C library does not carry the elastic LP), and the backend
-    :data:`REFERENCE_SOLVER` alone (no fallback)."""
+    :data:`REFERENCE_SOLVER` alone (no fallback); a touchdown offset ``perch.aim`` moves the
+    target instead (the C library has none)."""
     pl = dataclasses.replace(
         scenario.planner,
         fov_method="passes",
@@ -128,4 +131,11 @@ def reference_scenario(scenario: Scenario) -> Scenario:
         solver=REFERENCE_SOLVER,
         fallback=(),
     )
-    return scenario.replace(planner=pl)
+    aim = np.asarray(scenario.perch.aim, float)
+    if not np.any(aim):
+        return scenario.replace(planner=pl)
+    # the C library has no touchdown offset: the target moves by it (its FoV then looks there)
+    s = np.asarray(scenario.target.position, float) + aim
+    target = dataclasses.replace(scenario.target, position=(float(s[0]), float(s[1]), float(s[2])))
+    perch = dataclasses.replace(scenario.perch, aim=(0.0, 0.0, 0.0))
+    return scenario.replace(planner=pl, target=target, perch=perch)
