@@ -619,7 +619,8 @@ def solve_scp(
     criticality = math.nan
     if status == "converged":
         criticality = max(pred, 0.0)
-        if r < 1.0 and st.criticality:
+        # a small radius or the second-order model hid a first-order decrease: check it
+        if (r < 1.0 or second) and st.criticality:
             out = step(1.0, second=False)
             if out is not None:
                 criticality = max(out[4], 0.0)

@@ -41,6 +41,18 @@ def _case(name: str) -> tuple[Scenario, PlanResult, ScpResult]:
     return sc, free, solve_scp(sc, free.qp.durations)
 
 
+def test_without_the_first_order_finish_criticality_is_still_first_order() -> None:
+    """A stop of the second-order model is confirmed by a separate first-order subproblem at
+    radius 1, not by the second-order model's own predicted decrease."""
+    sc, free, _ = _case("wall_3.5m")
+    st = ScpSettings(first_order_finish=False)
+    res = solve_scp(sc, free.qp.durations, st)
+    assert res.status in ("converged", "stalled"), res.status
+    assert np.isfinite(res.criticality)
+    assert res.criticality != res.predicted_decrease  # computed by its own subproblem
+    assert (res.criticality <= st.tol) == (res.status == "converged")
+
+
 def test_penalty_points_exclude_both_ends_and_respect_the_spacing() -> None:
     t, dt = penalty_points(1.8, 0.015)
     assert t[0] > 0.0 and t[-1] < 1.8
