@@ -175,8 +175,9 @@ class AvpSettings:
     """Smallest depth of the planned touchdown behind the estimated plane, m: the tracking
     error's share (ours)."""
     touchdown_depth_max: float = 0.05
-    """Largest depth, m: on a wall at the default perch conditions the path then crosses the
-    plane 0.1 s before the planned touchdown, inside the 0.15 s attitude window."""
+    """Largest depth, m (besides the cap of :func:`~avp_opt.avp.pad_filter.touchdown_aim`: what
+    the path closes in the first half of the attitude window, 3.4 cm on a wall at the default
+    perch conditions)."""
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
