@@ -76,7 +76,7 @@ from ..sim.dynamics import QuadrotorDynamics, QuadState
 from ..sim.estimator import StateEstimator
 from ..trajectory import Trajectory
 from .anticipation import AnticipatedState
-from .pad_filter import PadEstimate, PadFilter
+from .pad_filter import PadEstimate, PadFilter, TouchdownAim
 from .result import EpisodeLog, EpisodeResult, PlanRecord, summarise
 from .settings import AvpSettings
 from .status import ExitStatus
@@ -182,6 +182,30 @@ class _Loop:
             self.failures.append(f"t = {t_rp:.3f} s: {err}")
             log.info("replan at t = %.3f s failed: %s", t_rp, err)
         return record
+
+
+def _first_plan(
+    scenario: Scenario, settings: AvpSettings, pad: PadEstimate, req: Scenario, where: TouchdownAim
+) -> tuple[PlanAttempt, float]:
+    """The first plan of ``req`` (aimed by ``where``) and its margin depth, m: planned, aimed
+    again with the plan's own touchdown velocity (a sideways part moves the crossing) and
+    planned once more while hovering when that moves the aim; the first answer is kept when
+    the second fails."""
+    attempt = plan_attempt(req, settings, 0.0, None)
+    if attempt.result is None:
+        return attempt, where.depth
+    try:
+        again = aim(scenario, settings, pad, attempt.result.trajectory)
+    except AvpError:
+        return attempt, where.depth
+    if float(np.linalg.norm(np.subtract(again.offset, where.offset))) <= 1e-3:
+        return attempt, where.depth
+    perch = dataclasses.replace(req.perch, aim=again.offset)
+    second = plan_attempt(req.replace(perch=perch), settings, 0.0, None)
+    if second.result is None:
+        return attempt, where.depth
+    latency = attempt.latency_s + second.latency_s
+    return dataclasses.replace(second, latency_s=latency), again.depth
 
 
 def _pad_filter(settings: AvpSettings, detector: PadDetector) -> PadFilter:
@@ -309,22 +333,7 @@ def _run_episode(
     except AvpError as e:  # e.g. the estimated start behind the estimated pad plane
         attempt = PlanAttempt(None, f"invalid planning request: {type(e).__name__}: {e}", 0.0)
     else:
-        attempt = plan_attempt(req, s, 0.0, None)
-        if attempt.result is not None:
-            # aimed again with the plan's own touchdown velocity (a sideways part moves the
-            # crossing) and planned once more, while hovering
-            try:
-                again = aim(scenario, s, loop.latest, attempt.result.trajectory)
-                moved = np.subtract(again.offset, where.offset)
-                if float(np.linalg.norm(moved)) > 1e-3:
-                    perch2 = dataclasses.replace(req.perch, aim=again.offset)
-                    second = plan_attempt(req.replace(perch=perch2), s, 0.0, None)
-                    if second.result is not None:
-                        latency = attempt.latency_s + second.latency_s
-                        attempt = dataclasses.replace(second, latency_s=latency)
-                        depth = again.depth
-            except AvpError:
-                pass  # keep the first answer
+        attempt, depth = _first_plan(scenario, s, loop.latest, req, where)
     loop.record(attempt, 0.0, 0.0, depth)
     result = attempt.result
     if result is None:

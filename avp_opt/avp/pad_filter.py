@@ -120,6 +120,10 @@ class PadFilter:
         self.used = 0
         self.rejected = 0
 
+    def _normal_weight(self, d: float) -> float:
+        """Weight of a normal observed at range ``d`` (m) in the mean: ``1 / angle_std(d)^2``."""
+        return 1.0 / max(float(self.model.angle_std(d)), 1e-4) ** 2
+
     def measurement(
         self, obs: PadObservation, x_est: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, float]:
@@ -133,7 +137,7 @@ class PadFilter:
         los = r / d_obs if d_obs > 0.0 else np.array([1.0, 0.0, 0.0])
         m = self.model
         n = np.asarray(obs.normal, float)
-        n = self._nsum + n / max(float(m.angle_std(d_obs)), 1e-4) ** 2 / np.linalg.norm(n)
+        n = self._nsum + self._normal_weight(d_obs) * n / np.linalg.norm(n)
         psi = math.degrees(math.acos(min(1.0, abs(float(los @ n)) / float(np.linalg.norm(n)))))
         d = d_obs
         for _ in range(4):  # the range d with d + b(d) = d_obs (|b'| << 1: a contraction)
@@ -150,7 +154,7 @@ class PadFilter:
         z, R, d = self.measurement(obs, x_est)
         n_obs = np.asarray(obs.normal, float)
         n_obs = n_obs / np.linalg.norm(n_obs)
-        w_n = 1.0 / max(float(self.model.angle_std(d)), 1e-4) ** 2
+        w_n = self._normal_weight(d)
         if self._x is None:
             self._x, self._P = z, R
             self._nsum = w_n * n_obs

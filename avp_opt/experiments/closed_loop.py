@@ -25,6 +25,7 @@ from ..avp.settings import VIO_NOISE
 from ..errors import AvpError
 from ..scenario import Scenario, scenario_from_flags
 from ..sim.estimator import EstimatorNoise
+from .base import Comparison
 from .stats import mean_ci, wilson_ci
 
 __all__ = [
@@ -39,6 +40,7 @@ __all__ = [
     "run_task",
     "scenario_for",
     "interception",
+    "interception_comparison",
     "success_ci",
 ]
 
@@ -228,6 +230,21 @@ def interception(rows: list[dict[str, Any]]) -> tuple[float, float]:
     median = float(np.median(med)) if med else math.nan
     rms = float(math.sqrt(np.mean(np.square(hits)))) if hits else math.nan
     return median, rms
+
+
+def interception_comparison(who: str, rows: list[dict[str, Any]]) -> Comparison:
+    """The ``interception error, {who}`` row of ``rows``: the median of :func:`interception`,
+    its RMS over the contacts in the note."""
+    med, rms = interception(rows)
+    return Comparison(
+        f"interception error, {who}",
+        med,
+        None,
+        "m",
+        None,
+        len(rows),
+        f"median in-plane, a miss infinite; RMS over contacts {rms:.3f} m",
+    )
 
 
 def rms_ci(values: Iterable[float], level: float = 0.95) -> tuple[float, float, float]:

@@ -103,9 +103,9 @@ def run(config: RunConfig) -> ExperimentOutput:
             )
         )
     return ExperimentOutput(
-        name="lateral-error",
-        title='AVP interception error from off-axis starts (table "lateral error")',
-        paper_ref='table "lateral error" (tab:lateral_error)',
+        name=EXPERIMENT.name,
+        title=EXPERIMENT.title,
+        paper_ref=EXPERIMENT.paper_ref,
         rows=rows,
         comparisons=comparisons,
         summary=_summary(by, starts, trials, detection),

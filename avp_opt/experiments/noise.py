@@ -34,7 +34,14 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from .base import Comparison, Experiment, ExperimentOutput, RunConfig
-from .closed_loop import EpisodeTask, ci_or_none, interception, run_task, success_ci
+from .closed_loop import (
+    EpisodeTask,
+    ci_or_none,
+    interception,
+    interception_comparison,
+    run_task,
+    success_ci,
+)
 from .executor import task_seeds
 from .stats import mean_ci
 
@@ -112,18 +119,7 @@ def _comparisons(by: dict[Key, list[dict[str, Any]]]) -> list[Comparison]:
         out.append(
             Comparison(f"success, {who}", 100 * rate, None, "%", (100 * slo, 100 * shi), len(rows))
         )
-        med, rms = interception(rows)
-        out.append(
-            Comparison(
-                f"interception error, {who}",
-                med,
-                None,
-                "m",
-                None,
-                len(rows),
-                f"median, a miss infinite; RMS over contacts {rms:.3f} m",
-            )
-        )
+        out.append(interception_comparison(who, rows))
     for protocol in sorted({p for p, _, _ in by}):
         levels = sorted({lv for p, lv, _ in by if p == protocol})
         perched = [

@@ -32,6 +32,7 @@ from .closed_loop import (
     EpisodeTask,
     ci_or_none,
     interception,
+    interception_comparison,
     rms_ci,
     run_task,
     success_ci,
@@ -43,7 +44,6 @@ __all__ = ["CELLS", "EXPERIMENT", "PAPER_REAL", "PAPER_SIM", "PAPER_SUCCESS", "r
 MODES = ("oneshot", "avp")
 CELLS = ((1.5, 90.0), (3.5, 90.0), (7.5, 90.0), (3.5, 60.0))
 """``(distance m, inclination deg)`` of the full run."""
-DISTANCES = (1.5, 3.5, 7.5)
 PAPER_SUCCESS = {
     (1.5, "oneshot"): 80.0,
     (1.5, "avp"): 90.0,
@@ -147,18 +147,7 @@ def _comparisons(by: dict[Cell, list[dict[str, Any]]]) -> list[Comparison]:
                 "Wilson" + ("; paper: real flights, 10 trials" if paper is not None else ""),
             )
         )
-        med, rms = interception(rows)
-        out.append(
-            Comparison(
-                f"interception error, {who}",
-                med,
-                None,
-                "m",
-                None,
-                len(rows),
-                f"median in-plane, a miss infinite; RMS over contacts {rms:.3f} m",
-            )
-        )
+        out.append(interception_comparison(who, rows))
     for (d, inc, mode), rows in by.items():
         for a in AXES:
             if inc != 90.0 or (a, d, mode) not in PAPER_REAL:
