@@ -100,6 +100,15 @@ def build_parser() -> argparse.ArgumentParser:
         help="where the error acts: the estimate that the controller, the camera mapping and "
         "the planner use (default), or the control law alone (the paper's noise protocol)",
     )
+    p.add_argument(
+        "--flight-limits",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="fly a 250 g quadrotor's limits where the scenario's [vehicle] leaves them unset "
+        "(default on: moment 0.17 N m, yaw moment 0.03 N m, body rate 15 rad/s, saturated by "
+        "the simulator and respected by every plan; --no-flight-limits flies the vehicle as "
+        "given)",
+    )
     p.add_argument("--drift", type=float, default=0.0, help="state-estimate drift speed, m/s")
     p.add_argument(
         "--latency", type=float, help="planning latency floor, s (default 1/30: one replan period)"
@@ -399,6 +408,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         noise = dataclasses.replace(noise, drift_rate=args.drift)
     extra["noise"] = noise
     extra["noise_in"] = args.noise_in
+    extra["flight_limits"] = args.flight_limits
     if getattr(args, "solver", None):  # the loop's backend (AvpSettings.solver wins otherwise)
         extra["solver"] = args.solver
     if getattr(args, "fov_fallback", None):  # likewise (AvpSettings.fov_fallback wins otherwise)
@@ -417,8 +427,10 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         print(f"  wrote              {args.json}")
     if args.plots is not None:
         from .avp.plots import plot_episode
+        from .sim.flight_limits import flight_scenario
 
-        for path in plot_episode(result, scenario, args.plots):
+        flown = flight_scenario(scenario) if settings.flight_limits else scenario  # its limits
+        for path in plot_episode(result, flown, args.plots):
             print(f"  wrote              {path}")
     return 0
 

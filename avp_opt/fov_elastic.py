@@ -70,6 +70,7 @@ def plan_with_scp(
     diagnostics: bool = True,
     solve_sub: SolveFn | None = None,
     screen: Callable[[Trajectory], bool] | None = None,
+    accept: Callable[[Trajectory], bool] | None = None,
 ) -> tuple[PerchingQP, Solution, FovReport]:
     """The elastic FoV step for one time allocation (module docstring).
 
@@ -80,7 +81,10 @@ def plan_with_scp(
     unplannable ones took up to 49 s through ten extensions of full SCP runs). A duration at
     which the FoV-free plan passes is given the SCP; when its plan violates a bound there, the
     SCP runs again at the lower weights of :data:`BACKOFF`, and the FoV-free plan is returned
-    when none passes (status ``"bounds"``).
+    when none passes (status ``"bounds"``). ``accept`` (the sampled check of the vehicle's
+    dynamic limits, when it sets any) is each SCP iterate's acceptance test
+    (:func:`avp_opt.formulations.scp.solve_scp`): the iteration stays inside the limits instead
+    of leaving them and backing off the weight.
 
     ``solve`` solves the FoV-free QP (an unsolved answer is returned as is: the planner's
     elastic LP decides whether it is infeasible); ``solve_sub`` (default ``solve``) each SCP
@@ -115,6 +119,7 @@ def plan_with_scp(
             previous=previous,
             t_start=t_start,
             yaw_bump=bump,
+            accept=accept,
         )
         if screen is None or screen(res.trajectory):
             break

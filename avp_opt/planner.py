@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from .dynamic_bounds import DynamicCheck, DynamicLimits, check_dynamics
+from .dynamic_bounds import DynamicCheck, DynamicLimits, check_limits, sample_dynamics
 from .errors import AvpError, InfeasibleError, SolverError
 from .formulations.elastic import conflicting_groups
 from .formulations.kkt import KKTResiduals
@@ -264,11 +264,17 @@ def _solve_checked(
     return sol
 
 
-def _bounds_hold(traj: Trajectory, vehicle: Vehicle, limits: DynamicLimits) -> bool:
-    """The exact thrust check and the vehicle's dynamic limits (Algorithm "GBC") on ``traj``."""
+def _bounds_hold(traj: Trajectory, vehicle: Vehicle, limits: DynamicLimits, mode: str) -> bool:
+    """The exact thrust check and the vehicle's dynamic limits (Algorithm "GBC") on ``traj``,
+    the latter checked as ``planner.dynamic_check`` says."""
     if not all(c.satisfied for c in check_thrust(traj, vehicle)):
         return False
-    return not limits.items() or all(c.satisfied for c in check_dynamics(traj, vehicle, limits))
+    return not limits.any() or all(c.satisfied for c in check_limits(traj, vehicle, limits, mode))
+
+
+def _limits_sampled_hold(traj: Trajectory, vehicle: Vehicle, limits: DynamicLimits) -> bool:
+    """The sampled check of every set dynamic limit: the SCP's acceptance test of an iterate."""
+    return all(c.satisfied for c in sample_dynamics(traj, vehicle, limits))
 
 
 def _touchdown_defect(pqp: PerchingQP, traj: Trajectory) -> str | None:
@@ -410,7 +416,8 @@ def _plan(
     total = initial_duration(scenario)
     durations = np.full(pl.segments, total / pl.segments)
     v = scenario.vehicle
-    limits = DynamicLimits(v.thrust_rate_max, v.body_rate_max, v.angular_accel_max, v.moment_max)
+    limits = DynamicLimits.of(v)
+    mode = pl.dynamic_check
     dyn: tuple[DynamicCheck, ...] = ()
     for attempt in range(pl.max_extensions + 1):
         tic = time.perf_counter()
@@ -423,7 +430,12 @@ def _plan(
                 t0 if previous is not None else None,
                 diagnostics,
                 lambda q: _solve_checked(q, chain, options),
-                screen=lambda tr: _bounds_hold(tr, scenario.vehicle, limits),
+                screen=lambda tr: _bounds_hold(tr, scenario.vehicle, limits, mode),
+                accept=(
+                    (lambda tr: _limits_sampled_hold(tr, scenario.vehicle, limits))
+                    if limits.any()
+                    else None
+                ),
             )
         elif pl.fov and pl.fov_method == "look-at":
             pqp, sol, report = plan_with_look_at(
@@ -456,8 +468,8 @@ def _plan(
             )
         checks = tuple(check_thrust(traj, scenario.vehicle))
         dyn = ()
-        if all(c.satisfied for c in checks) and limits.items():
-            dyn = tuple(check_dynamics(traj, scenario.vehicle, limits))
+        if all(c.satisfied for c in checks) and limits.any():
+            dyn = tuple(check_limits(traj, scenario.vehicle, limits, mode))
         if all(c.satisfied for c in checks) and all(c.satisfied for c in dyn):
             # the scenario goes with the trajectory: without diagnostics, its file's metrics
             # are computed from it when it is written (Trajectory.to_dict), not here

@@ -139,6 +139,12 @@ class Vehicle:
     acceleration", corrected)."""
     moment_max: float | None = None
     """Largest ``|M|``, N m; checked exactly when set (appendix "Moments", corrected)."""
+    yaw_moment_max: float | None = None
+    """Largest ``|M . e3|`` (the yaw moment about the body axis ``b3``), N m; checked on a dense
+    sample grid when set (:func:`avp_opt.dynamic_bounds.sample_dynamics`: the appendix bounds
+    the norm only, so no exact bound of one component exists here). A quadrotor's yaw authority
+    (rotor drag torque) is several times weaker than its roll and pitch authority
+    (:mod:`avp_opt.sim.flight_limits`)."""
 
 
 @dataclass(frozen=True)
@@ -179,6 +185,9 @@ answer can miss a box row by a few 1e-6 where the interior point method stays ac
 last: it is slow on the FoV QPs, but in the robustness campaign it planned the requests on which
 DAQP's answer failed the row re-check and ProxSuite stopped at its iteration limit."""
 
+
+DYNAMIC_CHECKS = ("exact", "sampled")
+"""The values of ``planner.dynamic_check`` (:class:`PlannerSettings`)."""
 
 FOV_METHODS = ("passes", "scp", "look-at")
 """The values of ``planner.fov_method`` (:class:`PlannerSettings`)."""
@@ -254,6 +263,12 @@ class PlannerSettings:
     """Weight of the yaw term in the cost, (m/rad)^2."""
     max_extensions: int = 10
     """How many times time may be added when a global bound fails (Algorithm "GBC")."""
+    dynamic_check: str = "exact"
+    """How the vehicle's optional dynamic limits (``vehicle.*_max`` beyond the thrust) are
+    checked: ``"exact"`` (default) proves them on every segment (appendix bounds,
+    :func:`avp_opt.dynamic_bounds.check_dynamics`; 0.1-1 s per plan), ``"sampled"`` evaluates
+    the true quantities every :data:`avp_opt.dynamic_bounds.SAMPLE_STEP_S` (about 1 ms per plan:
+    what the 30 Hz replanning loop uses). The thrust check is always exact."""
     extension_s: float = 0.1
     """Time added to every segment per extension, s."""
 
@@ -422,7 +437,13 @@ class Scenario:
             _positive(f"vehicle.inertia[{k}]", j, "kg m^2")
         if v.thrust_min < 0.0:
             raise ScenarioError(f"vehicle.thrust_min = {v.thrust_min:g} N must be >= 0")
-        for name in ("thrust_rate_max", "body_rate_max", "angular_accel_max", "moment_max"):
+        for name in (
+            "thrust_rate_max",
+            "body_rate_max",
+            "angular_accel_max",
+            "moment_max",
+            "yaw_moment_max",
+        ):
             limit = getattr(v, name)
             if limit is not None:
                 _check_finite(f"vehicle.{name}", limit)
@@ -456,6 +477,11 @@ class Scenario:
             raise ScenarioError(
                 f"planner.fov_method must be one of {', '.join(map(repr, FOV_METHODS))}, "
                 f"got {pl.fov_method!r}"
+            )
+        if pl.dynamic_check not in DYNAMIC_CHECKS:
+            raise ScenarioError(
+                f"planner.dynamic_check must be one of {', '.join(map(repr, DYNAMIC_CHECKS))}, "
+                f"got {pl.dynamic_check!r}"
             )
         if pl.fov_view not in ("image", "cone"):
             raise ScenarioError(f"planner.fov_view must be 'image' or 'cone', got {pl.fov_view!r}")
@@ -567,6 +593,7 @@ LIMITS: dict[str, tuple[float, str]] = {
     "vehicle.body_rate_max": (1.0e4, "rad/s"),
     "vehicle.angular_accel_max": (1.0e6, "rad/s^2"),
     "vehicle.moment_max": (1.0e4, "N m"),
+    "vehicle.yaw_moment_max": (1.0e4, "N m"),
     "vehicle.inertia": (1.0e3, "kg m^2"),
     "target.size": (100.0, "m"),
     "planner.duration": (600.0, "s"),

@@ -124,6 +124,14 @@ Warm start. With ``previous`` (replanning), the iteration starts from the reques
 to the previous plan at the penalty points (a QP under the same linear rows), when that has the
 lower ``J``: each replan continues the iteration of the plan being flown.
 
+Limits. The vehicle's optional dynamic limits (body rate, moments: nonlinear in the jerk, snap
+and yaw derivatives) are not rows of the subproblem. The caller's ``accept`` test (the planner
+passes the sampled check of those limits) filters the iterates instead: a step whose trajectory
+breaks a limit is rejected like one that does not decrease ``J``, so the radius shrinks and the
+iteration approaches the limit from inside, starting from the FoV-free plan, which the planner
+has checked first. The criticality measure ignores the filter: an iteration stopped at a limit
+is reported "stalled" or at the radius floor, not "converged".
+
 The penalty carries the same ``(mu / 2) max(0, -h_k)^2`` term as the subproblem, in ``J`` and in
 ``L`` alike, so that the ratio test compares like with like (it changes ``J``
 by 5e-3 of the FoV-free cost per metre-squared of deficit: ``mu`` = 1e-2 rather than smaller,
@@ -440,6 +448,7 @@ def solve_scp(
     t_start: float | None = None,
     force_previous: bool = False,
     yaw_bump: float = 0.0,
+    accept: Callable[[Trajectory], bool] | None = None,
 ) -> ScpResult:
     """Run SCvx on the exact-penalty problem of the module docstring for one time allocation
     (one duration per segment, s).
@@ -455,6 +464,9 @@ def solve_scp(
     (rad, without ``previous``) starts instead from the FoV-free plan with its yaw turned by
     ``yaw_bump sin(pi t / T)``, projected onto the rows: a start off the symmetry of an aligned
     approach, where the cone's gradient in yaw vanishes (module docstring, "Starts").
+    ``accept`` (a test of a trajectory, e.g. the vehicle's dynamic limits sampled) turns every
+    step whose trajectory fails it into a rejected step (``rho = -inf``: the radius shrinks),
+    and a warm start that fails it into none (module docstring, "Limits").
 
     Raises
     ------
@@ -516,7 +528,7 @@ def solve_scp(
         if proj is not None:
             z_p = np.asarray(proj.x[:n], float)
             J_p, xi_p, h_p, g_p = exact(z_p)
-            if J_p < J or force_previous:
+            if (J_p < J or force_previous) and (accept is None or accept(pqp.trajectory(z_p))):
                 z, J, xi, h, g = z_p, J_p, xi_p, h_p, g_p
                 final_qp, final_sol, start = proj_qp, proj, "previous"
     if yaw_bump and previous is None:
@@ -524,8 +536,9 @@ def solve_scp(
         target[:, 3] += yaw_bump * np.sin(np.pi * (times / total) ** BUMP_POWER)
         proj_qp = _projection(base, P_scaled, M, target)
         proj = attempt(proj_qp)
-        if proj is not None:
-            z = np.asarray(proj.x[:n], float)
+        z_b = None if proj is None else np.asarray(proj.x[:n], float)
+        if z_b is not None and (accept is None or accept(pqp.trajectory(z_b))):
+            z = z_b
             J, xi, h, g = exact(z)
             final_qp, final_sol, start = proj_qp, proj, f"yaw bump {yaw_bump:+g} rad"
     history = [J]
@@ -597,6 +610,8 @@ def solve_scp(
         J_new, xi_n, h_n, g_n = exact(z_new)
         xi_old = xi
         rho = (J - J_new) / pred
+        if accept is not None and rho >= st.rho0 and not accept(pqp.trajectory(z_new)):
+            rho = -math.inf  # beyond a limit: rejected like a step that does not decrease J
         rhos.append(rho)
         if rho >= st.rho0:
             z, J, xi, h, g = z_new, J_new, xi_n, h_n, g_n

@@ -218,9 +218,12 @@ def test_planning_failure_is_a_status_not_an_exception() -> None:
 
 
 def test_unstable_controller_ends_as_diverged() -> None:
-    # attitude damping far beyond what a 1 ms RK4 step can integrate: the loop blows up
+    # attitude damping far beyond what a 1 ms RK4 step can integrate: the loop blows up (with
+    # the moment unsaturated: the flight limits' saturation would bound the oscillation)
     gains = Gains(kOmega=(10.0, 10.0, 10.0))
-    r = run_episode(scenario_from_flags(distance=1.5, incline_deg=90.0), FAST, seed=0, gains=gains)
+    unlimited = dataclasses.replace(FAST, flight_limits=False)
+    sc = scenario_from_flags(distance=1.5, incline_deg=90.0)
+    r = run_episode(sc, unlimited, seed=0, gains=gains)
     assert r.exit_status is ExitStatus.DIVERGED and not r.success
     assert "diverged" in r.message or "numerical" in r.message
 
@@ -299,7 +302,11 @@ def test_replans_above_the_body_rate_cap_are_rejected() -> None:
     s = scenario_from_flags(distance=1.5, incline_deg=90.0)
     # a perfect estimate: the first plan alone must reach the pad (under the VIO-like drift a
     # plan flown blind can miss it, which is not what this test is about)
-    settings = dataclasses.replace(FAST, max_body_rate=0.5, noise=EstimatorNoise())
+    # (and no flight limits: a replan refused by the planner's own body-rate check, which the
+    # loop passes them to, fails before the loop's cap is asked)
+    settings = dataclasses.replace(
+        FAST, max_body_rate=0.5, noise=EstimatorNoise(), flight_limits=False
+    )
     r = run_episode(s, settings, seed=0)
     assert r.replans == 0 and r.replan_failures > 10
     assert all("rejected" in p.error for p in r.plans[1:])

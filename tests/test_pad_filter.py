@@ -204,3 +204,47 @@ def test_the_touchdown_offset_moves_the_touchdown_not_the_tag() -> None:
     assert ref.perch.aim == (0.0, 0.0, 0.0)
     with pytest.raises(ScenarioError):
         base.replace(perch=dataclasses.replace(base.perch, aim=(2.0, 0.0, 0.0)))
+
+
+def test_where_no_margin_is_taken_a_steeper_crossing_bounds_the_along_pad_error() -> None:
+    """60-degree pad (gravity keeps closing: no margin). A true plane ``3 sigma`` off the
+    estimate along the normal is crossed, by the touchdown's quadratic path through the planned
+    touchdown (found by root finding), within about ``crossing`` of the estimated centre along
+    the pad at the raised speed into the pad; at the paper's 0.3 m/s more than 1.5 times as far."""
+    incline, crossing = 60.0, 0.075
+    prior = Target(position=tuple(PAD), inclination_deg=incline)
+    frame = PadFrame.from_angles(math.radians(incline), 0.0)
+    n, u = frame.normal, frame.upslope
+    f = PadFilter(MODEL, position_std=0.01)
+    for i, cam in enumerate(_cams(3)):
+        est = f.update(dataclasses.replace(_obs(0.1 * i, cam, np.zeros(3)), normal=n), cam)
+    perch = Perch()
+    sigma = est.normal_std
+    aim = touchdown_aim(est, prior, perch, 3.0, 0.01, 0.05, crossing=crossing, v_in_max=1.0)
+    assert aim.depth == 0.0 and aim.v_in is not None
+    assert perch.v_in < aim.v_in < 1.0  # the rule binds, the cap does not
+    assert aim.perch(perch).v_in == aim.v_in and aim.perch(perch).aim == aim.offset
+    a = perch.alpha * n - G * np.array([0.0, 0.0, 1.0])
+
+    def along(v_in: float, delta: float) -> float:
+        v = -v_in * n + perch.v_slope * u  # through the planned touchdown at the estimate
+
+        def path(tau: float) -> np.ndarray:  # tau > 0 after the planned touchdown
+            return est.position + v * tau + 0.5 * a * tau**2
+
+        tau = brentq(lambda s: float(n @ (path(s) - est.position)) + delta, -0.5, 0.5)
+        return abs(float(u @ (path(tau) - est.position)))
+
+    for delta in (3.0 * sigma, -3.0 * sigma):
+        assert along(aim.v_in, delta) <= 1.1 * crossing
+        assert along(perch.v_in, delta) > 1.5 * crossing
+    # on a wall the margin is taken and the speed stays the perch condition's
+    g = PadFilter(MODEL, position_std=0.01)
+    for i, cam in enumerate(_cams(3)):
+        on_wall = g.update(_obs(0.1 * i, cam, np.zeros(3)), cam)
+    wall = touchdown_aim(
+        on_wall, Target(position=tuple(PAD)), perch, 3.0, 0.01, 0.05, crossing=crossing
+    )
+    assert wall.v_in is None and wall.perch(perch).v_in == perch.v_in
+    # crossing 0 keeps the perch condition's speed
+    assert touchdown_aim(est, prior, perch, 3.0, 0.01, 0.05).v_in is None

@@ -69,6 +69,7 @@ OPTIONAL_VALID = {
     "body_rate_max": 20.0,
     "angular_accel_max": 200.0,
     "moment_max": 1.0,
+    "yaw_moment_max": 0.5,
     "duration": 2.0,
 }
 

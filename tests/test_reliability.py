@@ -271,7 +271,14 @@ def test_a_replan_from_behind_the_pad_is_a_failed_attempt() -> None:
 @pytest.mark.parametrize("seed", [0, 5])
 def test_huge_estimate_noise_ends_with_a_status(seed: int) -> None:
     """Scaled noise 0.3 (0.3 m, 0.3 m/s, 0.03 rad): seed 0 raised ScenarioError before."""
-    settings = dataclasses.replace(FAST, replan_hz=10.0, noise=EstimatorNoise.scaled(0.3))
+    # the vehicle and the replans of before the flight limits (seed 0's invalid request)
+    settings = dataclasses.replace(
+        FAST,
+        replan_hz=10.0,
+        noise=EstimatorNoise.scaled(0.3),
+        flight_limits=False,
+        replan_extensions=10,
+    )
     r = run_episode(_wall(), settings, seed=seed)
     assert isinstance(r.exit_status, ExitStatus)
     failed = [p for p in r.plans[1:] if not p.ok]
@@ -381,7 +388,9 @@ def test_a_vehicle_that_never_arrives_times_out(monkeypatch: pytest.MonkeyPatch)
     factor 5 ends it at 6.4 s, after 31 replans at 5 Hz: 1.5 is enough to show it)."""
     monkeypatch.setattr(GeometricController, "command", _hover)
     monkeypatch.setattr(episode, "MAX_DURATION_FACTOR", 1.5)
-    settings = dataclasses.replace(FAST, replan_hz=5.0)
+    # replans that may extend the time (the loop's default, replan_extensions = 0, keeps the
+    # plan instead and ends in the planned-touchdown time-out)
+    settings = dataclasses.replace(FAST, replan_hz=5.0, replan_extensions=10)
     r = run_episode(_wall(), settings, seed=0)
     assert r.exit_status is ExitStatus.TIMEOUT and math.isnan(r.contact_time_s)
     assert r.message.startswith("hard time limit")

@@ -74,6 +74,7 @@ from ..sim.controller import (
 from ..sim.detection import DEFAULT_ERROR_MODEL, PadDetector, PadObservation, make_detector
 from ..sim.dynamics import QuadrotorDynamics, QuadState
 from ..sim.estimator import StateEstimator
+from ..sim.flight_limits import flight_scenario
 from ..trajectory import Trajectory
 from .anticipation import AnticipatedState
 from .pad_filter import PadEstimate, PadFilter, TouchdownAim
@@ -198,9 +199,12 @@ def _first_plan(
         again = aim(scenario, settings, pad, attempt.result.trajectory)
     except AvpError:
         return attempt, where.depth
-    if float(np.linalg.norm(np.subtract(again.offset, where.offset))) <= 1e-3:
+    if (
+        float(np.linalg.norm(np.subtract(again.offset, where.offset))) <= 1e-3
+        and again.v_in == where.v_in
+    ):
         return attempt, where.depth
-    perch = dataclasses.replace(req.perch, aim=again.offset)
+    perch = again.perch(req.perch)
     second = plan_attempt(req.replace(perch=perch), settings, 0.0, None)
     if second.result is None:
         return attempt, where.depth
@@ -283,6 +287,8 @@ def _run_episode(
             f"stop_before_s = {s.stop_before_s:g} s is shorter than the attitude window "
             f"perch.t_k = {scenario.perch.t_k:g} s: replanning would cut into it"
         )
+    if s.flight_limits:  # the simulator saturates these limits, and the plans respect them
+        scenario = flight_scenario(scenario)
     rng = np.random.default_rng(seed)
     estimator = StateEstimator(s.noise, np.random.default_rng(rng.integers(2**63)))
     detector_kwargs: dict[str, object] = {}
@@ -328,7 +334,7 @@ def _run_episode(
         where = aim(scenario, s, loop.latest)
         depth = where.depth
         start = dataclasses.replace(scenario.start, position=tuple(nav.x), velocity=tuple(nav.v))
-        perch = dataclasses.replace(scenario.perch, aim=where.offset)
+        perch = where.perch(scenario.perch)
         req = loop_request(scenario.replace(target=where.target, start=start, perch=perch), s)
     except AvpError as e:  # e.g. the estimated start behind the estimated pad plane
         attempt = PlanAttempt(None, f"invalid planning request: {type(e).__name__}: {e}", 0.0)

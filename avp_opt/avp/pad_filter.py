@@ -30,6 +30,7 @@ planner's touchdown margin (:func:`touchdown_aim`).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -202,12 +203,20 @@ class TouchdownAim:
     """Where the loop aims a plan: the :class:`~avp_opt.scenario.Target` at the estimate (what
     the FoV constraint looks at), the touchdown ``offset`` from it (world, m:
     ``perch.aim``), the ``depth`` (m) of the planned touchdown behind the estimated pad plane,
-    and ``early`` (s), how long before the planned touchdown the path crosses that plane."""
+    and ``early`` (s), how long before the planned touchdown the path crosses that plane;
+    ``v_in`` (m/s) the speed into the pad the plan asks for (``perch.v_in``, raised on pads
+    where no margin can be taken), ``None`` to keep the perch condition's."""
 
     target: Target
     offset: tuple[float, float, float]
     depth: float
     early: float
+    v_in: float | None = None
+
+    def perch(self, perch: Perch) -> Perch:
+        """``perch`` aimed here: its ``aim`` the offset, its ``v_in`` this one when set."""
+        v_in = perch.v_in if self.v_in is None else self.v_in
+        return dataclasses.replace(perch, aim=self.offset, v_in=v_in)
 
 
 def touchdown_aim(
@@ -220,6 +229,8 @@ def touchdown_aim(
     velocity: np.ndarray | None = None,
     acceleration: np.ndarray | None = None,
     t_touchdown: float | None = None,
+    crossing: float = 0.0,
+    v_in_max: float = 1.0,
 ) -> TouchdownAim:
     """The planner's target for ``estimate`` and the touchdown offset from it: the touchdown
     planned ``depth`` behind the estimated pad plane, shifted along it so that the path crosses
@@ -255,6 +266,17 @@ def touchdown_aim(
     there only moves the contact earlier, before the attitude window (measured on a 60-degree
     pad at 3.5 m, analytic detection, 10 seeds: 3 contacts with ``b3`` more than 20 deg off
     the normal with a 4 cm margin).
+
+    Crossing speed. Where ``a_n <= 0`` an estimate ``e`` off along the normal moves the contact
+    along the pad instead, by ``e |v_slope| / v_in``: 6.7 e at the paper's 0.3 and -2 m/s
+    (measured, 60-degree pad at 3.5 m, analytic detection, seeds 200-209, flight limits on: the
+    up-slope error was -7.3 times the normal error of the last estimate; 3 of 10 contacts
+    outside the pad, with normal errors of 2.3 to 3.5 cm, the drift of the vehicle's own
+    estimate after the last detection). So there the speed into the pad is raised to
+    ``v_in = sigmas s_n |v_slope| / crossing`` (``crossing``, m: the share of the pad radius the
+    along-pad error of a ``sigmas``-sigma estimate may take; 0 keeps ``perch.v_in``), at least
+    ``perch.v_in`` and at most ``v_in_max`` (m/s): a steeper crossing. At 0.8 m/s the same ten
+    seeds all perched, the up-slope error -3 times the normal error.
     """
     target = estimate.target(prior)
     # the planner's pad axes (the inclination clipped to 0..90 deg), not the raw normal
@@ -287,5 +309,11 @@ def touchdown_aim(
         early = 2.0 * depth / (v_in + math.sqrt(disc)) if disc > 0.0 else depth / v_in
         P = np.eye(3) - np.outer(n, n)
         shift = P @ (np.asarray(v, float) * early - 0.5 * np.asarray(a, float) * early**2)
+    v_in_plan = None
+    if a_n <= 0.0 and crossing > 0.0 and perch.v_in is not None and perch.v_slope is not None:
+        need = sigmas * estimate.normal_std_at(t_td) * abs(perch.v_slope) / crossing
+        v_in_plan = float(min(max(perch.v_in, need), max(v_in_max, perch.v_in)))
     off = -depth * n + shift
-    return TouchdownAim(target, (float(off[0]), float(off[1]), float(off[2])), depth, early)
+    return TouchdownAim(
+        target, (float(off[0]), float(off[1]), float(off[2])), depth, early, v_in_plan
+    )

@@ -81,6 +81,9 @@ def _inputs(result: EpisodeResult, scenario: Scenario, out: Path) -> Path:
     ax2.plot(t, np.linalg.norm(M, axis=1), color="k", lw=0.8, label="|M|")
     if v.moment_max is not None:
         ax2.axhline(v.moment_max, color="r", ls="--", lw=1, label="|M| limit")
+    if v.yaw_moment_max is not None:
+        ax2.axhline(v.yaw_moment_max, color="C2", ls=":", lw=1, label="|M_z| limit")
+        ax2.axhline(-v.yaw_moment_max, color="C2", ls=":", lw=1)
     ax2.set_ylabel("moment (N m)")
     ax2.set_xlabel("time (s)")
     for ax in (ax1, ax2):

@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import ScenarioError, UnknownSolverError
-from ..scenario import DEFAULT_SOLVER
+from ..scenario import DEFAULT_SOLVER, DYNAMIC_CHECKS
 from ..sim.detection import MODES as DETECTION_MODES
 from ..sim.estimator import EstimatorNoise
 
@@ -124,6 +124,21 @@ class AvpSettings:
     max_body_rate: float = 25.0
     """A replan whose body rate, sampled at 120 times, exceeds this is rejected and the current
     plan kept, rad/s (ours: about twice the paper's 750 deg/s envelope)."""
+    flight_limits: bool = True
+    """Fly the vehicle with the moment, yaw-moment and body-rate limits of a 250 g quadrotor
+    (:data:`avp_opt.sim.flight_limits.FLIGHT_LIMITS`) where the scenario's ``[vehicle]`` leaves
+    them unset: the simulator saturates them and every plan of the loop is asked to respect
+    them. False flies the scenario's vehicle as it is (unlimited where unset)."""
+    dynamic_check: str = "sampled"
+    """How the loop's plans check the vehicle's dynamic limits (``planner.dynamic_check``):
+    ``"sampled"`` (default; about 1 ms) or ``"exact"`` (the proofs: 0.1-1 s a plan, beyond the
+    33 ms replanning period)."""
+    replan_extensions: int = 0
+    """Time extensions a replan may add when a bound fails (Algorithm "GBC"; the first plan
+    keeps ``planner.max_extensions``). Default 0: the plan being flown already meets every
+    bound, so a replan that cannot meet them in the time left is a failed attempt and the loop
+    keeps flying that plan; with extensions allowed, replans 0.4 s before touchdown from a
+    state off the plan (a saturated moment) put the touchdown 1.4 s later."""
     timeout_after_s: float = 0.5
     """The episode ends as a time-out this long after the planned touchdown without contact, s."""
     noise: EstimatorNoise = field(default_factory=lambda: VIO_NOISE)
@@ -174,6 +189,14 @@ class AvpSettings:
     touchdown_depth_min: float = 0.01
     """Smallest depth of the planned touchdown behind the estimated plane, m: the tracking
     error's share (ours)."""
+    touchdown_crossing: float = 0.075
+    """On pads where no margin is taken (gravity keeps the vehicle closing), the along-pad
+    error, m, that a ``touchdown_sigmas`` error of the pad estimate along its normal may cause:
+    the speed into the pad is raised until it does not (half the 0.15 m pad radius; 0 keeps
+    ``perch.v_in``; :func:`~avp_opt.avp.pad_filter.touchdown_aim`, "Crossing speed")."""
+    touchdown_speed_max: float = 1.0
+    """Largest speed into the pad that rule asks for, m/s (two thirds of the success
+    criteria's 1.5 m/s)."""
     touchdown_depth_max: float = 0.05
     """Largest depth, m (besides the cap of :func:`~avp_opt.avp.pad_filter.touchdown_aim`: what
     the path closes in the first half of the attitude window, 3.4 cm on a wall at the default
@@ -202,7 +225,12 @@ class AvpSettings:
                 raise ScenarioError(f"{name} must be a finite number >= 0, got {v!r}")
         if self.dt > 0.002:
             raise ScenarioError(f"dt = {self.dt:g} s: the physics step must be 2 ms or finer")
-        for name in ("measured_latency", "motion_blur"):
+        if self.dynamic_check not in DYNAMIC_CHECKS:
+            raise ScenarioError(
+                f"dynamic_check must be one of {', '.join(DYNAMIC_CHECKS)}, "
+                f"got {self.dynamic_check!r}"
+            )
+        for name in ("measured_latency", "motion_blur", "flight_limits"):
             if not isinstance(getattr(self, name), (bool, np.bool_)):
                 raise ScenarioError(f"{name} must be True or False, got {getattr(self, name)!r}")
         if self.solver is not None:
@@ -217,6 +245,14 @@ class AvpSettings:
         if self.fov_fallback not in FOV_FALLBACKS:
             raise ScenarioError(
                 f"fov_fallback must be one of {', '.join(FOV_FALLBACKS)}, got {self.fov_fallback!r}"
+            )
+        if (
+            isinstance(self.replan_extensions, bool)
+            or not isinstance(self.replan_extensions, (int, np.integer))
+            or not 0 <= self.replan_extensions <= 100
+        ):
+            raise ScenarioError(
+                f"replan_extensions must be an integer in [0, 100], got {self.replan_extensions!r}"
             )
         if (
             isinstance(self.fov_iterations, bool)
@@ -242,7 +278,13 @@ class AvpSettings:
             raise ScenarioError(
                 f"pad_estimate must be one of {', '.join(PAD_ESTIMATES)}, got {self.pad_estimate!r}"
             )
-        for name in ("pad_random_walk", "touchdown_sigmas", "touchdown_depth_min"):
+        for name in (
+            "pad_random_walk",
+            "touchdown_sigmas",
+            "touchdown_depth_min",
+            "touchdown_crossing",
+            "touchdown_speed_max",
+        ):
             if not _number(self, name) >= 0:
                 raise ScenarioError(
                     f"{name} must be a finite number >= 0, got {getattr(self, name)!r}"

@@ -50,8 +50,9 @@ __all__ = [
 
 
 def loop_request(scenario: Scenario, settings: AvpSettings, replan: bool = False) -> Scenario:
-    """``scenario`` with the loop's solver and FoV fallback, and the standoff that aims the
-    contact patch at the pad centre (``settings.contact_offset``, m); a ``replan`` also gets
+    """``scenario`` with the loop's solver, FoV fallback and dynamic check, and the standoff
+    that aims the contact patch at the pad centre (``settings.contact_offset``, m); a
+    ``replan`` also gets
     the loop's SCP budget (``settings.fov_iterations``, ``settings.fov_spacing``)."""
     pl = scenario.planner
     solver = settings.solver or pl.solver
@@ -61,10 +62,14 @@ def loop_request(scenario: Scenario, settings: AvpSettings, replan: bool = False
         solver=solver,
         fallback=tuple(b for b in pl.fallback if b != solver),
         fov_fallback=settings.fov_fallback,
+        dynamic_check=settings.dynamic_check,
     )
     if replan:
         planner = dataclasses.replace(
-            planner, fov_iterations=settings.fov_iterations, fov_spacing=settings.fov_spacing
+            planner,
+            fov_iterations=settings.fov_iterations,
+            fov_spacing=settings.fov_spacing,
+            max_extensions=settings.replan_extensions,
         )
     return scenario.replace(planner=planner, perch=perch)
 
@@ -101,6 +106,8 @@ def aim(
         velocity=v,
         acceleration=a,
         t_touchdown=t_td,
+        crossing=settings.touchdown_crossing,
+        v_in_max=settings.touchdown_speed_max,
     )
 
 
@@ -222,7 +229,7 @@ def replan_step(
     try:
         where = aim(scenario, settings, pad, current)
         pl = dataclasses.replace(scenario.planner, duration=current.t_final - t_ex)
-        perch = dataclasses.replace(scenario.perch, aim=where.offset)
+        perch = where.perch(scenario.perch)
         request = loop_request(
             scenario.replace(target=where.target, start=ant.start(), planner=pl, perch=perch),
             settings,

@@ -205,13 +205,18 @@ from __future__ import annotations
 from .check import check_dynamics
 from .construction import BoundPolynomial, bound_polynomial
 from .exact_poly import _cos_sin as _cos_sin
-from .limits import QUANTITIES, DynamicCheck, DynamicLimits
+from .limits import QUANTITIES, SAMPLED_QUANTITIES, DynamicCheck, DynamicLimits
 from .quantities import dynamic_quantities
 from .roll import _prove_roll as _prove_roll
+from .sampled import SAMPLE_STEP_S, check_limits, sample_dynamics
 from .segment import _segment as _segment
 
 __all__ = [
     "QUANTITIES",
+    "SAMPLED_QUANTITIES",
+    "SAMPLE_STEP_S",
+    "check_limits",
+    "sample_dynamics",
     "DynamicLimits",
     "DynamicCheck",
     "BoundPolynomial",

@@ -5,9 +5,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 QUANTITIES = ("thrust_rate", "body_rate", "angular_accel", "moment")
-"""Names of the checked quantities, in the order :func:`check_dynamics` reports them."""
+"""Names of the exactly checked quantities, in the order :func:`check_dynamics` reports them."""
+
+SAMPLED_QUANTITIES = (*QUANTITIES, "yaw_moment")
+"""Names of the quantities :func:`~avp_opt.dynamic_bounds.sample_dynamics` checks: those of
+:data:`QUANTITIES` and the yaw moment :math:`|M_3|` (N m), which has no exact bound here."""
 
 
 @dataclass(frozen=True)
@@ -24,12 +29,39 @@ class DynamicLimits:
         Largest :math:`\\lVert\\dot{\\boldsymbol\\Omega}\\rVert`, rad/s^2.
     moment_max : float or None
         Largest :math:`\\lVert\\mathbf M\\rVert`, N m.
+    yaw_moment_max : float or None
+        Largest :math:`|M_3|`, N m: sampled only (:data:`SAMPLED_QUANTITIES`), never in
+        :meth:`items`.
     """
 
     thrust_rate_max: float | None = None
     body_rate_max: float | None = None
     angular_accel_max: float | None = None
     moment_max: float | None = None
+    yaw_moment_max: float | None = None
+
+    @classmethod
+    def of(cls, vehicle: Any) -> DynamicLimits:
+        """The limits a :class:`~avp_opt.scenario.Vehicle` sets."""
+        return cls(
+            vehicle.thrust_rate_max,
+            vehicle.body_rate_max,
+            vehicle.angular_accel_max,
+            vehicle.moment_max,
+            vehicle.yaw_moment_max,
+        )
+
+    def any(self) -> bool:
+        """True when at least one limit (sampled ones included) is set."""
+        return bool(self.sampled_items())
+
+    def sampled_items(self) -> list[tuple[str, float]]:
+        """``(quantity, limit)`` for every limit that is set, in :data:`SAMPLED_QUANTITIES`
+        order (raises like :meth:`items`)."""
+        out = self.items()
+        if self.yaw_moment_max is not None:
+            out.append(("yaw_moment", _checked("yaw_moment", self.yaw_moment_max)))
+        return out
 
     def items(self) -> list[tuple[str, float]]:
         """``(quantity, limit)`` for every limit that is set, in :data:`QUANTITIES` order.
@@ -47,12 +79,16 @@ class DynamicLimits:
         ):
             if value is None:
                 continue
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ValueError(f"{name} limit must be a number, got {value!r}")
-            if not math.isfinite(value) or value <= 0:
-                raise ValueError(f"{name} limit must be finite and > 0, got {value!r}")
-            out.append((name, float(value)))
+            out.append((name, _checked(name, value)))
         return out
+
+
+def _checked(name: str, value: object) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f"{name} limit must be a number, got {value!r}")
+    if not math.isfinite(value) or value <= 0:
+        raise ValueError(f"{name} limit must be finite and > 0, got {value!r}")
+    return float(value)
 
 
 @dataclass(frozen=True)

@@ -245,6 +245,7 @@ def _summary(by: dict[Cell, list[dict[str, Any]]], trials: int) -> str:
     fails = [
         f"{_LABEL[m]} {_where(d, inc)} seed {r['seed']}: {r['exit_status']}"
         + (f" ({r['failed']})" if r["failed"] else "")
+        + _pad_note(r)
         for (d, inc, m), rows in sorted(by.items())
         for r in rows
         if not r["success"]
@@ -261,11 +262,25 @@ def _summary(by: dict[Cell, list[dict[str, Any]]], trials: int) -> str:
         f"(median in-plane error, a miss infinite) in {len(closer)} of {len(cells)}, the "
         "paper's claim. Both modes aim the touchdown a margin behind the estimated pad plane "
         "(three standard deviations of the pad estimate along its normal, predicted to the "
-        "touchdown): without it a pad estimated a centimetre too near is never touched. "
+        "touchdown): without it a pad estimated a centimetre too near is never touched; on "
+        "pads where gravity keeps the vehicle closing (below about 66 deg) they raise the "
+        "speed into the pad instead, so that such an error moves the contact less along the "
+        "pad. The vehicle flies with a 250 g quadrotor's moment, yaw-moment and body-rate "
+        "limits (avp_opt.sim.flight_limits), which every plan respects. "
         "The paper's one-shot errors come from a detector and a simulator we do not have; the "
         "success criteria (a 0.15 m pad disc, b3 within 20 deg, speed bounds) are ours, the "
         f"paper does not state its own.{failed}"
     )
+
+
+def _pad_note(row: dict[str, Any]) -> str:
+    """``; pad estimate +1.2 cm along the normal`` for a row that has it."""
+    e = row.get("pad_error_normal_m", math.nan)
+    try:
+        e = float(e)
+    except (TypeError, ValueError):
+        return ""
+    return f"; pad estimate {100 * e:+.1f} cm along the normal" if math.isfinite(e) else ""
 
 
 def run(config: RunConfig) -> ExperimentOutput:

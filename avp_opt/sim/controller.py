@@ -183,13 +183,19 @@ class GeometricController:
         dOmega_c: np.ndarray | None = None,
     ) -> ControlOutput:
         """Thrust and moment for ``state`` tracking ``ref``. ``Omega_c``/``dOmega_c`` may be
-        given precomputed; otherwise they come from the flatness map at ``ref``."""
+        given precomputed; otherwise they come from the flatness map at ``ref``. The rate
+        command is scaled down to ``vehicle.body_rate_max`` when that is set."""
         if not self.feedforward:
             Om_c, dOm_c = np.zeros(3), np.zeros(3)
         elif Omega_c is None or dOmega_c is None:
             _, Om_c, dOm_c = flatness_feedforward(ref, self.vehicle)
         else:
             Om_c, dOm_c = np.asarray(Omega_c, dtype=float), np.asarray(dOmega_c, dtype=float)
+        rate_max = self.vehicle.body_rate_max
+        if rate_max is not None:  # the rate set point's limit, as in a flight controller
+            n = float(np.linalg.norm(Om_c))
+            if n > rate_max:
+                Om_c = Om_c * (rate_max / n)
         R, Om = state.R, state.Omega
         e_x = state.x - ref.x
         e_v = state.v - ref.v

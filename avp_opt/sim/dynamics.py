@@ -10,13 +10,16 @@ thrust ``tau`` (N) along ``b3`` and body moment ``M`` (N m)::
 with the diagonal inertia ``J`` of :class:`avp_opt.scenario.Vehicle`. The inputs are held
 constant over a step (zero-order hold) and saturated first: ``tau`` is clipped to
 ``[thrust_min, thrust_max]``; ``M`` is scaled down to the norm ``moment_max`` when that is set
-(default: ``Vehicle.moment_max``, which is ``None`` -- unsaturated -- unless configured). After
+(default: ``Vehicle.moment_max``, which is ``None`` -- unsaturated -- unless configured), then
+its yaw component clipped to ``Vehicle.yaw_moment_max`` when that is set (the closed loop's
+vehicle sets both: :mod:`avp_opt.sim.flight_limits`). After
 each step ``R`` is projected back onto SO(3) (polar decomposition through the SVD). Everything
 is deterministic numpy.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -123,13 +126,17 @@ class QuadrotorDynamics:
 
     # -- inputs ---------------------------------------------------------------------------
     def saturate(self, tau: float, M: np.ndarray) -> tuple[float, np.ndarray]:
-        """Clip the thrust to ``[thrust_min, thrust_max]``; scale ``M`` to ``|M| <= moment_max``."""
+        """Clip the thrust to ``[thrust_min, thrust_max]``; scale ``M`` to ``|M| <= moment_max``,
+        then clip ``M_3`` to ``|M_3| <= vehicle.yaw_moment_max`` (each when set)."""
         tau_s = float(np.clip(tau, self.vehicle.thrust_min, self.vehicle.thrust_max))
         M_s = _vec(M)
         if self.moment_max is not None:
             n = float(np.linalg.norm(M_s))
             if n > self.moment_max:
                 M_s = M_s * (self.moment_max / n)
+        yaw_max = self.vehicle.yaw_moment_max
+        if yaw_max is not None and abs(M_s[2]) > yaw_max:
+            M_s[2] = math.copysign(yaw_max, M_s[2])
         return tau_s, M_s
 
     # -- vector field ---------------------------------------------------------------------
