@@ -388,6 +388,9 @@ def test_export_refuses_unsupported_limits(tmp_path):
     sc = sc.replace(vehicle=Vehicle(body_rate_max=20.0))
     with pytest.raises(CodegenError, match="body_rate_max"):
         export_c(sc, tmp_path)
+    yaw = sc.replace(vehicle=Vehicle(yaw_moment_max=0.03))  # sampled in Python, absent in C
+    with pytest.raises(CodegenError, match="yaw_moment_max"):
+        export_c(yaw, tmp_path)
     assert reference_scenario(sc).planner.fov_fallback == "drop-all"
 
 

@@ -94,6 +94,7 @@ def layout_of(scenario: Scenario) -> ReplanLayout:
             ("body_rate_max", v.body_rate_max),
             ("angular_accel_max", v.angular_accel_max),
             ("moment_max", v.moment_max),
+            ("yaw_moment_max", v.yaw_moment_max),
         )
         if val is not None
     ]
