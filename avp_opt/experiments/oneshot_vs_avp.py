@@ -250,6 +250,29 @@ def _summary(by: dict[Cell, list[dict[str, Any]]], trials: int) -> str:
         for r in rows
         if not r["success"]
     ]
+    pairs = [
+        (c, a)
+        for c in cells
+        for a in AXES
+        if all(any(math.isfinite(r[f"tracking_{a}_m"]) for r in by[(*c, m)]) for m in MODES)
+    ]
+    tracks = [
+        (c, a)
+        for c, a in pairs
+        if rms_ci([r[f"tracking_{a}_m"] for r in by[(*c, "avp")]])[0]
+        <= rms_ci([r[f"tracking_{a}_m"] for r in by[(*c, "oneshot")]])[0]
+    ]
+    tracking = (
+        f" AVP's tracking RMSE (true position against the reference being flown) is at most "
+        f"one-shot's in {len(tracks)} of {len(pairs)} cell-axis pairs; in the paper's real "
+        'flights (table "avp oneshot") in all six. The protocols differ: the paper localised '
+        "the vehicle with Vicon, ours flies on the VIO-like estimate, and AVP's reference is "
+        "rebuilt every 33 ms from that estimate and the newest pad estimate: a replan toward a "
+        "pad estimate that moved is a step of the reference that the controller has to catch "
+        "up with, which one-shot's single plan never takes."
+        if pairs
+        else ""
+    )
     failed = (
         " Failed episodes: " + "; ".join(fails[:40]) + ("; ..." if len(fails) > 40 else "") + "."
         if fails
@@ -269,7 +292,7 @@ def _summary(by: dict[Cell, list[dict[str, Any]]], trials: int) -> str:
         "limits (avp_opt.sim.flight_limits), which every plan respects. "
         "The paper's one-shot errors come from a detector and a simulator we do not have; the "
         "success criteria (a 0.15 m pad disc, b3 within 20 deg, speed bounds) are ours, the "
-        f"paper does not state its own.{failed}"
+        f"paper does not state its own.{tracking}{failed}"
     )
 
 
