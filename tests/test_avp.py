@@ -133,7 +133,10 @@ def test_avp_episode_perches_and_replans(avp_15) -> None:
     assert abs(r.interception_error["normal"]) < 1e-9
     patch = np.asarray(r.log.x[-1]) - 0.03 * np.asarray(r.log.R[-1])[:, 2]
     assert (patch - np.array([1.5, 0.0, 1.5])) @ np.array([-1.0, 0.0, 0.0]) > 0.0
-    assert 0.0 < r.v_in < 1.0 and r.b3_angle_deg <= 20.0
+    # the planned speed into the pad is at most touchdown_speed_max (1 m/s); a contact before
+    # the planned touchdown (the margin, at most 5 cm) comes faster by the overshoot's a_n
+    v_cap = math.sqrt(FAST.touchdown_speed_max**2 + 2.0 * 4.0 * FAST.touchdown_depth_max)
+    assert 0.0 < r.v_in < v_cap + 0.1 and r.b3_angle_deg <= 20.0
 
 
 def test_anticipation_rmse_is_recomputed_from_the_records(avp_15) -> None:

@@ -238,13 +238,19 @@ def test_where_no_margin_is_taken_a_steeper_crossing_bounds_the_along_pad_error(
     for delta in (3.0 * sigma, -3.0 * sigma):
         assert along(aim.v_in, delta) <= 1.1 * crossing
         assert along(perch.v_in, delta) > 1.5 * crossing
-    # on a wall the margin is taken and the speed stays the perch condition's
-    g = PadFilter(MODEL, position_std=0.01)
+    # on a wall the margin is taken, and the speed lets the path close it in the first half of
+    # the attitude window (at 0.3 m/s only 3.4 cm of the wanted margin would fit)
+    # (a wide along-pad budget, 0.3 m, so that the margin decides the speed)
+    g = PadFilter(MODEL, position_std=0.025)
     for i, cam in enumerate(_cams(3)):
         on_wall = g.update(_obs(0.1 * i, cam, np.zeros(3)), cam)
-    wall = touchdown_aim(
-        on_wall, Target(position=tuple(PAD)), perch, 3.0, 0.01, 0.05, crossing=crossing
-    )
-    assert wall.v_in is None and wall.perch(perch).v_in == perch.v_in
+    wall = touchdown_aim(on_wall, Target(position=tuple(PAD)), perch, 3.0, 0.01, 0.05, crossing=0.3)
+    want = min(3.0 * on_wall.normal_std, 0.05)
+    half, a_w = 0.5 * perch.t_k, perch.alpha
+    assert want > perch.v_in * half + 0.5 * a_w * half**2  # the cap at 0.3 m/s binds
+    assert wall.v_in is not None and perch.v_in < wall.v_in < 1.0
+    assert wall.depth == pytest.approx(want)
+    assert wall.v_in * half + 0.5 * a_w * half**2 >= want - 1e-12
+    assert wall.v_in > 3.0 * on_wall.normal_std * abs(perch.v_slope) / 0.3
     # crossing 0 keeps the perch condition's speed
     assert touchdown_aim(est, prior, perch, 3.0, 0.01, 0.05).v_in is None

@@ -284,8 +284,8 @@ def test_huge_estimate_noise_ends_with_a_status(seed: int) -> None:
     failed = [p for p in r.plans[1:] if not p.ok]
     assert r.replan_failures == len(failed) > 0
     assert all(p.error for p in failed)
-    if seed == 0:
-        assert any(p.error.startswith("invalid replanning request") for p in failed)
+    # (an invalid replanning request, which seed 0 raised as ScenarioError before, is a failed
+    # attempt: test_a_replan_from_behind_the_pad_is_a_failed_attempt checks it directly)
 
 
 def _after(n: int, real: Callable, poisoned: Callable) -> Callable:

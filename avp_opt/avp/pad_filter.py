@@ -267,16 +267,22 @@ def touchdown_aim(
     pad at 3.5 m, analytic detection, 10 seeds: 3 contacts with ``b3`` more than 20 deg off
     the normal with a 4 cm margin).
 
-    Crossing speed. Where ``a_n <= 0`` an estimate ``e`` off along the normal moves the contact
-    along the pad instead, by ``e |v_slope| / v_in``: 6.7 e at the paper's 0.3 and -2 m/s
-    (measured, 60-degree pad at 3.5 m, analytic detection, seeds 200-209, flight limits on: the
-    up-slope error was -7.3 times the normal error of the last estimate; 3 of 10 contacts
-    outside the pad, with normal errors of 2.3 to 3.5 cm, the drift of the vehicle's own
-    estimate after the last detection). So there the speed into the pad is raised to
-    ``v_in = sigmas s_n |v_slope| / crossing`` (``crossing``, m: the share of the pad radius the
-    along-pad error of a ``sigmas``-sigma estimate may take; 0 keeps ``perch.v_in``), at least
-    ``perch.v_in`` and at most ``v_in_max`` (m/s): a steeper crossing. At 0.8 m/s the same ten
-    seeds all perched, the up-slope error -3 times the normal error.
+    Crossing speed. An estimate ``e`` off along the normal also moves the contact along the
+    pad, by about ``e |v_slope| / v_in``: 6.7 e at the paper's 0.3 and -2 m/s. Measured with the
+    flight limits on: on a 60-degree pad at 3.5 m (analytic detection, seeds 200-209), where
+    ``a_n <= 0`` and no margin is taken, the up-slope error was -7.3 times the normal error of
+    the last estimate and 3 of 10 contacts fell outside the pad (normal errors of 2.3 to 3.5
+    cm: the drift of the vehicle's own estimate after the last detection); on a wall at 7.5 m
+    (rendered, ``fov-closed-loop``'s seeds) estimates 3.6 to 4.5 cm too near beat the 3.4 cm
+    margin the window cap allows at 0.3 m/s (2 of 20 seeds, in every FoV mode: contact 18 to
+    28 cm down the pad, or none). So the speed into the pad is raised to ``v_in = max(perch.v_in,
+    sigmas s_n |v_slope| / crossing, (depth - a_n t_k^2 / 8) / (t_k / 2))`` (``crossing``, m:
+    the along-pad error a ``sigmas``-sigma estimate may cause; the last term, where a margin is
+    taken, lets the path close the wanted depth in the first half of the window), at most
+    ``v_in_max`` (m/s); ``crossing = 0`` keeps ``perch.v_in``. A faster impact is also a
+    longer overshoot on a wall, ``v_in^2 / (2 a_n)``: 11 cm at 0.95 m/s. With it, the 60-degree
+    seeds all perched (up-slope error -3 times the normal error) and so did the two 7.5 m
+    seeds (at 0.93 and 0.95 m/s into the wall).
     """
     target = estimate.target(prior)
     # the planner's pad axes (the inclination clipped to 0..90 deg), not the raw normal
@@ -294,12 +300,24 @@ def touchdown_aim(
     if a is None:
         a = perch.alpha * n - G * _E3
     a_n = float(n @ a)
+    s_n = estimate.normal_std_at(t_td)
+    half = 0.5 * perch.t_k
+    want = float(np.clip(sigmas * s_n, depth_min, depth_max)) if a_n > 0.0 else 0.0
+    v_in_plan = None
+    if crossing > 0.0 and perch.v_in is not None and perch.v_slope is not None:
+        # "Crossing speed": the along-pad shift of a sigmas-sigma error within `crossing`, and
+        # on steep pads the wanted margin closed in the first half of the attitude window
+        need = sigmas * s_n * abs(perch.v_slope) / crossing
+        if a_n > 0.0:
+            need = max(need, (want - 0.5 * a_n * half**2) / half)
+        v_in_plan = float(min(max(perch.v_in, need), max(v_in_max, perch.v_in)))
+        if v is not None:  # the plan's touchdown velocity with that speed into the pad
+            v = np.asarray(v, float) - (float(n @ v) + v_in_plan) * n
     depth = 0.0
     if a_n > 0.0:  # the touchdown acceleration pulls away: a margin is needed
-        depth = float(np.clip(sigmas * estimate.normal_std_at(t_td), depth_min, depth_max))
+        depth = want
         if v is not None:  # the crossing in the first half of the attitude window
             v_close = max(-float(n @ v), 0.0)
-            half = 0.5 * perch.t_k
             depth = min(depth, v_close * half + 0.5 * a_n * half**2)
     early = 0.0
     shift = np.zeros(3)
@@ -309,10 +327,6 @@ def touchdown_aim(
         early = 2.0 * depth / (v_in + math.sqrt(disc)) if disc > 0.0 else depth / v_in
         P = np.eye(3) - np.outer(n, n)
         shift = P @ (np.asarray(v, float) * early - 0.5 * np.asarray(a, float) * early**2)
-    v_in_plan = None
-    if a_n <= 0.0 and crossing > 0.0 and perch.v_in is not None and perch.v_slope is not None:
-        need = sigmas * estimate.normal_std_at(t_td) * abs(perch.v_slope) / crossing
-        v_in_plan = float(min(max(perch.v_in, need), max(v_in_max, perch.v_in)))
     off = -depth * n + shift
     return TouchdownAim(
         target, (float(off[0]), float(off[1]), float(off[2])), depth, early, v_in_plan

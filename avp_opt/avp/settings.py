@@ -190,10 +190,11 @@ class AvpSettings:
     """Smallest depth of the planned touchdown behind the estimated plane, m: the tracking
     error's share (ours)."""
     touchdown_crossing: float = 0.075
-    """On pads where no margin is taken (gravity keeps the vehicle closing), the along-pad
-    error, m, that a ``touchdown_sigmas`` error of the pad estimate along its normal may cause:
-    the speed into the pad is raised until it does not (half the 0.15 m pad radius; 0 keeps
-    ``perch.v_in``; :func:`~avp_opt.avp.pad_filter.touchdown_aim`, "Crossing speed")."""
+    """The along-pad error, m, that a ``touchdown_sigmas`` error of the pad estimate along its
+    normal may cause: the speed into the pad is raised until it does not, and, on steep pads,
+    until the path closes the wanted margin inside the attitude window (half the 0.15 m pad
+    radius; 0 keeps ``perch.v_in``; :func:`~avp_opt.avp.pad_filter.touchdown_aim`, "Crossing
+    speed")."""
     touchdown_speed_max: float = 1.0
     """Largest speed into the pad that rule asks for, m/s (two thirds of the success
     criteria's 1.5 m/s)."""
