@@ -19,6 +19,7 @@ import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 import scipy.sparse as sp
@@ -350,10 +351,10 @@ def build_perching_qp(
     pad = scenario.pad
     vel = [row_of(last, axis, 1, 1.0) for axis in range(3)]
     if scenario.perch.v_in is not None:
-        r = -sum(pad.normal[a] * vel[a] for a in range(3))
+        r = cast(np.ndarray, -sum(pad.normal[a] * vel[a] for a in range(3)))
         rows.add(r, scenario.perch.v_in, scenario.perch.v_in, "impact_velocity:v_in")
     if scenario.perch.v_slope is not None:
-        r = sum(pad.upslope[a] * vel[a] for a in range(3))
+        r = cast(np.ndarray, sum(pad.upslope[a] * vel[a] for a in range(3)))
         rows.add(r, scenario.perch.v_slope, scenario.perch.v_slope, "impact_velocity:v_slope")
 
     lo, hi = attitude_window(scenario)
