@@ -20,7 +20,8 @@ ended), the success rate with its Wilson interval, and the interception error: t
 in-plane error over all episodes with a miss counting as infinite, and the RMS over contacts.
 One-shot and AVP, and every level, share the trial's seed.
 
-Full run: 10 trials per level, rendered detection; ``control`` at std 0, 0.01, 0.02, 0.05, 0.1,
+Full run: 50 trials per level (the robust closed-loop issue's floor for every campaign cell),
+rendered detection; ``control`` at std 0, 0.01, 0.02, 0.05, 0.1,
 0.25 and 1, ``estimate`` at scales 0, 0.5, 1, 2, 4 and 8. ``--quick``: 1 trial, analytic
 detection, ``control`` at 0.05 and ``estimate`` at 0 and 1.
 """
@@ -56,6 +57,8 @@ LEVELS = {
 """Levels of the full run: white-noise std (m, m/s) in the control law; scale of the VIO-like
 model in the estimate."""
 QUICK_LEVELS = {"control": (0.05,), "estimate": (0.0, 1.0)}
+FULL_TRIALS = 50
+"""Trials per level and mode of the full run."""
 PROTOCOLS = ("control", "estimate")
 MODES = ("oneshot", "avp")
 _LABEL = {"oneshot": "one-shot", "avp": "AVP"}
@@ -226,7 +229,7 @@ def _summary(by: dict[Key, list[dict[str, Any]]], trials: int) -> str:
 
 def run(config: RunConfig) -> ExperimentOutput:
     """Sweep the estimate noise for one-shot and AVP (module docstring)."""
-    trials = config.trials_or(10, 1)
+    trials = config.trials_or(FULL_TRIALS, 1)
     levels = QUICK_LEVELS if config.quick else LEVELS
     detection = "analytic" if config.quick else "rendered"
     seeds = task_seeds(config.seed, trials)
