@@ -1,8 +1,9 @@
 """The ``avp-opt`` command line.
 
 Exit codes: 0 success, 2 bad input (one line on stderr), 3 no trajectory can meet the request,
-4 solver failure, 5 code generation failure (:data:`avp_opt.errors.EXIT_CODES`), 1 an
-experiment's executor failed (Dask missing or its scheduler unreachable).
+4 solver failure, 5 code generation failure, 6 an optional extra not installed (e.g. the camera
+stack for the rendered detector; :data:`avp_opt.errors.EXIT_CODES`), 1 an experiment's executor
+failed (Dask missing or its scheduler unreachable).
 """
 
 from __future__ import annotations

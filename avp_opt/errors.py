@@ -16,6 +16,7 @@ __all__ = [
     "SolverNotFound",
     "UnknownSolverError",
     "CodegenError",
+    "MissingDependency",
     "EXIT_CODES",
     "finite_number",
 ]
@@ -56,15 +57,22 @@ class CodegenError(AvpError):
     """C code generation or compilation failed."""
 
 
+class MissingDependency(AvpError, ImportError):
+    """A feature needs a package of an optional extra that is not installed; the message names
+    the extra to install (``pip install 'avp-opt[camera]'``) and, where there is one, the
+    alternative that works without it."""
+
+
 EXIT_CODES: dict[type[AvpError], int] = {
     ScenarioError: 2,
     SolverNotFound: 2,
     InfeasibleError: 3,
     SolverError: 4,
     CodegenError: 5,
+    MissingDependency: 6,
 }
 """CLI exit code per error type: 2 bad input, 3 no trajectory can meet the request, 4 solver
-failure, 5 code generation failure."""
+failure, 5 code generation failure, 6 an optional extra is not installed."""
 
 
 def finite_number(value: object, what: str) -> float:

@@ -24,11 +24,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from avp_opt.scenario import Scenario
+from avp_opt.sim.apriltag_detector import RenderedDetector
 from avp_opt.sim.detection import (
     DEFAULT_ERROR_MODEL,
     CalibrationCell,
     ErrorModel,
-    RenderedDetector,
     calibration_samples,
     fit_error_model,
     pooled_spreads,

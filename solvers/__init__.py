@@ -131,10 +131,13 @@ def get_backend(name: str) -> tuple[Backend, Callable[[QPData, SolverOptions], S
         )
     try:
         module = importlib.import_module(f"{__name__}.{entry.module}")
-    except ImportError as e:
+    except ModuleNotFoundError as e:
+        missing = (e.name or "").split(".")[0]
+        if not missing or missing == "avp_opt":
+            raise  # a module of ours that does not import: a bug, not a missing backend
         raise SolverNotFound(
-            f"solver '{name}' needs the Python package '{entry.package}': "
-            f"pip install {entry.package} ({e})"
+            f"solver '{name}' needs the Python package '{missing}', which is not installed: "
+            f"pip install {entry.package if missing == entry.package else missing}"
         ) from e
     return entry, module.solve
 

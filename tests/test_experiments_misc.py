@@ -17,7 +17,7 @@ from avp_opt.experiments import LocalExecutor, RunConfig, write_outputs
 from avp_opt.experiments import localization as loc
 from avp_opt.experiments import solver_timing as st
 from avp_opt.scenario import Scenario
-from avp_opt.sim.detection import RenderedDetector
+from avp_opt.sim.apriltag_detector import RenderedDetector
 from avp_opt.sim.tag_render import render_frame
 from avp_opt.solvers import BACKENDS
 

@@ -11,13 +11,13 @@ from scipy.spatial.transform import Rotation
 
 from avp_opt.errors import ScenarioError
 from avp_opt.scenario import Camera, Scenario, Target
+from avp_opt.sim.apriltag_detector import RenderedDetector
 from avp_opt.sim.camera import PinholeCamera
 from avp_opt.sim.detection import (
     DEFAULT_ERROR_MODEL,
     MODES,
     AnalyticDetector,
     ErrorModel,
-    RenderedDetector,
     calibration_samples,
     fit_error_model,
     make_detector,
@@ -381,7 +381,7 @@ def test_benchmark_quick(capsys: pytest.CaptureFixture[str]) -> None:
 def test_apriltag_detector_is_freed_before_its_families() -> None:
     """pupil-apriltags frees the tag families first and the detector then reads them (a heap
     corruption that aborted our suite); our subclass frees the detector first, exactly once."""
-    from avp_opt.sim.detection import _Detector
+    from avp_opt.sim.apriltag_detector import _Detector
 
     calls: list[tuple[str, object]] = []
 

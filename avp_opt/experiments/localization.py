@@ -33,7 +33,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from ..scenario import Scenario
-from ..sim.detection import RenderedDetector
+from ..sim.apriltag_detector import RenderedDetector
 from ..sim.tag_render import render_frame
 from .base import Comparison, Experiment, ExperimentOutput, RunConfig
 from .executor import task_seeds

@@ -1,6 +1,7 @@
 """Closed-loop simulation: the rigid-body model (eq. "model"), the geometric controller
 (eq. "control"), the noisy state estimate, and the front camera with its tag detectors."""
 
+from ..extras import require
 from .camera import PinholeCamera
 from .controller import (
     ControlOutput,
@@ -18,13 +19,11 @@ from .detection import (
     ErrorModel,
     PadDetector,
     PadObservation,
-    RenderedDetector,
     calibrate_error_model,
     make_detector,
 )
 from .dynamics import DEFAULT_DT, QuadrotorDynamics, QuadState, hat, orthonormalize, vee
 from .estimator import EstimatorNoise, StateEstimator
-from .tag_render import render_frame
 
 __all__ = [
     "DEFAULT_DT",
@@ -54,3 +53,15 @@ __all__ = [
     "simulate_tracking",
     "vee",
 ]
+
+# The camera stack (OpenCV, pupil-apriltags) is an extra: these names load it on first use.
+_CAMERA = {
+    "RenderedDetector": "avp_opt.sim.apriltag_detector",
+    "render_frame": "avp_opt.sim.tag_render",
+}
+
+
+def __getattr__(name: str) -> object:
+    if name in _CAMERA:
+        return getattr(require(_CAMERA[name], f"avp_opt.sim.{name}"), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -47,6 +47,7 @@ import numpy as np
 from ..errors import ScenarioError
 from ..scenario import PadFrame
 from .camera import PinholeCamera
+from .tag_geometry import DEFAULT_EXPOSURE_S, MIN_DEPTH, tag_corners_world
 
 __all__ = [
     "TAG_DICTIONARY",
@@ -68,8 +69,6 @@ TAG_DICTIONARY = cv2.aruco.DICT_APRILTAG_36h11
 """OpenCV's aruco dictionary of the AprilTag 36h11 family."""
 TAG_CELLS = 8
 """Cells across the black square (6 data cells and a one-cell black border)."""
-MIN_DEPTH = 0.05
-"""Smallest depth of a pad corner for the pad to be rendered, m."""
 BACKGROUND_LEVEL = 128.0
 """Grey level of the background."""
 WHITE_LEVEL = 230.0
@@ -78,8 +77,6 @@ BLACK_LEVEL = 20.0
 """Grey level of the tag's black cells."""
 DEFAULT_PAD_SCALE = 1.6
 """Side of the white pad over the side of the black square."""
-DEFAULT_EXPOSURE_S = 0.004
-"""Default exposure time, s."""
 
 _TEXTURE_CELL_PX = (2, 3, 4, 6, 8, 12, 16, 24, 32, 48, 64)
 _SUPERSAMPLE_BUDGET = 4.0  # supersampled ROI area at most this many frames
@@ -151,25 +148,6 @@ def pad_texture(
     inner[~bits] = BLACK_LEVEL
     tex.setflags(write=False)
     return tex
-
-
-def tag_corners_world(target_position: np.ndarray, pad: PadFrame, side: float) -> np.ndarray:
-    """World corners of a square of side ``side`` (m) centred on the pad centre in the pad plane.
-
-    Returns
-    -------
-    numpy.ndarray
-        Shape (4, 3), m, in the bitmap's order top-left, top-right, bottom-right, bottom-left
-        as seen upright from the ``+n`` side: ``s + h (l + u)``, ``s + h (-l + u)``,
-        ``s - h (l + u)``, ``s + h (l - u)`` with ``h = side / 2``.
-    """
-    s = np.asarray(target_position, dtype=float).reshape(3)
-    h = 0.5 * float(side)
-    lat = np.asarray(pad.lateral, dtype=float)
-    up = np.asarray(pad.upslope, dtype=float)
-    return np.array(
-        [s + h * (lat + up), s + h * (-lat + up), s - h * (lat + up), s + h * (lat - up)]
-    )
 
 
 def motion_blur_kernel(
