@@ -79,7 +79,8 @@ def test_require_reraises_a_failure_that_is_not_a_missing_extra(
     with pytest.raises(ModuleNotFoundError):  # a module of no extra: a bug, propagated
         require("avp_opt.no_such_module", "a test")
     monkeypatch.setitem(sys.modules, "cv2", None)
-    monkeypatch.delitem(sys.modules, "avp_opt.sim.tag_render", raising=False)
+    for cached in ("avp_opt.sim.tag_render", "avp_opt.sim.apriltag_detector"):
+        monkeypatch.delitem(sys.modules, cached, raising=False)
     with pytest.raises(MissingDependency, match=r"avp-opt\[camera\]"):
         require("avp_opt.sim.tag_render", "rendering")
     with pytest.raises(MissingDependency):

@@ -10,7 +10,7 @@ approach direction, its camera centre at ``s - d c_W`` (the geometry of
 2 cm per axis and 1 deg per rotation axis, so that the tag falls on different sub-pixel phases).
 Each frame is rendered by :func:`avp_opt.sim.tag_render.render_frame` (sensor noise 2 grey
 levels, its own seed, no motion blur) and detected by pupil-apriltags with the simulator's
-settings (:class:`avp_opt.sim.detection.RenderedDetector`); the visibility rule of the
+settings (:class:`avp_opt.sim.apriltag_detector.RenderedDetector`); the visibility rule of the
 simulator is not applied, the detector alone decides.
 
 Per frame, with ``p_c``, ``R_wc`` the camera pose and ``t`` the detector's tag centre in the
