@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import functools
 import math
 import time
 from collections.abc import Callable, Iterable
@@ -61,6 +62,7 @@ from .planner import PlanResult, plan
 from .scenario import Scenario
 from .solvers import BACKENDS, DEFAULT_SOLVER, solve_qp
 from .thrust_bounds import check_thrust
+from .timing import timed
 from .trajectory import Trajectory
 
 __all__ = [
@@ -302,12 +304,8 @@ def _row(
 def _qp_rows(report: CompareReport, result: PlanResult, settings: CompareSettings) -> None:
     data = result.qp.data
     for backend in settings.qp_backends:
-        times, sol = [], None
-        for _ in range(settings.repeats):
-            tic = time.perf_counter()
-            sol = solve_qp(data, backend)
-            times.append(time.perf_counter() - tic)
-        assert sol is not None
+        times_ms, sol = timed(functools.partial(solve_qp, data, backend), settings.repeats)
+        times = [1e-3 * t for t in times_ms]
         traj = result.qp.trajectory(sol.x) if np.all(np.isfinite(sol.x)) else None
         kkt = sol.kkt_residuals(data)
         row = _row(
@@ -325,12 +323,8 @@ def _planner_rows(
 ) -> None:
     sc = report.scenario
     for backend in backends:
-        times, res = [], None
-        for _ in range(settings.repeats):
-            tic = time.perf_counter()
-            res = plan(sc, backend)
-            times.append(time.perf_counter() - tic)
-        assert res is not None
+        times_ms, res = timed(functools.partial(plan, sc, backend), settings.repeats)
+        times = [1e-3 * t for t in times_ms]
         report.rows.append(
             _row(
                 report,

@@ -36,7 +36,7 @@ from avp_opt.codegen.sqp_reference import python_sqp_replan
 from avp_opt.planner import plan
 from avp_opt.scenario import scenario_from_flags
 from avp_opt.solvers import BACKENDS
-from benchmarks.timing import median_p99, timed
+from avp_opt.timing import median_p99, timed
 
 FULL = {"c_runs": 2000, "py_runs": 60, "nlp_runs": 10}
 QUICK = {"c_runs": 20, "py_runs": 2, "nlp_runs": 1}

@@ -73,6 +73,7 @@ from typing import Any  # noqa: E402
 import numpy as np  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
+from avp_opt import timing  # noqa: E402
 from avp_opt.avp import run_episode  # noqa: E402
 from avp_opt.avp.pad_filter import PadEstimate  # noqa: E402
 from avp_opt.avp.settings import AvpSettings  # noqa: E402
@@ -83,11 +84,12 @@ from avp_opt.avp.step import (  # noqa: E402
     peak_body_rate,
 )
 from avp_opt.errors import AvpError  # noqa: E402
-from avp_opt.experiments.solver_timing import fov_rows_for_nlp, machine  # noqa: E402
+from avp_opt.experiments.solver_timing import fov_rows_for_nlp  # noqa: E402
 from avp_opt.formulations.elastic import conflicting_groups  # noqa: E402
 from avp_opt.formulations.fov import fov_times, linearize_fov  # noqa: E402
 from avp_opt.formulations.nlp import build_discrete_nlp, make_nlp_solver  # noqa: E402
 from avp_opt.formulations.qp import build_perching_qp  # noqa: E402
+from avp_opt.machine import machine  # noqa: E402
 from avp_opt.planner import plan  # noqa: E402
 from avp_opt.scenario import Scenario, scenario_from_flags  # noqa: E402
 from avp_opt.solvers import (  # noqa: E402
@@ -98,7 +100,6 @@ from avp_opt.solvers import (  # noqa: E402
     solve_qp,
 )
 from avp_opt.thrust_bounds import check_thrust  # noqa: E402
-from benchmarks import timing  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parent / "results"
 

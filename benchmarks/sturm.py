@@ -23,7 +23,7 @@ from pathlib import Path
 from avp_opt.planner import plan
 from avp_opt.scenario import scenario_from_flags
 from avp_opt.thrust_bounds import ThrustCheck, check_thrust
-from benchmarks.timing import median_p99, timed
+from avp_opt.timing import median_p99, timed
 
 FULL = {"runs": 2000, "exact_runs": 200}
 QUICK = {"runs": 20, "exact_runs": 5}

@@ -96,6 +96,11 @@ def test_wilson_interval_matches_the_closed_form_and_stays_in_0_1():
     assert p == 1.0 and hi == pytest.approx(1.0) and lo == pytest.approx(10 / (10 + z * z))
     p, lo, hi = wilson_ci(7, 20)
     assert lo < p < hi and 0.0 < lo and hi < 1.0
+    # the score interval in closed form: centre (p + z^2/2n) / (1 + z^2/n)
+    n = 20
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    assert (lo, hi) == pytest.approx((centre - half, centre + half), rel=1e-12)
 
 
 def test_write_outputs_writes_the_table_the_comparison_and_the_figure(tmp_path):

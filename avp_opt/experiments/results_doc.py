@@ -19,8 +19,6 @@ from __future__ import annotations
 
 import argparse
 import datetime
-import os
-import platform
 import shlex
 import subprocess
 import sys
@@ -29,6 +27,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from ..machine import machine_info
 from . import EXPERIMENT_NAMES, get_experiment
 from .base import RunConfig, markdown, write_outputs
 from .executor import make_executor
@@ -37,9 +36,7 @@ __all__ = [
     "SEED",
     "ExperimentRun",
     "build",
-    "cpu_model",
     "git_commit",
-    "machine_info",
     "main",
     "render",
 ]
@@ -100,71 +97,6 @@ def git_commit(source: Path | None = None, exclude: Path | None = None) -> str:
     if status is None:
         return f"{head} (tree state unknown)"
     return f"{head}-dirty" if status else head
-
-
-def cpu_model() -> str:
-    """The CPU's model name from ``/proc/cpuinfo`` (``model name``, or ``Processor`` /
-    ``Hardware`` on ARM), else ``platform.processor()``."""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            key, _, value = line.partition(":")
-            if key.strip() in ("model name", "Processor", "Hardware") and value.strip():
-                return value.strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine() or "unknown"
-
-
-def _version(module: str) -> str:
-    try:
-        mod = __import__(module)
-    except ImportError:
-        return "not installed"
-    return str(getattr(mod, "__version__", "unknown"))
-
-
-def _blas() -> str:
-    try:
-        from threadpoolctl import threadpool_info
-    except ImportError:
-        return "unknown (threadpoolctl missing)"
-    import numpy  # noqa: F401  (loads its BLAS, so that threadpoolctl sees it)
-
-    libs = [i for i in threadpool_info() if i.get("user_api") == "blas"]
-    if not libs:
-        return "none found"
-    out = []
-    for info in libs:
-        name = str(info.get("internal_api", "blas"))
-        if name == "openblas":
-            name = "OpenBLAS"
-        extra = [
-            f"core type {info.get('architecture', 'unknown')}",
-            f"threading layer {info.get('threading_layer', 'unknown')}",
-            f"{info.get('num_threads', '?')} threads by default",
-        ]
-        out.append(f"{name} {info.get('version', '')} ({', '.join(extra)})")
-    return "; ".join(out)
-
-
-def machine_info() -> dict[str, str]:
-    """The machine's description for the header, by field (CPU, cores, OS, Python, numpy,
-    CasADi, BLAS)."""
-    usable = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None
-    cores = f"{os.cpu_count()}" + (f" ({usable} usable by this process)" if usable else "")
-    try:
-        load = "load average {:.2f} / {:.2f} / {:.2f} at start".format(*os.getloadavg())
-    except (OSError, AttributeError):
-        load = "load average unknown"
-    return {
-        "CPU": cpu_model(),
-        "cores": f"{cores}; {load}",
-        "OS": platform.platform(),
-        "Python": platform.python_version(),
-        "numpy": _version("numpy"),
-        "CasADi": _version("casadi"),
-        "BLAS": _blas(),
-    }
 
 
 def _closed_loop_backend() -> str:

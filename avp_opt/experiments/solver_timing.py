@@ -28,12 +28,9 @@ from __future__ import annotations
 
 import functools
 import math
-import os
-import platform
 import shutil
 import tempfile
 import time
-from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -43,18 +40,18 @@ from scipy import stats
 
 from ..compare import PAPER_SOLVING_TIME_MS
 from ..formulations.nlp import build_discrete_nlp, make_nlp_solver
+from ..machine import machine
 from ..planner import PlanResult, plan
 from ..scenario import PlannerSettings, Scenario, scenario_from_flags
 from ..solvers import BACKENDS, DEFAULT_SOLVER, solve_qp
+from ..timing import timed
 from .base import Comparison, Experiment, ExperimentOutput, RunConfig
-from .results_doc import cpu_model
 
 __all__ = [
     "EXPERIMENT",
     "TimedRow",
     "TimingSpec",
     "TimingResult",
-    "machine",
     "median_ci",
     "run",
     "time_solvers",
@@ -122,18 +119,6 @@ class TimingResult:
     machine: dict[str, Any]
 
 
-def machine() -> dict[str, Any]:
-    """CPU model (:func:`~avp_opt.experiments.results_doc.cpu_model`), processor, CPU count and
-    the 1-minute load average of the machine this runs on."""
-    return {
-        "cpu": cpu_model(),
-        "platform": f"{platform.system()} {platform.machine()}",
-        "processor": platform.processor() or platform.machine(),
-        "cpus": os.cpu_count(),
-        "load_1min": os.getloadavg()[0] if hasattr(os, "getloadavg") else math.nan,
-    }
-
-
 def median_ci(values: Any, level: float = 0.95) -> tuple[float, float]:
     """Distribution-free interval of the median from order statistics: ``(x_(k), x_(n-k+1))``
     with ``k`` the binomial(n, 1/2) ``(1 - level)/2`` quantile; NaN below 6 values."""
@@ -143,15 +128,6 @@ def median_ci(values: Any, level: float = 0.95) -> tuple[float, float]:
     if n < 6 or k < 1:
         return math.nan, math.nan
     return float(x[k - 1]), float(x[n - k])
-
-
-def _timed(call: Callable[[], Any], repeats: int) -> tuple[list[float], Any]:
-    times, out = [], None
-    for _ in range(repeats):
-        tic = time.perf_counter()
-        out = call()
-        times.append(1e3 * (time.perf_counter() - tic))
-    return times, out
 
 
 def _row(kind: str, solver: str, status: str, times: list[float], **kw: Any) -> TimedRow:
@@ -224,7 +200,7 @@ def time_solvers(spec: TimingSpec) -> TimingResult:
     data = ref.qp.data
     rows: list[TimedRow] = []
     for backend in BACKENDS:
-        times, sol = _timed(functools.partial(solve_qp, data, backend), spec.qp_repeats)
+        times, sol = timed(functools.partial(solve_qp, data, backend), spec.qp_repeats)
         rows.append(
             _row("qp", backend, sol.status.value, times, iterations=sol.iterations,
                  cost=sol.objective, variables=data.n,
@@ -232,7 +208,7 @@ def time_solvers(spec: TimingSpec) -> TimingResult:
         )  # fmt: skip
     qp_status = {r.solver: r.status for r in rows}
     for backend in BACKENDS:
-        times, res = _timed(functools.partial(plan, sc, backend), spec.plan_repeats)
+        times, res = timed(functools.partial(plan, sc, backend), spec.plan_repeats)
         status = res.solution.status.value
         fallback = (
             f"; its {qp_status[backend]} answer re-solved by the fallback "

@@ -26,12 +26,9 @@ def mean_ci(values: Sequence[float], level: float = 0.95) -> tuple[float, float,
 
 def wilson_ci(successes: int, trials: int, level: float = 0.95) -> tuple[float, float, float]:
     """Success rate and its Wilson score interval ``(rate, low, high)`` (sound at 0 % and 100 %,
-    where the normal approximation collapses to a point)."""
+    where the normal approximation collapses to a point): :func:`scipy.stats.binomtest`'s
+    ``proportion_ci(method="wilson")``, without continuity correction."""
     if trials <= 0:
         return float("nan"), float("nan"), float("nan")
-    p = successes / trials
-    z = float(stats.norm.ppf(0.5 + level / 2.0))
-    den = 1.0 + z * z / trials
-    centre = (p + z * z / (2 * trials)) / den
-    half = z * math.sqrt(p * (1 - p) / trials + z * z / (4 * trials * trials)) / den
-    return p, max(0.0, centre - half), min(1.0, centre + half)
+    ci = stats.binomtest(int(successes), int(trials)).proportion_ci(level, method="wilson")
+    return successes / trials, float(ci.low), float(ci.high)

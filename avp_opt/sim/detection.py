@@ -745,8 +745,8 @@ def calibrate_error_model(
     """Calibrate the analytic error model against the rendered detector.
 
     Runs :func:`calibration_samples` (geometry and jitter documented there; ``detector_kwargs``
-    go to :class:`~avp_opt.sim.apriltag_detector.RenderedDetector`) and :func:`fit_error_model`. The returned model's
-    ``min_side_px`` is the rendered detector's.
+    go to :class:`~avp_opt.sim.apriltag_detector.RenderedDetector`) and :func:`fit_error_model`.
+    The returned model's ``min_side_px`` is the rendered detector's.
     """
     cells = calibration_samples(
         scenario, distances, inclinations_deg, trials, seed, **detector_kwargs

@@ -1,23 +1,30 @@
-"""The timing loop the benchmarks share: wall-clock times of repeated calls, in ms."""
+"""The one timing loop of the library, the benchmarks and the experiments: wall-clock times of
+repeated calls, in ms."""
 
 from __future__ import annotations
 
 import math
 import time
 from collections.abc import Callable, Sequence
+from typing import TypeVar
 
 import numpy as np
 
 __all__ = ["median_p99", "timed"]
 
+T = TypeVar("T")
+
 
 def timed(
-    call: Callable[[], object], runs: int, *, budget_s: float = math.inf, warmup: bool = False
-) -> tuple[list[float], object]:
-    """Wall times (ms) of ``runs`` calls of ``call`` and the last call's value; with
-    ``warmup`` one untimed call first; the loop stops once ``budget_s`` seconds have passed and
-    at least 5 runs are in."""
-    out = call() if warmup else None
+    call: Callable[[], T], runs: int, *, budget_s: float = math.inf, warmup: bool = False
+) -> tuple[list[float], T]:
+    """Wall times (ms) of ``runs`` calls of ``call`` (at least one) and the last call's value;
+    with ``warmup`` one untimed call first; the loop stops once ``budget_s`` seconds have passed
+    and at least 5 runs are in."""
+    if runs < 1:
+        raise ValueError(f"timed needs at least one run, got {runs}")
+    if warmup:
+        call()
     times: list[float] = []
     start = time.perf_counter()
     for _ in range(runs):
