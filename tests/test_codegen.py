@@ -14,9 +14,20 @@ import pytest
 
 from avp_opt.bounds import check_upper_bound
 from avp_opt.cli import main
+from avp_opt.codegen import interface
 from avp_opt.codegen.binding import CReplanner, python_replan, replan_request
-from avp_opt.codegen.export import _qp_workspace, build_c, export_c, write_input_file
+from avp_opt.codegen.export import build_c, export_c, write_input_file
+from avp_opt.codegen.interface import (
+    INPUT_FIELDS,
+    OUTPUT_FIELDS,
+    PARAMETERS,
+    count_of,
+    ctypes_struct,
+    header,
+    parameter_sizes,
+)
 from avp_opt.codegen.layout import reference_scenario
+from avp_opt.codegen.qp_workspace import workspace_doubles
 from avp_opt.codegen.symbolic_qp import qp_data_function, qp_parameter_vector
 from avp_opt.errors import CodegenError, ScenarioError
 from avp_opt.formulations.fov import fov_times, linearize_fov
@@ -408,10 +419,84 @@ def test_bench_example_times_the_request_and_reports_failures_as_codegen_errors(
 
 @needs_cc
 def test_workspace_formula_matches_the_c_layout(lib):
-    """export._qp_workspace (AVP_QP_WORK) is avp_qp_workspace of avp_qp.c, for this export's sizes
-    and others."""
+    """qp_workspace.workspace_doubles (AVP_QP_WORK) is the compiled avp_qp_workspace of avp_qp.c
+    (whose layout is generated from the same table), for this export's sizes and others."""
     f = lib._lib.avp_qp_workspace
     f.restype = ctypes.c_long
     f.argtypes = (ctypes.c_int, ctypes.c_int, ctypes.c_int)
     for n, meq, m_in in ((80, 49, 109), (120, 70, 200), (40, 0, 10), (30, 29, 1)):
-        assert f(n, meq, m_in) == _qp_workspace(n, meq, m_in), (n, meq, m_in)
+        assert f(n, meq, m_in) == workspace_doubles(n, meq, m_in), (n, meq, m_in)
+
+
+@needs_cc
+def test_generated_structs_match_the_ctypes_mirror_member_by_member(lib, tmp_path):
+    """avp_interface.h (compiled) and interface.ctypes_struct (the binding) give every member of
+    the input and output structs the same offset and the structs the same size."""
+    macros = {"AVP_SEGMENTS": lib.segments, "AVP_COEFFS": lib.segments * 4 * (lib.degree + 1)}
+    prog = [
+        "#include <stdio.h>",
+        "#include <stddef.h>",
+        '#include "avp_replan.h"',
+        "int main(void) {",
+    ]
+    for struct, fields in (
+        ("avp_replan_input", INPUT_FIELDS),
+        ("avp_replan_output", OUTPUT_FIELDS),
+    ):
+        prog.append(f'printf("{struct} %zu\\n", sizeof({struct}));')
+        prog += [
+            f'printf("{struct}.{f.name} %zu\\n", offsetof({struct}, {f.name}));' for f in fields
+        ]
+    prog += ["return 0;", "}"]
+    (tmp_path / "layout.c").write_text("\n".join(prog))
+    exe = tmp_path / "layout"
+    subprocess.run(
+        ["cc", "-std=c99", f"-I{lib.directory}", str(tmp_path / "layout.c"), "-o", str(exe)],
+        check=True,
+    )
+    printed = subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout.split()
+    compiled = dict(zip(printed[::2], (int(x) for x in printed[1::2]), strict=True))
+    for struct, fields in (
+        ("avp_replan_input", INPUT_FIELDS),
+        ("avp_replan_output", OUTPUT_FIELDS),
+    ):
+        mirror = ctypes_struct(struct, fields, macros)
+        assert compiled[struct] == ctypes.sizeof(mirror)
+        for f in fields:
+            assert compiled[f"{struct}.{f.name}"] == getattr(mirror, f.name).offset, f.name
+
+
+def test_parameter_offsets_are_the_symbolic_qps_parameters():
+    """The header's AVP_P_* offsets, evaluated, are the cumulative sizes of
+    interface.PARAMETERS, whose total is the generated function's parameter count."""
+    sc = reference_scenario(scenario_from_flags(distance=3.5, incline_deg=90))
+    fn, _ = qp_data_function(sc)
+    S, n = sc.planner.segments, sc.planner.segments * 4 * (sc.planner.degree + 1)
+    sizes = parameter_sizes(S, n)
+    assert sum(sizes) == fn.nnz_in(0)
+    offsets = {"AVP_SEGMENTS": S, "AVP_COEFFS": n}
+    for line in header().splitlines():
+        if line.startswith("#define AVP_P_"):
+            _, name, expr = line.split(maxsplit=2)
+            offsets[name] = count_of(expr, offsets)
+    assert [offsets[f"AVP_P_{name.upper()}"] for name, _ in PARAMETERS] == list(
+        np.cumsum([0, *sizes[:-1]])
+    )
+    assert offsets["AVP_P_SIZE"] == fn.nnz_in(0)
+
+
+def test_a_new_input_field_reaches_the_header_the_packing_and_the_binding(monkeypatch):
+    """One row of the specification is all a new run-time input takes."""
+    extra = interface.CField("wind", "double", "3", "mean wind, m/s")
+    monkeypatch.setattr(interface, "INPUT_FIELDS", (*interface.INPUT_FIELDS, extra))
+    monkeypatch.setattr(interface, "_INPUTS", {f.name: f for f in interface.INPUT_FIELDS})
+    monkeypatch.setattr(interface, "PARAMETERS", (*interface.PARAMETERS, ("wind", None)))
+    h, c = interface.header(), interface.source()
+    assert "    double wind[3];  /* mean wind, m/s */" in h
+    assert "#define AVP_P_WIND (AVP_P_PREVIOUS_OFFSET + 1)" in h
+    assert "for (i = 0; i < 3; ++i) p[AVP_P_WIND + i] = in->wind[i];" in c
+    assert interface.parameter_sizes(2, 80)[-1] == 3
+    mirror = interface.ctypes_struct(
+        "Input", interface.INPUT_FIELDS, {"AVP_SEGMENTS": 2, "AVP_COEFFS": 80}
+    )
+    assert mirror.wind.size == 3 * ctypes.sizeof(ctypes.c_double)

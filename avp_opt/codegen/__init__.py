@@ -7,10 +7,11 @@ and :func:`python_replan` runs the Python planner on the same request, for compa
 
 from .binding import CReplanner, CResult, PythonResult, python_replan
 from .export import ExportResult, build_c, export_c, write_input_file
-from .layout import INPUTS, ReplanLayout, layout_of, reference_scenario
+from .interface import INPUT_FIELDS
+from .layout import ReplanLayout, layout_of, reference_scenario
 
 __all__ = [
-    "INPUTS",
+    "INPUT_FIELDS",
     "CReplanner",
     "CResult",
     "ExportResult",

@@ -21,6 +21,7 @@ from ..planner import PlanResult, plan
 from ..scenario import Scenario
 from ..solvers import SolverOptions
 from ..trajectory import Trajectory
+from .interface import INPUT_FIELDS, OUTPUT_FIELDS, STATUS_OF_ERROR, ctypes_struct
 from .layout import reference_scenario
 
 REFERENCE_OPTIONS = SolverOptions(
@@ -39,14 +40,6 @@ __all__ = [
     "replan_request",
     "status_of",
 ]
-
-STATUS_OF_ERROR: dict[type[AvpError] | None, int] = {
-    None: 0,
-    ScenarioError: 1,
-    InfeasibleError: 2,
-    SolverError: 3,
-}
-"""C status code of each Python outcome (``avp_replan.h``: AVP_OK .. AVP_SOLVER_FAILED)."""
 
 
 @dataclass(frozen=True)
@@ -97,46 +90,9 @@ class CReplanner:
         self.degree = int(cfg["AVP_DEGREE"])
         n = int(cfg["AVP_COEFFS"])
         S = self.segments
-        d3 = ctypes.c_double * 3
-
-        class Input(ctypes.Structure):
-            _fields_ = [
-                ("position", d3),
-                ("velocity", d3),
-                ("acceleration", d3),
-                ("jerk", d3),
-                ("snap", d3),
-                ("yaw", d3),
-                ("pad_position", d3),
-                ("pad_inclination", ctypes.c_double),
-                ("pad_azimuth", ctypes.c_double),
-                ("duration", ctypes.c_double),
-                ("previous_durations", ctypes.c_double * S),
-                ("previous_coeffs", ctypes.c_double * n),
-                ("previous_offset", ctypes.c_double),
-                ("has_previous", ctypes.c_int),
-                ("mass", ctypes.c_double),
-                ("thrust_min", ctypes.c_double),
-                ("thrust_max", ctypes.c_double),
-            ]
-
-        class Output(ctypes.Structure):
-            _fields_ = [
-                ("status", ctypes.c_int),
-                ("reason", ctypes.c_int),
-                ("durations", ctypes.c_double * S),
-                ("coeffs", ctypes.c_double * n),
-                ("duration", ctypes.c_double),
-                ("extensions", ctypes.c_int),
-                ("fov_passes", ctypes.c_int),
-                ("qp_iterations", ctypes.c_int),
-                ("cost", ctypes.c_double),
-                ("failed_segment", ctypes.c_int),
-                ("sqp_iterations", ctypes.c_int),
-                ("sqp_converged", ctypes.c_int),
-                ("fov_violation", ctypes.c_double),
-            ]
-
+        macros = {"AVP_SEGMENTS": S, "AVP_COEFFS": n}
+        Input = ctypes_struct("Input", INPUT_FIELDS, macros)
+        Output = ctypes_struct("Output", OUTPUT_FIELDS, macros)
         self._Input, self._Output = Input, Output
         self._lib = ctypes.CDLL(str(so))
         self._lib.avp_workspace_size.restype = ctypes.c_size_t

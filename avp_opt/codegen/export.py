@@ -11,6 +11,10 @@ The directory holds:
 * ``avp_sqp.c``: the ``sqp`` formulation's SQP on the exact cone (compiled in both, selected by
   ``AVP_SQP``), and ``avp_internal.h``, the steps the two files share;
 * ``avp_config.h``: the sizes and constants of this export;
+* ``avp_interface.h/.c``: the status and reason codes, the input, output and workspace structs,
+  the parameter offsets and their packing, generated from :mod:`avp_opt.codegen.interface` (as
+  is the Python binding's ctypes mirror); ``avp_qp_layout.h``, the QP solver's workspace layout,
+  generated from :mod:`avp_opt.codegen.qp_workspace` with the size ``AVP_QP_WORK``;
 * ``example.c`` and ``example_input.txt``: a program that reads a request and prints the plan;
 * ``Makefile`` and ``CMakeLists.txt`` (static and shared library, example); ``README.md``.
 
@@ -34,7 +38,9 @@ import casadi as ca
 from ..errors import CodegenError
 from ..planner import A_REF
 from ..scenario import G, Scenario
-from .layout import INPUTS, ReplanLayout, layout_of, reference_scenario
+from . import interface
+from .layout import ReplanLayout, layout_of, reference_scenario
+from .qp_workspace import layout_header, workspace_doubles
 from .symbolic_qp import qp_data_function
 
 __all__ = [
@@ -87,41 +93,6 @@ class ExportResult:
     equality_rows: int
     parameters: int
     files: tuple[str, ...]
-
-
-def _qp_workspace(n: int, meq: int, m_in: int) -> int:
-    """Doubles of ``avp_qp_workspace(n, meq, min)`` (avp_qp.c ``layout``: its int arrays take one
-    double per int)."""
-    nr = n - meq
-    doubles = (
-        4  # header
-        + meq * n
-        + meq
-        + n * n
-        + n  # cache keys A_eq, b_eq, H, g
-        + 2 * n * meq
-        + meq  # E' then R, Householder vectors, beta
-        + 2 * n * nr
-        + n  # N, H N, z0
-        + nr * nr
-        + 2 * nr  # J0, gr, y0
-        + 2 * n  # hz, t
-        + m_in * nr
-        + 8 * m_in
-        + nr  # C, bb, sgn, cn_of, u, y
-        + 2 * nr * nr
-        + 5 * nr
-        + 2
-        + 4 * m_in  # Goldfarb-Idnani
-        + m_in * nr
-        + nr * nr
-        + 2 * nr
-        + 6 * m_in  # one block: Cb, Jb, y0b, yb, sgnb, bbb, ub
-        + n * nr
-        + nr  # the nonzeros of N, of one row of H N
-    )
-    ints = 2 * meq + meq * n + n + 2 * nr + 4 * m_in + 3 * nr + 6 * m_in + n * nr + n + 1 + 2 * nr
-    return doubles + ints
 
 
 def export_c(
@@ -177,6 +148,9 @@ def export_c(
         raise CodegenError("internal: the FoV cone rows are not every 8th row from the first")
     config = _config(scenario, lay, m, eq_rows, fn, nnz, cone[0] if cone else m, sqp)
     (directory / "avp_config.h").write_text(config)
+    (directory / "avp_interface.h").write_text(interface.header())
+    (directory / "avp_interface.c").write_text(interface.source())
+    (directory / "avp_qp_layout.h").write_text(layout_header())
     (directory / "Makefile").write_text(_MAKEFILE)
     (directory / "CMakeLists.txt").write_text(_CMAKE)
     (directory / "README.md").write_text(_readme(scenario, lay, m, eq_rows, sqp))
@@ -223,7 +197,7 @@ def _config(
         f"#define AVP_ALPHA {p.alpha!r}          /* touchdown thrust per mass, m/s^2 */",
         f"#define AVP_A_REF {A_REF!r}          /* duration guess acceleration, m/s^2 */",
         f"#define AVP_G {G!r}",
-        f"#define AVP_QP_WORK {_qp_workspace(lay.coeffs, meq, m - meq)}",
+        f"#define AVP_QP_WORK {workspace_doubles(lay.coeffs, meq, m - meq)}",
         f"#define AVP_CASADI_W {fn.sz_w()}",
         f"#define AVP_CASADI_IW {fn.sz_iw()}",
         f"#define AVP_CASADI_NNZ {nnz}",
@@ -240,11 +214,11 @@ CFLAGS ?= -O2
 WARN = -std=c99 -Wall -Wextra -Werror -pedantic
 # Interval bounds (avp_bounds.c) assume IEEE round-to-nearest: never build with -ffast-math.
 FP = -ffp-contract=off -fno-fast-math
-OBJ = avp_replan.o avp_sqp.o avp_qp.o avp_bounds.o avp_qp_data.o
+OBJ = avp_replan.o avp_interface.o avp_sqp.o avp_qp.o avp_bounds.o avp_qp_data.o
 
 all: libavp_replan.a libavp_replan.so avp_example
 
-%.o: %.c avp_config.h avp_replan.h avp_internal.h
+%.o: %.c avp_config.h avp_interface.h avp_qp_layout.h avp_replan.h avp_internal.h
 \t$(CC) $(WARN) $(FP) $(CFLAGS) -fPIC -c $< -o $@
 
 # CasADi's generated functions take (arg, res, iw, w, mem) whether they use them or not.
@@ -274,7 +248,7 @@ set(CMAKE_C_STANDARD 99)
 set(CMAKE_C_STANDARD_REQUIRED ON)
 set(CMAKE_C_EXTENSIONS OFF)
 add_compile_options(-Wall -Wextra -Werror -pedantic -ffp-contract=off -fno-fast-math)
-add_library(avp_replan avp_replan.c avp_sqp.c avp_qp.c avp_bounds.c avp_qp_data.c)
+add_library(avp_replan avp_replan.c avp_interface.c avp_sqp.c avp_qp.c avp_bounds.c avp_qp_data.c)
 # CasADi's generated functions take (arg, res, iw, w, mem) whether they use them or not.
 set_source_files_properties(avp_qp_data.c PROPERTIES COMPILE_OPTIONS -Wno-unused-parameter)
 target_link_libraries(avp_replan m)
@@ -285,7 +259,9 @@ target_link_libraries(avp_example avp_replan m)
 
 
 def _readme(sc: Scenario, lay: ReplanLayout, m: int, meq: int, sqp: bool) -> str:
-    inputs = "\n".join(f"| `{name}` | {size} | {what} |" for name, size, what in INPUTS)
+    inputs = "\n".join(
+        f"| `{f.name}` | {f.count} {f.ctype} | {f.doc} |" for f in interface.INPUT_FIELDS
+    )
     return f"""# avp-opt replanning step in C
 
 Generated by `avp-opt export` from the scenario's fixed part: degree N = {lay.degree},

@@ -3,8 +3,8 @@
 A replanning step on a flight computer has fixed sizes: the polynomial degree ``N``, the number
 of segments ``S`` and of FoV points ``n_p``, and the perching conditions that shape the QP's rows
 are those of the scenario the library is exported from (:class:`ReplanLayout`). Everything the
-AVP loop changes between calls is a run-time input (:data:`INPUTS`, in this order in the
-generated ``avp_replan_input`` struct):
+AVP loop changes between calls is a run-time input (the fields of the generated
+``avp_replan_input`` struct, :data:`avp_opt.codegen.interface.INPUT_FIELDS`):
 
 * the start state (the anticipated state of eq. "anti"): position to snap, yaw to its second
   derivative;
@@ -28,7 +28,7 @@ import numpy as np
 from ..errors import CodegenError
 from ..scenario import Scenario
 
-__all__ = ["INPUTS", "REFERENCE_SOLVER", "ReplanLayout", "layout_of", "reference_scenario"]
+__all__ = ["REFERENCE_SOLVER", "ReplanLayout", "layout_of", "reference_scenario"]
 
 REFERENCE_SOLVER = "proxsuite"
 """QP backend of the Python reference the C library is compared with (:func:`reference_scenario`,
@@ -38,27 +38,6 @@ REFERENCE_SOLVER = "proxsuite"
 ProxSuite's proximal augmented Lagrangian is another method; its tolerances
 (:data:`avp_opt.codegen.binding.REFERENCE_OPTIONS`, with ProxSuite's inner-iteration and
 duality-gap settings) are tightened so that a comparison at 1e-6 measures the C code."""
-
-INPUTS: tuple[tuple[str, str, str], ...] = (
-    ("position", "3", "start position, m (world frame)"),
-    ("velocity", "3", "start velocity, m/s"),
-    ("acceleration", "3", "start acceleration, m/s^2"),
-    ("jerk", "3", "start jerk, m/s^3"),
-    ("snap", "3", "start snap, m/s^4"),
-    ("yaw", "3", "start yaw, yaw rate, yaw acceleration: rad, rad/s, rad/s^2"),
-    ("pad_position", "3", "pad centre s, m"),
-    ("pad_inclination", "1", "pad inclination theta, rad (0 floor .. pi/2 wall)"),
-    ("pad_azimuth", "1", "pad azimuth phi of the approach direction d, rad"),
-    ("duration", "1", "total duration T, s; <= 0 uses the planner's initial guess"),
-    ("previous_durations", "S", "segment durations of the previous plan, s"),
-    ("previous_coeffs", "S*4*(N+1)", "previous plan, seconds basis, [segment][axis][power]"),
-    ("previous_offset", "1", "time since the previous plan's start at which this plan starts, s"),
-    ("has_previous", "1", "1 to linearise around the previous plan, 0 for a first plan"),
-    ("mass", "1", "vehicle mass, kg"),
-    ("thrust_min", "1", "smallest thrust tau_min, N"),
-    ("thrust_max", "1", "largest thrust tau_max, N"),
-)
-"""Run-time inputs: name, size (in terms of S and N) and meaning with units."""
 
 
 @dataclass(frozen=True)

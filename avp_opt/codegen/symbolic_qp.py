@@ -41,25 +41,12 @@ from ..formulations.qp import START_ORDERS
 from ..models import fov_linearization_function
 from ..scenario import G, Scenario
 from ..spline import cost_matrix
+from .interface import PARAMETERS, parameter_sizes
 from .layout import ReplanLayout, layout_of
 
 __all__ = ["QP_INPUTS", "qp_data_function", "qp_parameter_vector"]
 
-QP_INPUTS = (
-    "position",
-    "velocity",
-    "acceleration",
-    "jerk",
-    "snap",
-    "yaw",
-    "pad_position",
-    "pad_inclination",
-    "pad_azimuth",
-    "duration",
-    "previous_durations",
-    "previous_coeffs",
-    "previous_offset",
-)
+QP_INPUTS = tuple(name for name, _ in PARAMETERS)
 """The run-time inputs the QP depends on, concatenated in this order into its parameter ``p``."""
 
 
@@ -127,7 +114,7 @@ def qp_data_function(scenario: Scenario) -> tuple[ca.Function, tuple[str, ...]]:
     pl, perch = scenario.planner, scenario.perch
     N, S, w = lay.degree, lay.segments, lay.degree + 1
     n = lay.coeffs
-    sizes = [3, 3, 3, 3, 3, 3, 3, 1, 1, 1, S, n, 1]
+    sizes = parameter_sizes(S, n)
     p = ca.SX.sym("p", sum(sizes))
     use_fov = ca.SX.sym("use_fov")
     targets = ca.SX.sym("targets", lay.fov_points)

@@ -25,7 +25,8 @@
 #include <stdint.h>
 #include <string.h>
 
-#define G_ACC 9.81
+#include "avp_config.h" /* AVP_G, the scenario module's G */
+
 #define MAX_DEPTH 40
 #define STACK 64
 #define MAX_BOXES 4000 /* subdivision budget: past it, undecided */
@@ -216,7 +217,7 @@ void avp_check_thrust(int degree, const double *cx, const double *cy, const doub
         for (k = 0; k <= na; ++k)
             acc[k] = degree >= 2 ? iv_mul(iv_of(axes[a][k + 2]), iv_of((double)(k + 2) * (k + 1)))
                                  : iv_of(0.0);
-        if (a == 2) acc[0] = iv_add(acc[0], iv_of(G_ACC));
+        if (a == 2) acc[0] = iv_add(acc[0], iv_of(AVP_G));
         for (i = 0; i <= na; ++i)
             for (k = 0; k <= na; ++k) h[i + k] = iv_add(h[i + k], iv_mul(acc[i], acc[k]));
     }

@@ -17,7 +17,8 @@ void avp_i_clear_dense(avp_workspace *ws);
  * (multipliers of the inequality rows in ws->lam); 0 when solved and every row holds to
  * AVP_ROW_TOL, else an AVP_QP_* code, or -1 for a row violation. */
 int avp_i_solve(avp_workspace *ws, const double *H, const double *g, int *iterations);
-/* ws->arg_p = (start, pad, T, previous plan, offset) in the order of symbolic_qp.QP_INPUTS. */
+/* ws->arg_p = (start, pad, T, previous plan, offset) at the offsets AVP_P_* of interface.PARAMETERS
+ * (generated in avp_interface.c). */
 void avp_i_set_params(avp_workspace *ws, const avp_replan_input *in, double T,
                       const double *prev_d, const double *prev_c, double offset);
 /* Normalised coefficients z (segment length D) to the seconds basis. */

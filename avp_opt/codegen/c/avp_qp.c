@@ -31,116 +31,14 @@
 #define FIXED_ROW_TOL 1e-8
 #define FEAS_TOL 1e-10
 
-/* Header of the workspace: which cached steps are valid. */
-#define HDR 4
+/* Header of the workspace (HDR entries, avp_qp_layout.h): which cached steps are valid. */
 #define EQ_VALID 0  /* 1: the elimination of the stored A_eq, b_eq is valid */
 #define EQ_STATUS 1 /* its result: AVP_QP_SOLVED or AVP_QP_EQUALITIES */
 #define H_VALID 2   /* 1: the reduced cost of the stored H, g is valid */
 #define H_STATUS 3  /* its result: AVP_QP_SOLVED or AVP_QP_NOT_CONVEX */
 
-/* Layout of work (doubles; the int arrays take one double per int). */
-typedef struct {
-    double *hdr;
-    double *key_e, *key_b, *key_h, *key_g; /* copies of the cached inputs */
-    double *M;                             /* n x meq column-major: E', then R (pivot rows) */
-    double *V;                             /* n x meq column-major: Householder vectors */
-    double *beta;                          /* meq */
-    double *N;                             /* n x nr row-major */
-    double *z0;                            /* n */
-    double *HN;                            /* n x nr row-major */
-    double *J0;                            /* nr x nr: L^-T of N'HN */
-    double *gr;                            /* nr */
-    double *y0;                            /* nr: unconstrained minimiser */
-    double *hz, *t;                        /* n each */
-    double *C;                             /* min x nr */
-    double *bb, *sgn, *cn_of, *u;          /* 2 min each */
-    double *y;                             /* nr */
-    double *giw;                           /* 2 nr^2 + 5 nr + 2 + 4 min */
-    double *Nv;                            /* n x nr: the nonzeros of N, row by row */
-    double *hnv;                           /* nr: the nonzeros of one row of H N */
-    double *Cb, *Jb, *y0b, *yb;            /* one block: min x nr, nr x nr, nr, nr */
-    double *sgnb, *bbb, *ub;               /* 2 min each */
-    int *nsup;                             /* meq: support size of each reflection */
-    int *sup;                              /* meq x n: its rows */
-    int *piv;                              /* meq: pivot row of each reflection */
-    int *isfree;                           /* n */
-    int *freerow;                          /* nr */
-    int *rowi;                             /* 2 min */
-    int *active;                           /* nr */
-    int *inact;                            /* 2 min */
-    int *blk, *lab, *vb;                   /* nr each: block of a variable, labels, a block's */
-    int *rb, *rowb, *kmap;                 /* 2 min each */
-    int *Nc, *Np;                          /* n x nr, n + 1: columns and row starts of Nv */
-    int *hnc;                              /* nr: columns of hnv */
-    int *par0;                             /* nr: the union-find forest of J0's coupling */
-} qp_ws;
-
-static long layout(int n, int meq, int min, double *work, qp_ws *w) {
-    long nr = n - meq, o = 0, ints;
-    double *b = work;
-#define TAKE(ptr, count) \
-    do { \
-        if (w) w->ptr = b + o; \
-        o += (long)(count); \
-    } while (0)
-    TAKE(hdr, HDR);
-    TAKE(key_e, (long)meq * n);
-    TAKE(key_b, meq);
-    TAKE(key_h, (long)n * n);
-    TAKE(key_g, n);
-    TAKE(M, (long)n * meq);
-    TAKE(V, (long)n * meq);
-    TAKE(beta, meq);
-    TAKE(N, (long)n * nr);
-    TAKE(z0, n);
-    TAKE(HN, (long)n * nr);
-    TAKE(J0, nr * nr);
-    TAKE(gr, nr);
-    TAKE(y0, nr);
-    TAKE(hz, n);
-    TAKE(t, n);
-    TAKE(C, (long)min * nr);
-    TAKE(bb, 2L * min);
-    TAKE(sgn, 2L * min);
-    TAKE(cn_of, 2L * min);
-    TAKE(u, 2L * min);
-    TAKE(y, nr);
-    TAKE(giw, 2 * nr * nr + 5 * nr + 2 + 4L * min);
-    TAKE(Nv, (long)n * nr);
-    TAKE(hnv, nr);
-    TAKE(Cb, (long)min * nr);
-    TAKE(Jb, nr * nr);
-    TAKE(y0b, nr);
-    TAKE(yb, nr);
-    TAKE(sgnb, 2L * min);
-    TAKE(bbb, 2L * min);
-    TAKE(ub, 2L * min);
-#undef TAKE
-    ints = meq + (long)meq * n + meq + n + nr + 2L * min + nr + 2L * min + 3 * nr + 6L * min + (long)n * nr +
-           n + 1 + 2 * nr;
-    if (w) {
-        int *ip = (int *)(b + o);
-        w->nsup = ip;
-        w->sup = w->nsup + meq;
-        w->piv = w->sup + (long)meq * n;
-        w->isfree = w->piv + meq;
-        w->freerow = w->isfree + n;
-        w->rowi = w->freerow + nr;
-        w->active = w->rowi + 2L * min;
-        w->inact = w->active + nr;
-        w->blk = w->inact + 2L * min;
-        w->lab = w->blk + nr;
-        w->vb = w->lab + nr;
-        w->rb = w->vb + nr;
-        w->rowb = w->rb + 2L * min;
-        w->kmap = w->rowb + 2L * min;
-        w->Nc = w->kmap + 2L * min;
-        w->Np = w->Nc + (long)n * nr;
-        w->hnc = w->Np + n + 1;
-        w->par0 = w->hnc + nr;
-    }
-    return o + ints; /* one double per int: room for any int up to the size of a double */
-}
+/* qp_ws, the pointers into work, and layout(): generated from avp_opt/codegen/qp_workspace.py. */
+#include "avp_qp_layout.h"
 
 long avp_qp_workspace(int n, int meq, int min) { return layout(n, meq, min, NULL, NULL); }
 

@@ -25,31 +25,6 @@
 
 size_t avp_workspace_size(void) { return sizeof(avp_workspace); }
 
-const char *avp_status_name(int status) {
-    switch (status) {
-    case AVP_OK: return "ok";
-    case AVP_BAD_INPUT: return "bad input";
-    case AVP_INFEASIBLE: return "infeasible";
-    case AVP_SOLVER_FAILED: return "solver failed";
-    default: return "unknown status";
-    }
-}
-
-const char *avp_reason_name(int reason) {
-    switch (reason) {
-    case AVP_REASON_NONE: return "none";
-    case AVP_REASON_NOT_FINITE: return "an input is NaN or infinite";
-    case AVP_REASON_RANGE: return "an input is out of range";
-    case AVP_REASON_START_BEHIND_PAD: return "the start is not 0.05 m in front of the pad plane";
-    case AVP_REASON_MOTORS_TOO_WEAK: return "thrust_max does not exceed the weight";
-    case AVP_REASON_TOUCHDOWN_THRUST: return "the touchdown thrust m alpha is outside the limits";
-    case AVP_REASON_QP_INFEASIBLE: return "the perching QP is infeasible";
-    case AVP_REASON_BOUNDS: return "thrust bounds violated after the last time extension";
-    case AVP_REASON_QP_FAILED: return "the QP solver failed";
-    default: return "unknown reason";
-    }
-}
-
 static int finite_all(const double *x, int n) {
     int i;
     for (i = 0; i < n; ++i)
@@ -180,27 +155,6 @@ double avp_i_cost(const avp_workspace *ws, const double *z) {
     for (i = 0; i < AVP_COEFFS; ++i)
         for (k = 0; k < AVP_COEFFS; ++k) c += z[i] * ws->h[(long)i * AVP_COEFFS + k] * z[k];
     return 0.5 * c;
-}
-
-void avp_i_set_params(avp_workspace *ws, const avp_replan_input *in, double T,
-                      const double *prev_d, const double *prev_c, double offset) {
-    double *p = ws->arg_p;
-    int i;
-    for (i = 0; i < 3; ++i) {
-        p[i] = in->position[i];
-        p[3 + i] = in->velocity[i];
-        p[6 + i] = in->acceleration[i];
-        p[9 + i] = in->jerk[i];
-        p[12 + i] = in->snap[i];
-        p[15 + i] = in->yaw[i];
-        p[18 + i] = in->pad_position[i];
-    }
-    p[21] = in->pad_inclination;
-    p[22] = in->pad_azimuth;
-    p[23] = T;
-    for (i = 0; i < AVP_SEGMENTS; ++i) p[24 + i] = prev_d[i];
-    for (i = 0; i < AVP_COEFFS; ++i) p[24 + AVP_SEGMENTS + i] = prev_c[i];
-    p[24 + AVP_SEGMENTS + AVP_COEFFS] = offset;
 }
 
 static int validate(const avp_replan_input *in, avp_replan_output *out) {
