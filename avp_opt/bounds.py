@@ -10,8 +10,9 @@ After the QP has produced a polynomial trajectory we must *prove* that a polynom
     H(t) < b \quad \forall t \in [t_0, t_1].
 
 The one guarantee that matters is that a violated bound is **never** reported as satisfied.
-Every decision is therefore taken in exact rational arithmetic (:class:`fractions.Fraction` and
-Python integers) on the exact rational values of the given coefficients: a binary float is a
+Every decision is therefore taken in exact rational arithmetic (:class:`avp_opt.exact_poly.QPoly`;
+python-flint or :class:`fractions.Fraction` and Python integers, the same results) on the exact
+rational values of the given coefficients: a binary float is a
 dyadic rational and ``Fraction(x)`` is exact, so no round-off enters the decision. (Round-off
 that happened *before* the call, while the coefficients were computed, is of course not undone:
 the statement proved is about the polynomial whose coefficients are exactly the floats passed.)
@@ -49,22 +50,16 @@ the bound proved with method ``"bernstein-float"``. Since then the exact :math:`
 all negative, this is step 2's conclusion reached without exact arithmetic; the prefilter never
 refutes, and everything it does not prove goes through steps 1-4 unchanged.
 
-Implementation note (primitive Sturm chain)
--------------------------------------------
-Sturm chains over :math:`\mathbb{Q}` suffer from coefficient growth. Internally the chain is
-built over :math:`\mathbb{Z}`: the polynomial is scaled by the (positive) common denominator,
-each remainder is obtained as a pseudo-remainder :math:`\operatorname{rem}(|c|^k S_{i-1}, S_i)`
-with :math:`c = \operatorname{lc}(S_i)`, negated and divided by the (positive) gcd of its
-coefficients. Every element is then a *positive* multiple of the element of the rational chain
-:math:`S_{i+1} = -\operatorname{rem}(S_{i-1}, S_i)` (the remainder is linear in the dividend and
-unchanged when the divisor is scaled), so all signs -- and hence all sign-variation counts -- are
-unchanged. This is the standard "primitive PRS" trick.
+Implementation note
+-------------------
+The polynomial work is done by :class:`avp_opt.exact_poly.QPoly` (python-flint when installed,
+pure Python otherwise, identical results); its Sturm chain is the primitive integer one (module
+notes of :mod:`avp_opt.exact_poly.python_kernel`), whose signs are those of the rational chain.
 """
 
 from __future__ import annotations
 
 import math
-import numbers
 from collections.abc import Sequence
 from dataclasses import dataclass
 from fractions import Fraction
@@ -74,6 +69,7 @@ import numpy as np
 import numpy.typing as npt
 
 from .bounds_float import as_exact_float, as_exact_floats, poly_float_proof
+from .exact_poly import QPoly, as_fraction
 
 __all__ = [
     "FLOAT_METHOD",
@@ -85,18 +81,18 @@ __all__ = [
     "poly_eval_exact",
     "sturm_sequence",
     "to_fractions",
+    "to_qpoly",
 ]
 
 Real: TypeAlias = "int | float | Fraction | np.integer[Any] | np.floating[Any]"
 """A real scalar accepted by this module (converted exactly to a :class:`Fraction`)."""
 
-CoeffsLike: TypeAlias = "Sequence[Real] | npt.NDArray[Any]"
-"""Ascending polynomial coefficients: a 1-D sequence or numpy array of real scalars."""
+CoeffsLike: TypeAlias = "Sequence[Real] | npt.NDArray[Any] | QPoly"
+"""A polynomial: its ascending coefficients as a 1-D sequence or numpy array of real scalars,
+or a :class:`~avp_opt.exact_poly.QPoly`."""
 
 FLOAT_METHOD = "bernstein-float"
 """``BoundCheck.method`` of a bound proved by the float prefilter (:mod:`avp_opt.bounds_float`)."""
-
-_IntPoly: TypeAlias = list[int]  # ascending integer coefficients, no trailing zeros; [] is zero
 
 
 # --------------------------------------------------------------------------------------------
@@ -104,39 +100,9 @@ _IntPoly: TypeAlias = list[int]  # ascending integer coefficients, no trailing z
 # --------------------------------------------------------------------------------------------
 
 
-def _exact(x: object, what: str) -> Fraction:
-    """Exact rational value of a finite real scalar ``x``.
-
-    Raises
-    ------
-    ValueError
-        If ``x`` is NaN or infinite.
-    TypeError
-        If ``x`` is not a real number (complex, string, ...).
-    """
-    if isinstance(x, Fraction):
-        return x
-    if isinstance(x, int):  # includes bool
-        return Fraction(x)
-    if isinstance(x, np.integer):
-        return Fraction(int(x))
-    if isinstance(x, float):
-        if not math.isfinite(x):
-            raise ValueError(f"{what} must be finite, got {x!r}")
-        return Fraction(x)
-    if isinstance(x, np.floating):
-        if not np.isfinite(x):
-            raise ValueError(f"{what} must be finite, got {x!r}")
-        num, den = x.as_integer_ratio()  # exact, also for float32 / longdouble
-        return Fraction(int(num), int(den))
-    if isinstance(x, numbers.Rational):
-        return Fraction(int(x.numerator), int(x.denominator))
-    raise TypeError(f"{what} must be a real number (int, float or Fraction), got {type(x)!r}")
-
-
 def _interval(lo: Real, hi: Real) -> tuple[Fraction, Fraction]:
-    lo_q = _exact(lo, "lo")
-    hi_q = _exact(hi, "hi")
+    lo_q = as_fraction(lo, "lo")
+    hi_q = as_fraction(hi, "hi")
     if not lo_q < hi_q:
         raise ValueError(f"need lo < hi, got lo={lo!r}, hi={hi!r}")
     return lo_q, hi_q
@@ -167,6 +133,8 @@ def to_fractions(coeffs: CoeffsLike) -> list[Fraction]:
     TypeError
         If an entry is not a real number.
     """
+    if isinstance(coeffs, QPoly):
+        return list(coeffs.coeffs)
     if isinstance(coeffs, (str, bytes)):
         raise TypeError("coefficients must be a 1-D sequence of real numbers, not a string")
     if isinstance(coeffs, np.ndarray):
@@ -182,7 +150,7 @@ def to_fractions(coeffs: CoeffsLike) -> list[Fraction]:
             ) from None
     if not items:
         raise ValueError("coefficients must not be empty")
-    out = [_exact(c, f"coefficient {k}") for k, c in enumerate(items)]
+    out = [as_fraction(c, f"coefficient {k}") for k, c in enumerate(items)]
     while len(out) > 1 and out[-1] == 0:
         out.pop()
     return out
@@ -203,180 +171,15 @@ def poly_eval_exact(coeffs: CoeffsLike, t: Real) -> Fraction:
     Fraction
         :math:`p(t)`, exactly: :math:`(\cdots((a_n t + a_{n-1}) t + a_{n-2}) \cdots) t + a_0`.
     """
-    a = to_fractions(coeffs)
-    x = _exact(t, "t")
-    acc = Fraction(0)
-    for c in reversed(a):
-        acc = acc * x + c
-    return acc
+    return to_qpoly(coeffs)(as_fraction(t, "t"))
 
 
-# --------------------------------------------------------------------------------------------
-# rational polynomial helpers (public Sturm sequence)
-# --------------------------------------------------------------------------------------------
-
-
-def _strip_q(a: list[Fraction]) -> list[Fraction]:
-    while a and a[-1] == 0:
-        a.pop()
-    return a
-
-
-def _rem_q(a: list[Fraction], b: list[Fraction]) -> list[Fraction]:
-    """Remainder of ``a`` divided by the nonzero ``b`` (both ascending, stripped)."""
-    r = list(a)
-    db = len(b) - 1
-    lb = b[-1]
-    while len(r) > db and r:
-        q = r[-1] / lb
-        shift = len(r) - 1 - db
-        for j in range(db):
-            r[shift + j] -= q * b[j]
-        r.pop()  # leading coefficient cancels exactly
-        _strip_q(r)
-    return r
-
-
-def _derivative_q(a: list[Fraction]) -> list[Fraction]:
-    return _strip_q([k * a[k] for k in range(1, len(a))])
-
-
-# --------------------------------------------------------------------------------------------
-# integer polynomial helpers (fast exact core)
-# --------------------------------------------------------------------------------------------
-
-
-def _integerize(a: list[Fraction]) -> _IntPoly:
-    """Positive multiple ``D * a`` with integer coefficients (``D`` = lcm of denominators)."""
-    den = math.lcm(*(c.denominator for c in a))
-    out = [c.numerator * (den // c.denominator) for c in a]
-    while out and out[-1] == 0:
-        out.pop()
-    return out
-
-
-def _primitive(a: _IntPoly) -> _IntPoly:
-    """Divide a nonzero integer polynomial by the (positive) gcd of its coefficients."""
-    g = math.gcd(*a)
-    if g == 1:
-        return a
-    return [c // g for c in a]
-
-
-def _derivative_z(a: _IntPoly) -> _IntPoly:
-    return [k * a[k] for k in range(1, len(a))]
-
-
-def _neg_prem_primitive(a: _IntPoly, b: _IntPoly) -> _IntPoly:
-    r"""Primitive part of :math:`-\operatorname{rem}(|c|^k a, b)`, :math:`c = \mathrm{lc}(b)`.
-
-    This is a positive multiple of :math:`-\operatorname{rem}(a, b)`; ``[]`` if it is zero.
-    Each reduction step ``r <- |c| r - sgn(c) lc(r) t^s b`` kills the leading term of ``r`` and
-    multiplies ``r`` by the positive number ``|c|`` modulo ``b``.
-    """
-    r = list(a)
-    db = len(b) - 1
-    c = b[-1]
-    ac = abs(c)
-    sc = 1 if c > 0 else -1
-    while len(r) > db and r:
-        f = sc * r[-1]
-        shift = len(r) - 1 - db
-        if ac != 1:
-            r = [ac * x for x in r]
-        for j in range(db):
-            r[shift + j] -= f * b[j]
-        r.pop()  # leading coefficient cancels exactly
-        while r and r[-1] == 0:
-            r.pop()
-    if not r:
-        return r
-    g = math.gcd(*r)
-    return [-x // g for x in r]
-
-
-def _exact_div_z(a: _IntPoly, g: _IntPoly) -> _IntPoly:
-    """Quotient ``a / g`` for integer polynomials where ``g`` is primitive and divides ``a``.
-
-    By Gauss's lemma the quotient has integer coefficients, so plain long division is exact.
-    """
-    r = list(a)
-    dg = len(g) - 1
-    lg = g[-1]
-    q = [0] * (len(r) - dg)
-    while len(r) > dg and r:
-        lead, rest = divmod(r[-1], lg)
-        if rest:
-            raise ArithmeticError("internal error: inexact polynomial division")  # pragma: no cover
-        shift = len(r) - 1 - dg
-        q[shift] = lead
-        for j in range(dg):
-            r[shift + j] -= lead * g[j]
-        r.pop()
-        while r and r[-1] == 0:
-            r.pop()
-    if r:
-        raise ArithmeticError(
-            "internal error: nonzero remainder in exact division"
-        )  # pragma: no cover
-    return q
-
-
-def _sturm_chain_z(p: _IntPoly) -> list[_IntPoly]:
-    """Primitive integer Sturm chain of the nonzero integer polynomial ``p``.
-
-    Element ``i`` is a positive multiple of ``S_i`` of the rational chain
-    ``S_0 = p, S_1 = p', S_{i+1} = -rem(S_{i-1}, S_i)``; the last element is (a multiple of)
-    ``gcd(p, p')``.
-    """
-    chain = [_primitive(p)]
-    if len(p) < 2:
-        return chain
-    chain.append(_primitive(_derivative_z(p)))
-    while True:
-        nxt = _neg_prem_primitive(chain[-2], chain[-1])
-        if not nxt:
-            return chain
-        chain.append(nxt)
-
-
-def _sign_at(a: _IntPoly, num: int, den: int) -> int:
-    r"""Sign of :math:`a(num/den)` for ``den > 0``: sign of :math:`den^n a(num/den)`, evaluated
-    by homogeneous Horner :math:`h \leftarrow h\,num + a_k\,den^{n-k}` in integers."""
-    if not a:
-        return 0
-    h = a[-1]
-    dpow = 1
-    for k in range(len(a) - 2, -1, -1):
-        dpow *= den
-        h = h * num + a[k] * dpow
-    return (h > 0) - (h < 0)
-
-
-def _variations(chain: list[_IntPoly], x: Fraction) -> int:
-    """Number of sign changes of ``chain`` evaluated at ``x``, zeros skipped."""
-    num, den = x.numerator, x.denominator
-    count = 0
-    last = 0
-    for s in chain:
-        sg = _sign_at(s, num, den)
-        if sg:
-            if last and sg != last:
-                count += 1
-            last = sg
-    return count
-
-
-def _count_roots_z(p: _IntPoly, lo: Fraction, hi: Fraction) -> int:
-    """Distinct real roots of the nonconstant integer polynomial ``p`` in ``(lo, hi]``."""
-    chain = _sturm_chain_z(p)
-    g = chain[-1]
-    if len(g) > 1:
-        # Multiple roots: divide the whole chain by g = gcd(p, p') (up to a constant). The
-        # quotients form a Sturm chain of the square-free part p/g, whose elements never vanish
-        # all at once, so the half-open counting formula below also holds at multiple roots.
-        chain = [_primitive(_exact_div_z(s, g)) for s in chain]
-    return _variations(chain, lo) - _variations(chain, hi)
+def to_qpoly(coeffs: CoeffsLike) -> QPoly:
+    """The polynomial ``coeffs`` as a :class:`~avp_opt.exact_poly.QPoly` (a QPoly is returned
+    as it is; anything else is validated and converted exactly by :func:`to_fractions`)."""
+    if isinstance(coeffs, QPoly):
+        return coeffs
+    return QPoly(to_fractions(coeffs))
 
 
 # --------------------------------------------------------------------------------------------
@@ -416,21 +219,21 @@ def sturm_sequence(coeffs: CoeffsLike, *, primitive: bool = False) -> list[list[
         If :math:`p` is the zero polynomial (its Sturm sequence is undefined) or the
         coefficients are invalid (see :func:`to_fractions`).
     """
-    p = to_fractions(coeffs)
-    if p == [0]:
-        raise ValueError("the Sturm sequence of the zero polynomial is undefined")
+    p = to_qpoly(coeffs)
     if primitive:
-        return [[Fraction(c) for c in s] for s in _sturm_chain_z(_integerize(p))]
+        return [list(s.coeffs) for s in p.sturm_chain()]
+    if p.is_zero():
+        raise ValueError("the Sturm sequence of the zero polynomial is undefined")
     seq = [p]
-    dp = _derivative_q(p)
-    if not dp:
-        return seq
+    dp = p.derivative()
+    if dp.is_zero():
+        return [list(p.coeffs)]
     seq.append(dp)
     while True:
-        r = _rem_q(seq[-2], seq[-1])
-        if not r:
-            return seq
-        seq.append([-c for c in r])
+        r = seq[-2] % seq[-1]
+        if r.is_zero():
+            return [list(s.coeffs) for s in seq]
+        seq.append(-r)
 
 
 def count_distinct_roots(coeffs: CoeffsLike, lo: Real, hi: Real) -> int:
@@ -472,50 +275,8 @@ def count_distinct_roots(coeffs: CoeffsLike, lo: Real, hi: Real) -> int:
         If :math:`p \equiv 0` (infinitely many roots), ``lo >= hi``, or the input contains
         NaN / infinities / no coefficients.
     """
-    p = to_fractions(coeffs)
-    lo_q, hi_q = _interval(lo, hi)
-    if p == [0]:
-        raise ValueError("the zero polynomial has infinitely many roots")
-    if len(p) == 1:
-        return 0
-    return _count_roots_z(_integerize(p), lo_q, hi_q)
-
-
-def _bernstein_z(p: _IntPoly, lo: Fraction, hi: Fraction) -> tuple[list[int], int]:
-    r"""Integer Bernstein coefficients of the integer polynomial ``p`` on ``[lo, hi]``.
-
-    Returns ``(B, scale)`` with ``scale > 0`` and ``B[i] / scale`` the exact Bernstein
-    coefficient :math:`\beta_i`. With :math:`lo = A/E`, :math:`hi - lo = W/E`,
-
-    .. math::
-
-        E^n p(lo + (hi - lo)s) = \sum_k p_k E^{n-k} (A + W s)^k = \sum_j c_j s^j,
-        \qquad n!\,E^n \beta_i = \sum_{k \le i} c_k \frac{i!}{(i-k)!} (n-k)!,
-
-    which is :math:`\beta_i = \sum_{k \le i} \binom{i}{k} \binom{n}{k}^{-1} a_k` multiplied by
-    :math:`n!\,E^n`.
-    """
-    n = len(p) - 1
-    e = math.lcm(lo.denominator, hi.denominator)
-    a0 = lo.numerator * (e // lo.denominator)
-    w = hi.numerator * (e // hi.denominator) - a0
-    # Horner in the variable s: q <- q * (A + W s) + p_k E^(n-k)
-    q = [p[n]]
-    epow = 1
-    for k in range(n - 1, -1, -1):
-        epow *= e
-        nq = [a0 * x for x in q]
-        nq.append(0)
-        for j, x in enumerate(q):
-            nq[j + 1] += w * x
-        nq[0] += p[k] * epow
-        q = nq
-    fact = [math.factorial(i) for i in range(n + 1)]
-    out = []
-    for i in range(n + 1):
-        fi = fact[i]
-        out.append(sum(q[k] * (fi // fact[i - k]) * fact[n - k] for k in range(i + 1)))
-    return out, fact[n] * epow
+    p = to_qpoly(coeffs)
+    return p.count_roots(*_interval(lo, hi))
 
 
 def bernstein_coefficients(coeffs: CoeffsLike, lo: Real, hi: Real) -> list[Fraction]:
@@ -545,14 +306,8 @@ def bernstein_coefficients(coeffs: CoeffsLike, lo: Real, hi: Real) -> list[Fract
     list of Fraction
         :math:`\beta_0, \dots, \beta_n`.
     """
-    a = to_fractions(coeffs)
-    lo_q, hi_q = _interval(lo, hi)
-    if a == [0]:
-        return [Fraction(0)]
-    den = math.lcm(*(c.denominator for c in a))
-    p = [c.numerator * (den // c.denominator) for c in a]
-    b, scale = _bernstein_z(p, lo_q, hi_q)
-    return [Fraction(x, scale * den) for x in b]
+    a = to_qpoly(coeffs)
+    return a.bernstein(*_interval(lo, hi))
 
 
 # --------------------------------------------------------------------------------------------
@@ -633,47 +388,42 @@ def _float_proof(
     return BoundCheck(True, FLOAT_METHOD, max_value, t_at_max, -1)
 
 
-def _check_upper(
-    h: list[Fraction], b: Fraction, lo: Fraction, hi: Fraction, samples: int
-) -> BoundCheck:
+def _check_upper(h: QPoly, b: Fraction, lo: Fraction, hi: Fraction, samples: int) -> BoundCheck:
     # float report (never decides)
-    hf = np.array([_to_float(c) for c in h], dtype=float)
-    max_value, t_at_max = _sample_report(hf, _to_float(lo), _to_float(hi), samples)
+    max_value, t_at_max = _sample_report(h.to_floats(), _to_float(lo), _to_float(hi), samples)
 
     def result(ok: bool, method: str, roots: int = -1) -> BoundCheck:
         return BoundCheck(ok, method, max_value, t_at_max, roots)
 
-    f = list(h)
-    f[0] -= b
-    p = _integerize(f)  # positive multiple of F = H - b
-    if not p:  # F == 0: H == b everywhere
+    f = h - b
+    if f.is_zero():  # H == b everywhere
         return result(False, "endpoint")
 
-    # (1)+(2): beta_0 ~ F(lo), beta_n ~ F(hi) (positive multiples), max beta < 0 proves F < 0
-    bz, _ = _bernstein_z(p, lo, hi)
-    if bz[0] >= 0 or bz[-1] >= 0:
+    # (1)+(2): beta_0 = F(lo), beta_n = F(hi), max beta < 0 proves F < 0
+    beta = f.bernstein_signs(lo, hi)
+    if beta[0] >= 0 or beta[-1] >= 0:
         return result(False, "endpoint")
-    if max(bz) < 0:
+    if max(beta) < 0:
         return result(True, "bernstein")
-    if len(p) == 1:  # pragma: no cover - a negative constant is decided by the Bernstein step
+    if f.degree == 0:  # pragma: no cover - a negative constant is decided by the Bernstein step
         return result(True, "bernstein")
 
     # (3) quick exact rejection at the worst float sample (clamped into [lo, hi])
     if math.isfinite(t_at_max) and max_value >= _to_float(b):
         t = min(max(Fraction(t_at_max), lo), hi)
-        if _sign_at(p, t.numerator, t.denominator) >= 0:
+        if f.sign_at(t) >= 0:
             return result(False, "sample")
 
     # (4) exact Sturm count; F(lo) < 0, so F < 0 on [lo, hi] iff F has no root in (lo, hi]
-    roots = _count_roots_z(p, lo, hi)
+    roots = f.count_roots(lo, hi)
     return result(roots == 0, "sturm", roots)
 
 
 def _check_args(
     coeffs: CoeffsLike, bound: Real, lo: Real, hi: Real, samples: int
-) -> tuple[list[Fraction], Fraction, Fraction, Fraction]:
-    h = to_fractions(coeffs)
-    b = _exact(bound, "bound")
+) -> tuple[QPoly, Fraction, Fraction, Fraction]:
+    h = to_qpoly(coeffs)
+    b = as_fraction(bound, "bound")
     lo_q, hi_q = _interval(lo, hi)
     if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 2:
         raise ValueError(f"samples must be an integer >= 2, got {samples!r}")
@@ -778,5 +528,5 @@ def check_lower_bound(
         if fast is not None:
             return fast
     h, b, lo_q, hi_q = _check_args(coeffs, bound, lo, hi, samples)
-    r = _check_upper([-c for c in h], -b, lo_q, hi_q, int(samples))
+    r = _check_upper(-h, -b, lo_q, hi_q, int(samples))
     return BoundCheck(r.satisfied, r.method, -r.max_value, r.t_at_max, r.roots_in_interval)

@@ -21,7 +21,8 @@ Two stages decide it (Algorithm "GBC"):
    negative even after adding the error bound, the exact coefficients are negative and the bound
    holds (method ``"bernstein-float"``). It can only prove, never refute.
 2. *Exact path*, for every bound the prefilter did not prove: ``H`` is formed exactly in
-   rational arithmetic (:func:`thrust_squared_poly`) and decided exactly by
+   rational arithmetic (:func:`thrust_squared_poly`, a :class:`~avp_opt.exact_poly.QPoly`) and
+   decided exactly by
    :func:`avp_opt.bounds.check_upper_bound` / :func:`~avp_opt.bounds.check_lower_bound`
    (end points, exact Bernstein, exact sample, Sturm), as without the prefilter.
 
@@ -39,6 +40,7 @@ import numpy as np
 
 from .bounds import FLOAT_METHOD, BoundCheck, check_lower_bound, check_upper_bound
 from .bounds_float import as_exact_float, thrust_float_proof
+from .exact_poly import QPoly, as_fraction
 from .scenario import G, Vehicle
 from .trajectory import Trajectory
 
@@ -68,30 +70,16 @@ class ThrustCheck:
         return float(np.sqrt(max(self.lower.max_value, 0.0)))
 
 
-def _mul(a: list[Fraction], b: list[Fraction]) -> list[Fraction]:
-    out = [Fraction(0)] * (len(a) + len(b) - 1)
-    for i, ai in enumerate(a):
-        if ai:
-            for j, bj in enumerate(b):
-                out[i + j] += ai * bj
-    return out
-
-
-def thrust_squared_poly(traj: Trajectory, segment: int, mass: float) -> list[Fraction]:
-    """Exact ascending coefficients of ``H(t) = |m a(t) + m g e3|^2`` on one segment (N^2)."""
-    m2 = Fraction(mass) ** 2
-    total: list[Fraction] = [Fraction(0)]
+def thrust_squared_poly(traj: Trajectory, segment: int, mass: float) -> QPoly:
+    """Exact ``H(t) = |m a(t) + m g e3|^2`` on one segment, N^2 (local time ``t`` in s): the
+    trajectory's float coefficients, the mass and ``g`` are used at their exact values."""
+    total = QPoly()
     for axis in range(3):
-        c = [Fraction(float(v)) for v in traj.coeffs[segment, axis]]
-        acc = [c[k] * k * (k - 1) for k in range(2, len(c))] or [Fraction(0)]
+        acc = QPoly(traj.coeffs[segment, axis]).derivative(2)
         if axis == 2:
-            acc[0] += Fraction(G)
-        sq = _mul(acc, acc)
-        if len(sq) > len(total):
-            total = total + [Fraction(0)] * (len(sq) - len(total))
-        for k, v in enumerate(sq):
-            total[k] += v
-    return [m2 * v for v in total]
+            acc = acc + G
+        total = total + acc * acc
+    return total * as_fraction(mass, "mass") ** 2
 
 
 _SAMPLES = 64  # float samples per segment for the reports (check_upper_bound's default)
@@ -150,7 +138,7 @@ def check_thrust(
     lower_b = Fraction(vehicle.thrust_min) ** 2
     out = []
     for seg, T in enumerate(traj.durations):
-        h: list[Fraction] | None = None
+        h: QPoly | None = None
         hi = Fraction(float(T))
         if fast is not None and fast.upper[seg]:
             upper = BoundCheck(

@@ -204,9 +204,9 @@ from __future__ import annotations
 
 from .check import check_dynamics
 from .construction import BoundPolynomial, bound_polynomial
-from .exact_poly import _cos_sin as _cos_sin
 from .limits import QUANTITIES, SAMPLED_QUANTITIES, DynamicCheck, DynamicLimits
 from .quantities import dynamic_quantities
+from .rationals import _cos_sin as _cos_sin
 from .roll import _prove_roll as _prove_roll
 from .sampled import SAMPLE_STEP_S, check_limits, sample_dynamics
 from .segment import _segment as _segment

@@ -7,11 +7,12 @@ from fractions import Fraction
 
 import numpy as np
 
+from ..exact_poly import QPoly
 from ..scenario import Vehicle
 from ..trajectory import Trajectory
 from .construction import _bound_for, _grid, _sigma_for
-from .exact_poly import _add, _pow, _prove_negative, _scale
 from .limits import DynamicCheck, DynamicLimits
+from .negativity import _prove_negative
 from .quantities import _segment_quantities
 from .segment import _segment
 
@@ -75,7 +76,7 @@ def check_dynamics(
             bvals = bp.value(t)
             bmax = float(np.max(bvals)) if np.all(np.isfinite(bvals)) else math.inf
             lim2 = Fraction(limit) ** 2
-            h = _add(list(bp.numerator), _scale(_pow(list(bp.thrust_sq), bp.power), -lim2))
+            h = QPoly(bp.numerator) - QPoly(bp.thrust_sq) ** bp.power * lim2
             hint = Fraction(float(t[int(np.argmax(bvals))])) if bmax >= limit else None
             ok = bp.roll_proved and _prove_negative(h, Fraction(0), sg.T, hint=hint)
             if ok:

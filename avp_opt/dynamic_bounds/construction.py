@@ -10,11 +10,12 @@ from fractions import Fraction
 import numpy as np
 
 from ..bounds import poly_eval_exact
+from ..exact_poly import QPoly
 from ..scenario import Vehicle
 from ..trajectory import Trajectory
-from .exact_poly import Poly, _add, _dyadic, _is_zero, _mul, _pow, _scale
 from .limits import QUANTITIES
 from .quantities import _segment_quantities
+from .rationals import _dyadic
 from .roll import _choose_sigma2
 from .segment import _BASES, _base_floats, _Segment, _segment, _Term, _term_values
 
@@ -202,7 +203,7 @@ def _build(
                 [
                     _Term(c2, fac, k)
                     for c2, fac, k in g
-                    if c2 != 0 and not any(_is_zero(base[f]) for f in fac)
+                    if c2 != 0 and not any(base[f].is_zero() for f in fac)
                 ]
                 for g in part
             )
@@ -231,26 +232,26 @@ def _build(
         groups = [[_Term(Fraction(0), (), 0)]]
     weights = _choose_weights(_term_values(groups, floats))
     big_k = max(tm.k for g in groups for tm in g)
-    fpow = [_pow(sg.F, i) for i in range(big_k + 1)]
-    products: dict[tuple[str, ...], Poly] = {}
-    parts: list[Poly] = [[Fraction(0)]]
+    fpow = [sg.F**i for i in range(big_k + 1)]
+    products: dict[tuple[str, ...], QPoly] = {}
+    numerator = QPoly()
     for g, ws in zip(groups, weights, strict=True):
         wsum = sum(ws, Fraction(0))
         for tm, w in zip(g, ws, strict=True):
             if tm.factors not in products:
-                prod: Poly = [Fraction(1)]
+                prod = QPoly([1])
                 for name in tm.factors:
-                    prod = _mul(prod, base[name])
+                    prod = prod * base[name]
                 products[tm.factors] = prod
-            num = _mul(products[tm.factors], fpow[big_k - tm.k])
-            parts.append(_scale(num, wsum * tm.c2 / w))
+            num = products[tm.factors] * fpow[big_k - tm.k]
+            numerator = numerator + num * (wsum * tm.c2 / w)
     return BoundPolynomial(
         quantity=quantity,
         segment=seg,
         duration=float(sg.T),
-        numerator=tuple(_add(*parts)),
+        numerator=numerator.coeffs,
         power=big_k,
-        thrust_sq=tuple(sg.F),
+        thrust_sq=sg.F.coeffs,
         sigma2=sigma2,
         roll_proved=roll_proved,
         groups=tuple(tuple(g) for g in groups),

@@ -6,38 +6,34 @@ from __future__ import annotations
 import math
 from fractions import Fraction
 
-from ..bounds import bernstein_coefficients
-from .exact_poly import Poly, _add, _cos_sin, _dyadic, _mul, _prove_negative, _scale
+from ..exact_poly import QPoly
+from .negativity import _prove_negative
+from .rationals import _cos_sin, _dyadic
 from .segment import _Segment
 
 _SIGMA_FACTORS = (0.99, 0.9, 0.5)
 _ROLL_DEPTH = 8  # bisection depth of the roll-precondition proof
 
 
-def _roll_condition(sg: _Segment, sigma2: Fraction, lo: Fraction, hi: Fraction) -> Poly:
+def _roll_condition(sg: _Segment, sigma2: Fraction, lo: Fraction, hi: Fraction) -> QPoly:
     """A polynomial whose positivity on ``[lo, hi]`` implies :math:`\\rho^2 > \\sigma^2` there
     (module notes, "Roll precondition")."""
-    beta = bernstein_coefficients(sg.psi, lo, hi)
+    beta = sg.psi.bernstein(lo, hi)
     pmin, pmax = min(beta), max(beta)
     x0 = Fraction(round((pmin + pmax) / 2 * (1 << 30)), 1 << 30)
     cw, sw, err = _cos_sin(x0)
     e = max(pmax - x0, x0 - pmin) + 2 * err
-    wf = _add(_scale(sg.f[0], cw), _scale(sg.f[1], sw))
-    fz2 = _mul(sg.f[2], sg.f[2])
+    wf = sg.f[0] * cw + sg.f[1] * sw
+    fz2 = sg.f[2] * sg.f[2]
     if e == 0:
-        return _add(fz2, _mul(wf, wf), _scale(sg.F, -sigma2))
+        return fz2 + wf * wf - sg.F * sigma2
     lam = min(Fraction(1, 2), e)
-    return _add(
-        fz2,
-        _scale(_mul(wf, wf), 1 - lam),
-        _scale(sg.Fh, -(1 / lam - 1) * e * e),
-        _scale(sg.F, -sigma2),
-    )
+    return fz2 + (wf * wf) * (1 - lam) - sg.Fh * ((1 / lam - 1) * e * e) - sg.F * sigma2
 
 
 def _prove_roll(sg: _Segment, sigma2: Fraction, lo: Fraction, hi: Fraction, depth: int) -> bool:
     cond = _roll_condition(sg, sigma2, lo, hi)
-    if _prove_negative(_scale(cond, Fraction(-1)), lo, hi, pieces=24, exact_fallback=False):
+    if _prove_negative(-cond, lo, hi, pieces=24, exact_fallback=False):
         return True
     if depth <= 0:
         return False

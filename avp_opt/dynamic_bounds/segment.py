@@ -9,9 +9,9 @@ from fractions import Fraction
 import numpy as np
 from numpy.polynomial import polynomial as npoly
 
+from ..exact_poly import QPoly, dot
 from ..scenario import G
 from ..trajectory import Trajectory
-from .exact_poly import Poly, _add, _der, _dot, _mul, _scale, _trim
 
 _BASES = ("JJ", "Jp", "Xn", "dp2", "ddp2")
 """Names of the base polynomials a term's numerator is a product of (see :func:`_segment`)."""
@@ -29,65 +29,66 @@ class _Term:
 
 @dataclass(frozen=True)
 class _Segment:
+    """Exact polynomials of one segment in local time (s); the flat output's ``f = a + g e3``
+    (m/s^2), jerk ``j`` (m/s^3), snap ``s`` (m/s^4), yaw ``psi`` (rad) and its derivatives, and
+    the products the bounds are built from."""
+
     T: Fraction
-    f: list[Poly]
-    j: list[Poly]
-    s: list[Poly]
-    psi: Poly
-    dpsi: Poly
-    ddpsi: Poly
-    F: Poly  # |f|^2
-    JJ: Poly  # |j|^2
-    FJ: Poly  # f.j = n ndot
-    Jp: Poly  # F |j|^2 - (f.j)^2 = F^2 W
-    Xn: Poly  # F^4 |X|^2 / n^2, X = s_perp - 2 ndot j_perp / n
-    Fh: Poly  # fx^2 + fy^2
+    f: list[QPoly]
+    j: list[QPoly]
+    s: list[QPoly]
+    psi: QPoly
+    dpsi: QPoly
+    ddpsi: QPoly
+    F: QPoly  # |f|^2
+    JJ: QPoly  # |j|^2
+    FJ: QPoly  # f.j = n ndot
+    Jp: QPoly  # F |j|^2 - (f.j)^2 = F^2 W
+    Xn: QPoly  # F^4 |X|^2 / n^2, X = s_perp - 2 ndot j_perp / n
+    Fh: QPoly  # fx^2 + fy^2
     coeffs: np.ndarray  # float coefficients (4, N+1)
 
-    def base(self, name: str) -> Poly:
+    def base(self, name: str) -> QPoly:
         """Exact base polynomial ``name`` (one of :data:`_BASES`)."""
         if name == "dp2":
-            return _mul(self.dpsi, self.dpsi)
+            return self.dpsi * self.dpsi
         if name == "ddp2":
-            return _mul(self.ddpsi, self.ddpsi)
+            return self.ddpsi * self.ddpsi
         return {"JJ": self.JJ, "Jp": self.Jp, "Xn": self.Xn}[name]
 
 
 def _segment(traj: Trajectory, seg: int) -> _Segment:
-    c = [[Fraction(float(v)) for v in traj.coeffs[seg, axis]] for axis in range(4)]
-    pos = [_trim(list(p)) for p in c[:3]]
-    f = [_der(p, 2) for p in pos]
-    f[2] = _add(f[2], [Fraction(G)])
-    j = [_der(p, 3) for p in pos]
-    s = [_der(p, 4) for p in pos]
-    F = _dot(f, f)
-    JJ = _dot(j, j)
-    fj = _dot(f, j)
-    fs = _dot(f, s)
-    jp = _add(_mul(F, JJ), _scale(_mul(fj, fj), Fraction(-1)))
+    c = [QPoly(traj.coeffs[seg, axis]) for axis in range(4)]  # the floats, exactly
+    pos = c[:3]
+    f = [p.derivative(2) for p in pos]
+    f[2] = f[2] + G
+    j = [p.derivative(3) for p in pos]
+    s = [p.derivative(4) for p in pos]
+    F = dot(f, f)
+    JJ = dot(j, j)
+    fj = dot(f, j)
+    fs = dot(f, s)
+    jp = F * JJ - fj * fj
     # F^3 |X|^2 = F^2 (F|s|^2 - (f.s)^2) - 4 F (f.j) (F s.j - (f.s)(f.j)) + 4 (f.j)^2 Jp
-    xn = _add(
-        _mul(_mul(F, F), _add(_mul(F, _dot(s, s)), _scale(_mul(fs, fs), Fraction(-1)))),
-        _scale(
-            _mul(_mul(F, fj), _add(_mul(F, _dot(s, j)), _scale(_mul(fs, fj), Fraction(-1)))),
-            Fraction(-4),
-        ),
-        _scale(_mul(_mul(fj, fj), jp), Fraction(4)),
+    xn = (
+        (F * F) * (F * dot(s, s) - fs * fs)
+        - 4 * ((F * fj) * (F * dot(s, j) - fs * fj))
+        + 4 * ((fj * fj) * jp)
     )
     return _Segment(
         T=Fraction(float(traj.durations[seg])),
         f=f,
         j=j,
         s=s,
-        psi=_trim(list(c[3])),
-        dpsi=_der(c[3], 1),
-        ddpsi=_der(c[3], 2),
+        psi=c[3],
+        dpsi=c[3].derivative(1),
+        ddpsi=c[3].derivative(2),
         F=F,
         JJ=JJ,
         FJ=fj,
         Jp=jp,
         Xn=xn,
-        Fh=_add(_mul(f[0], f[0]), _mul(f[1], f[1])),
+        Fh=f[0] * f[0] + f[1] * f[1],
         coeffs=np.array(traj.coeffs[seg], dtype=float),
     )
 
