@@ -9,15 +9,35 @@ failed (Dask missing or its scheduler unreachable).
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import json
 import logging
+import subprocess
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from tqdm import tqdm
+
 from . import __version__
+from .avp import AvpSettings, run_episode
+from .avp.plots import plot_episode
+from .avp.settings import NOISE_MODELS
+from .codegen.export import build_c, export_c
+from .compare import CompareSettings, run_compare, write_report
 from .errors import EXIT_CODES, AvpError, ScenarioError
+from .experiments import (
+    EXPERIMENT_NAMES,
+    RunConfig,
+    make_executor,
+    run_experiment,
+    write_outputs,
+)
 from .formulations.fov import PROGRESS_SHARE
+from .planner import plan, summary
+from .plotting import plot_trajectory
 from .scenario import Perch, PlannerSettings, Scenario, load_scenario, scenario_from_flags
+from .sim.flight_limits import flight_scenario
 from .solvers import BACKENDS, DEFAULT_FALLBACK, DEFAULT_SOLVER
 
 __all__ = ["main", "build_parser"]
@@ -180,8 +200,6 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.set_defaults(func=_cmd_export)
 
-    from .experiments import EXPERIMENT_NAMES
-
     p = sub.add_parser(
         "experiment",
         help="reproduce one of the paper's experiments (table, plot, comparison)",
@@ -210,8 +228,6 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _cmd_experiment(args: argparse.Namespace) -> int:
-    from .experiments import RunConfig, make_executor, run_experiment, write_outputs
-
     executor = make_executor(scheduler=args.scheduler, workers=args.workers)
     config = RunConfig(quick=args.quick, trials=args.trials, seed=args.seed, executor=executor)
     out = run_experiment(args.name, config)
@@ -376,28 +392,18 @@ def _scenario_from_args(args: argparse.Namespace) -> Scenario:
 
 
 def _cmd_plan(args: argparse.Namespace) -> int:
-    from .planner import plan, summary
-
     scenario = _scenario_from_args(args)
     result = plan(scenario)
     result.trajectory.save(args.out)
     print(summary(result))
     print(f"  wrote           {args.out}")
     if args.plot is not None:
-        from .plotting import plot_trajectory
-
         plot_trajectory(result.trajectory, scenario, args.plot)
         print(f"  wrote           {args.plot}")
     return 0
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    import dataclasses
-    import json
-
-    from .avp import AvpSettings, run_episode
-    from .avp.settings import NOISE_MODELS
-
     scenario = _scenario_from_args(args)
     extra: dict[str, object] = {}
     if args.latency is not None:
@@ -427,9 +433,6 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         args.json.write_text(json.dumps(result.as_dict(), indent=2) + "\n")
         print(f"  wrote              {args.json}")
     if args.plots is not None:
-        from .avp.plots import plot_episode
-        from .sim.flight_limits import flight_scenario
-
         flown = flight_scenario(scenario) if settings.flight_limits else scenario  # its limits
         for path in plot_episode(result, flown, args.plots):
             print(f"  wrote              {path}")
@@ -437,12 +440,6 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
-    import dataclasses
-
-    from tqdm import tqdm
-
-    from .compare import CompareSettings, run_compare, write_report
-
     scenario = _scenario_from_args(args)
     settings = CompareSettings.quick() if args.quick else CompareSettings()
     changes: dict[str, object] = {}
@@ -468,10 +465,6 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
 
 def _cmd_export(args: argparse.Namespace) -> int:
-    import subprocess
-
-    from .codegen.export import build_c, export_c
-
     scenario = _scenario_from_args(args)
     result = export_c(scenario, args.out, solver=args.c_solver, formulation=args.formulation)
     lay = result.layout

@@ -54,11 +54,13 @@ from .formulations.nlp import (
     make_nlp_solver,
 )
 from .formulations.nlp.coefficients import ElasticFov
-from .formulations.qp import QPData, attitude_window
+from .formulations.problem import QPData
+from .formulations.qp import attitude_window
 from .formulations.scp import ScpSettings, solve_scp
 from .fov_planning import exact_cone_margin
 from .metrics import TrajectoryMetrics, compute_metrics
 from .planner import PlanResult, plan
+from .plotting import plot_paths
 from .scenario import Scenario
 from .solvers import BACKENDS, DEFAULT_SOLVER, solve_qp
 from .thrust_bounds import check_thrust
@@ -601,8 +603,6 @@ def write_report(report: CompareReport, out: str | Path) -> dict[str, Path]:
     md_path = out_dir / "compare.md"
     md_path.write_text(_markdown(report), encoding="utf-8")
     png_path = out_dir / "compare_paths.png"
-    from .plotting import plot_paths
-
     plot_paths(report.paths, report.scenario, png_path)
     return {"csv": csv_path, "md": md_path, "png": png_path}
 

@@ -20,7 +20,8 @@ from collections.abc import Callable
 
 import numpy as np
 
-from .formulations.qp import PerchingQP, QPData, build_perching_qp
+from .formulations.problem import QPData
+from .formulations.qp import PerchingQP, build_perching_qp
 from .formulations.scp import ScpSettings, solve_scp
 from .fov_planning import FovReport, exact_cone_margin
 from .scenario import Scenario

@@ -25,7 +25,8 @@ from collections.abc import Callable
 import numpy as np
 import scipy.sparse as sp
 
-from .formulations.qp import PerchingQP, QPData, build_perching_qp
+from .formulations.problem import QPData
+from .formulations.qp import PerchingQP, build_perching_qp
 from .formulations.scp import flat_state_map, penalty_points
 from .fov_planning import FovReport, exact_cone_margin
 from .scenario import Scenario

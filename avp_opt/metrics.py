@@ -8,12 +8,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .models import evaluate_many, fov_function, rotation_function, thrust_function
 from .scenario import Scenario
-from .trajectory import Trajectory
+
+if TYPE_CHECKING:  # annotations only: the trajectory module imports this one for its metrics()
+    from .trajectory import Trajectory
 
 __all__ = ["TrajectoryMetrics", "compute_metrics", "b3_along", "fov_margins", "visibility"]
 

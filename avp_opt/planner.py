@@ -31,7 +31,8 @@ from .dynamic_bounds import DynamicCheck, DynamicLimits, check_limits, sample_dy
 from .errors import AvpError, InfeasibleError, SolverError
 from .formulations.elastic import conflicting_groups
 from .formulations.kkt import KKTResiduals
-from .formulations.qp import PerchingQP, QPData
+from .formulations.problem import QPData
+from .formulations.qp import PerchingQP
 from .fov_elastic import plan_with_scp
 from .fov_lookat import plan_with_look_at
 from .fov_planning import FovReport, plan_with_fov
@@ -356,7 +357,7 @@ def plan(
     ----------------------------
     Every QP (the FoV-free one, each FoV pass, each time extension) is solved by the chain
     ``(solver, *scenario.planner.fallback)``, duplicates dropped, in that order (default
-    :data:`~avp_opt.scenario.DEFAULT_SOLVER` then :data:`~avp_opt.scenario.DEFAULT_FALLBACK`;
+    :data:`~avp_opt.solvers.DEFAULT_SOLVER` then :data:`~avp_opt.solvers.DEFAULT_FALLBACK`;
     e.g. ``PlannerSettings(solver="daqp", fallback=("osqp", "proxsuite"))`` tries DAQP, then
     OSQP, then ProxSuite; ``fallback=()`` uses one backend). Every backend of the chain must be
     available, checked before the first solve. The first backend gets ``options``, the

@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from .errors import ScenarioError, UnknownSolverError, finite_number
+from .solvers import BACKENDS, DEFAULT_FALLBACK, DEFAULT_SOLVER
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -31,8 +32,6 @@ else:  # pragma: no cover - exercised on Python 3.10 only
     import tomli as tomllib
 
 __all__ = [
-    "DEFAULT_FALLBACK",
-    "DEFAULT_SOLVER",
     "G",
     "Target",
     "Start",
@@ -159,31 +158,6 @@ class Camera:
     """Camera centre in the body frame, m."""
     resolution: tuple[int, int] = (640, 480)
     """Image width and height, px."""
-
-
-DEFAULT_SOLVER = "daqp"
-"""The planner's default QP backend, named once (re-exported as ``avp_opt.solvers.DEFAULT_SOLVER``;
-defined here because the solvers import this module): :attr:`PlannerSettings.solver`, the
-replanning loop's :attr:`avp_opt.avp.settings.AvpSettings.solver`, ``avp-opt plan --solver``,
-``compare``'s reference plan, the experiments and the benchmarks. DAQP, the dense dual
-active-set solver: on the reduced perching QPs it stops after a few dozen iterations at an exact
-active set, where OSQP's ADMM needs thousands at the planner's tolerances, and it was the
-fastest backend on the replanning step (``benchmarks/replan.py``), also in the tail. Known
-weakness (robustness campaign): on a FoV pass at the edge of feasibility, which OSQP and
-ProxSuite report infeasible, DAQP, like PIQP, can return "optimal" at a point that fails the
-planner's row re-check; the answer is refused, the fallback's infeasibility claim goes to the
-elastic LP like any other, and the FoV step reports what it decided. Any name of
-:data:`avp_opt.solvers.BACKENDS` may be chosen instead."""
-
-DEFAULT_FALLBACK: tuple[str, ...] = ("piqp", "proxsuite", "osqp")
-"""The default of :attr:`PlannerSettings.fallback`, the backends tried after the first one when
-its answer cannot be used: PIQP (a proximal interior point method), ProxSuite (a proximal
-augmented Lagrangian), then OSQP (ADMM), other algorithms than :data:`DEFAULT_SOLVER`'s active
-set, so that one method's failure is not repeated. PIQP is first: in the elastic SCP's
-subproblems near convergence many trust-box and slack rows are active at once, and there DAQP's
-answer can miss a box row by a few 1e-6 where the interior point method stays accurate. OSQP is
-last: it is slow on the FoV QPs, but in the robustness campaign it planned the requests on which
-DAQP's answer failed the row re-check and ProxSuite stopped at its iteration limit."""
 
 
 DYNAMIC_CHECKS = ("exact", "sampled")
@@ -514,8 +488,6 @@ class Scenario:
                 f"{pl.cost_derivative}: use a degree of at least {2 * pl.cost_derivative - 1} "
                 "or a lower cost_derivative"
             )
-        from .solvers import BACKENDS  # here: the solvers import the scenario module
-
         known = ", ".join(sorted(BACKENDS))
         if not isinstance(pl.solver, str) or not pl.solver:
             raise ScenarioError(

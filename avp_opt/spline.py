@@ -21,7 +21,15 @@ import math
 
 import numpy as np
 
-__all__ = ["derivative_row", "derivative_rows", "cost_matrix", "to_seconds", "from_seconds"]
+__all__ = [
+    "derivative_row",
+    "derivative_rows",
+    "cost_matrix",
+    "to_seconds",
+    "from_seconds",
+    "locate",
+    "locate_many",
+]
 
 
 @functools.lru_cache(maxsize=64)
@@ -95,3 +103,20 @@ def from_seconds(coeffs: np.ndarray, duration: float) -> np.ndarray:
     """Inverse of :func:`to_seconds`: ``c_tilde_k = c_k T^k``."""
     k = np.arange(coeffs.shape[-1])
     return coeffs * duration**k
+
+
+def locate_many(durations: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Segment index and normalised local time ``tau`` in [0, 1] of each absolute time ``t``
+    (s, from the start of a spline with segment ``durations``); times outside the spline are
+    clamped to its first or last segment's end."""
+    breaks = np.concatenate(([0.0], np.cumsum(durations)))
+    seg = np.minimum(
+        np.maximum(np.searchsorted(breaks, t, side="right") - 1, 0), len(durations) - 1
+    )
+    return seg, np.minimum(np.maximum((t - breaks[seg]) / durations[seg], 0.0), 1.0)
+
+
+def locate(durations: np.ndarray, t: float) -> tuple[int, float]:
+    """:func:`locate_many` of one time: its segment index and normalised local time."""
+    seg, tau = locate_many(durations, np.array([t], float))
+    return int(seg[0]), float(tau[0])

@@ -24,6 +24,7 @@ import numpy as np
 from numpy.polynomial import polynomial as npoly
 
 from .errors import ScenarioError, finite_number
+from .metrics import compute_metrics
 from .scenario import Scenario
 
 __all__ = ["SCHEMA", "Trajectory", "load_trajectory", "scenario_blocks"]
@@ -204,8 +205,6 @@ class Trajectory:
                     "this trajectory has no 'metrics' in meta and no scenario to compute them "
                     "from: build it with Trajectory(..., scenario=the request it was planned for)"
                 )
-            from .metrics import compute_metrics  # here: metrics imports this module
-
             object.__setattr__(self, "_metrics", compute_metrics(self, self.scenario).as_dict())
         assert self._metrics is not None
         return dict(self._metrics)

@@ -19,7 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from avp_opt.formulations.qp import QPData, build_perching_qp
+from avp_opt.formulations.problem import QPData
+from avp_opt.formulations.qp import build_perching_qp
 from avp_opt.formulations.reduce import eliminate_equalities
 from avp_opt.planner import initial_duration
 from avp_opt.scenario import scenario_from_flags

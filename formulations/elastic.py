@@ -30,7 +30,7 @@ on soft rows, under ``A'y = 0``: ``n`` equality rows), on an equilibrated copy o
 raw perching rows have entries from 1e-20 to 1e4), by HiGHS's dual simplex called through
 ``highspy`` (:func:`scipy.optimize.linprog` when it is missing or reports an error; vertex
 solutions: exact zeros in the slacks, small dual supports), with the fallbacks of
-:func:`~avp_opt.formulations.kkt.lp_attempts` (dual simplex with presolve, HiGHS interior point,
+:func:`~avp_opt.formulations.lp.lp_attempts` (dual simplex with presolve, HiGHS interior point,
 Clarabel through CVXPY). A call with ``minimal=False`` solves one LP; the deletion filter
 solves one more per group it leaves out, so a call with ``minimal=True`` costs several times as
 much (``highspy`` is faster than linprog, and both than the CVXPY model used before;
@@ -46,21 +46,21 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import SolverError
-from .kkt import (
+from .kkt import check_farkas
+from .lp import (
     LP_INFEASIBLE_OR_UNBOUNDED,
     LP_OPTIMAL,
     LP_OPTIMAL_INACCURATE,
     LP_UNBOUNDED,
     LinearProgram,
-    _multiplier_lp,
-    _row_multipliers,
-    check_farkas,
     equilibrate,
     lp_attempts,
     lp_solver,
+    multiplier_lp,
+    row_multipliers,
     solve_lp,
 )
-from .qp import QPData
+from .problem import QPData
 
 __all__ = ["ElasticResult", "conflicting_groups"]
 
@@ -228,7 +228,7 @@ class _Point:
 class _ElasticLP:
     """The elastic LP of one QP, for any split of its groups into soft, hard and dropped.
 
-    It is solved in its dual form (:func:`~avp_opt.formulations.kkt._multiplier_lp`): one
+    It is solved in its dual form (:func:`~avp_opt.formulations.lp.multiplier_lp`): one
     multiplier per finite bound of the hard and soft rows, at most the slack weight on soft
     rows (unbounded on hard ones), under ``A'y = 0``; ``n`` equality rows instead of one per
     bound. Its optimum is the Farkas certificate; ``z`` is the multiplier of ``A'y = 0`` and the
@@ -276,13 +276,13 @@ class _ElasticLP:
     def solve(self, soft: Sequence[str], hard: Sequence[str]) -> _Point | None:
         """Minimise the weighted slack of the ``soft`` groups with the ``hard`` ones enforced
         (other groups dropped); ``None`` when the hard rows cannot hold. Tries the attempts of
-        :func:`~avp_opt.formulations.kkt.lp_attempts` (HiGHS dual simplex, HiGHS interior point,
+        :func:`~avp_opt.formulations.lp.lp_attempts` (HiGHS dual simplex, HiGHS interior point,
         Clarabel) and then more Clarabel settings, until one answers."""
         h, s = self._rows(hard), self._rows(soft)
         rows = np.concatenate([h, s])
         cap = np.full(self.qp.m, np.inf)
         cap[s] = self.w_scaled[s]
-        lp, col_rows, sign = _multiplier_lp(self.AT, self.l, self.u, rows, cap)
+        lp, col_rows, sign = multiplier_lp(self.AT, self.l, self.u, rows, cap)
         attempts = lp_attempts(self.solver) + _CLARABEL_RETRIES
         for solver, options in attempts:
             self.count += 1
@@ -315,7 +315,7 @@ class _ElasticLP:
         if lp.eq_marginals is None:
             return None
         zs = np.asarray(lp.eq_marginals, dtype=float)
-        y = _row_multipliers(lp.x, col_rows, sign, self.qp.m) / self.rn
+        y = row_multipliers(lp.x, col_rows, sign, self.qp.m) / self.rn
         Az = zs @ self.AT[:, soft_rows]
         lo, hi = self.l[soft_rows], self.u[soft_rows]
         with np.errstate(invalid="ignore"):

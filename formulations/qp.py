@@ -2,13 +2,10 @@
 
 Decision vector ``z``: the normalised-time coefficients (:mod:`avp_opt.spline`) laid out
 segment-major, ``z[((i * 4) + a) * (N + 1) + k]`` for segment ``i``, axis ``a`` (x, y, z, yaw) and
-power ``k``. The problem is stored in the OSQP form
-
-.. math:: \\min_z \\tfrac12 z^T P z + q^T z \\quad \\text{s.t.} \\quad l \\le A z \\le u,
-
-with equality rows ``l = u``. Every row carries a label ``"group:detail"``; the groups are
-``start``, ``continuity``, ``touchdown``, ``impact_velocity``, ``attitude_window`` and, when the
-FoV constraint is on, ``fov[k]`` and ``trust_region[k]`` for each expansion point ``k``.
+power ``k``. The problem is a :class:`~avp_opt.formulations.problem.QPData` (``min 1/2 z'Pz + q'z
+s.t.  l <= A z <= u``, equality rows ``l = u``). Every row carries a label ``"group:detail"``; the
+groups are ``start``, ``continuity``, ``touchdown``, ``impact_velocity``, ``attitude_window`` and,
+when the FoV constraint is on, ``fov[k]`` and ``trust_region[k]`` for each expansion point ``k``.
 
 The paper's ``c^T Q c`` (eq. "op_problem") is ``1/2 z^T P z`` with ``P = 2 Q``.
 """
@@ -26,12 +23,12 @@ import scipy.sparse as sp
 
 from ..errors import ScenarioError
 from ..scenario import Scenario
-from ..spline import cost_matrix, derivative_rows, to_seconds
+from ..spline import cost_matrix, derivative_rows, locate_many, to_seconds
 from ..trajectory import Trajectory
 from .fov import FovLinearization, trust_half_widths
+from .problem import QPData
 
 __all__ = [
-    "QPData",
     "PerchingQP",
     "build_perching_qp",
     "attitude_window",
@@ -41,44 +38,6 @@ __all__ = [
 
 START_ORDERS = 5
 """Start state and continuity are imposed from position (0) up to snap (4)."""
-
-
-@dataclass(frozen=True)
-class QPData:
-    """A QP ``min 1/2 z'Pz + q'z  s.t.  l <= A z <= u`` with one label per row."""
-
-    P: sp.csc_matrix
-    q: np.ndarray
-    A: sp.csc_matrix
-    l: np.ndarray  # noqa: E741 - the standard name of the lower bound
-    u: np.ndarray
-    labels: tuple[str, ...]
-
-    @property
-    def n(self) -> int:
-        """Number of variables."""
-        return int(self.q.size)
-
-    @property
-    def m(self) -> int:
-        """Number of constraint rows."""
-        return int(self.l.size)
-
-    @property
-    def equality_mask(self) -> np.ndarray:
-        """Rows with ``l == u``."""
-        return np.asarray(self.l == self.u)
-
-    def groups(self) -> dict[str, np.ndarray]:
-        """Row indices per constraint group (the label before ``:``)."""
-        out: dict[str, list[int]] = {}
-        for i, lab in enumerate(self.labels):
-            out.setdefault(lab.split(":", 1)[0], []).append(i)
-        return {k: np.array(v, dtype=int) for k, v in out.items()}
-
-    def objective(self, z: np.ndarray) -> float:
-        """``1/2 z'Pz + q'z``."""
-        return float(0.5 * z @ (self.P @ z) + self.q @ z)
 
 
 def window_times(scenario: Scenario, total: float) -> np.ndarray:
@@ -265,21 +224,6 @@ def _unit_row(degree: int, order: int, tau: float) -> np.ndarray:
     return row
 
 
-def _locate(durations: np.ndarray, t: float) -> tuple[int, float]:
-    """Segment index and normalised local time of an absolute time ``t`` (from the start)."""
-    seg, tau = _locate_many(durations, np.array([t], float))
-    return int(seg[0]), float(tau[0])
-
-
-def _locate_many(durations: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`_locate` for an array of times: segment indices and normalised local times."""
-    breaks = np.concatenate(([0.0], np.cumsum(durations)))
-    seg = np.minimum(
-        np.maximum(np.searchsorted(breaks, t, side="right") - 1, 0), len(durations) - 1
-    )
-    return seg, np.minimum(np.maximum((t - breaks[seg]) / durations[seg], 0.0), 1.0)
-
-
 def build_perching_qp(
     scenario: Scenario, durations: Sequence[float], fov: FovLinearization | None = None
 ) -> PerchingQP:
@@ -360,7 +304,7 @@ def build_perching_qp(
     lo, hi = attitude_window(scenario)
     t_win = window_times(scenario, float(d.sum()))
     if t_win.size:
-        seg_w, tau_w = _locate_many(d, t_win)
+        seg_w, tau_w = locate_many(d, t_win)
         acc_w = derivative_rows(N, 2, tau_w, d[seg_w])
         per_axis = [place(acc_w, seg_w, axis) for axis in range(3)]
         # row order: sample-major, then axis (x, y, z), as the labels say
@@ -371,7 +315,7 @@ def build_perching_qp(
 
     if fov is not None and len(fov.times):
         half = trust_half_widths()
-        seg_f, tau_f = _locate_many(d, np.asarray(fov.times, float))
+        seg_f, tau_f = locate_many(d, np.asarray(fov.times, float))
         # xi = (x, y, z, psi, a_x, a_y, a_z): S[i] (K, n) maps z to xi_i at every point
         pos_f = derivative_rows(N, 0, tau_f, d[seg_f])
         acc_f = derivative_rows(N, 2, tau_f, d[seg_f])

@@ -38,7 +38,7 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 
 from ..errors import InfeasibleError
-from .qp import QPData
+from .problem import QPData
 
 __all__ = ["Reduction", "eliminate_equalities"]
 

@@ -153,10 +153,11 @@ from ..errors import SolverError
 from ..fov_planning import exact_cone_margin
 from ..scenario import G, Scenario
 from ..solvers import DEFAULT_SOLVER, Solution, SolveStatus, solve_qp
-from ..spline import derivative_rows
+from ..spline import derivative_rows, locate_many
 from ..trajectory import Trajectory
 from .fov import margin_and_gradient, margin_curvature
-from .qp import PerchingQP, QPData, _locate_many, build_perching_qp
+from .problem import QPData
+from .qp import PerchingQP, build_perching_qp
 
 __all__ = [
     "DEFAULT_SPACING",
@@ -323,7 +324,7 @@ def flat_state_map(pqp: PerchingQP, times: np.ndarray) -> np.ndarray:
     N = pqp.degree
     w = N + 1
     n = pqp.data.n
-    seg, tau = _locate_many(d, np.asarray(times, float))
+    seg, tau = locate_many(d, np.asarray(times, float))
     pos = derivative_rows(N, 0, tau, d[seg])
     acc = derivative_rows(N, 2, tau, d[seg])
     out = np.zeros((seg.size, 7, n))

@@ -14,9 +14,9 @@ its iteration limit from degree 11, on the reduced one it does not; see
 :mod:`avp_opt.solvers.daqp_backend`.)
 
 The planner's default backend is :data:`DEFAULT_SOLVER` and its fallback chain
-:data:`DEFAULT_FALLBACK`, named once (defined in :mod:`avp_opt.scenario`, beside the
-:class:`~avp_opt.scenario.PlannerSettings` fields they are the defaults of, since the solvers
-import that module; re-exported here): :class:`~avp_opt.scenario.PlannerSettings`, the
+:data:`DEFAULT_FALLBACK`, named once here, beside the registry (the
+:class:`~avp_opt.scenario.PlannerSettings` fields they are the defaults of import them, and
+the scenario module validates solver names against :data:`BACKENDS`): the
 replanning loop, ``avp-opt plan``, ``compare``, the experiments and the benchmarks take them from
 here. The choice rests on measurements (the replanning step of ``benchmarks/replan.py`` per
 backend, and the robustness campaign's scenarios planned by each backend alone); every backend of
@@ -40,10 +40,9 @@ import numpy as np
 
 from ..errors import SolverNotFound
 from ..formulations.kkt import check_farkas, polish_certificate
-from ..formulations.qp import QPData
+from ..formulations.problem import QPData
 from ..formulations.reduce import eliminate_equalities
-from ..scenario import DEFAULT_FALLBACK, DEFAULT_SOLVER
-from .base import Solution, SolverOptions, SolveStatus
+from ..formulations.solution import Solution, SolverOptions, SolveStatus
 
 __all__ = [
     "Backend",
@@ -120,6 +119,32 @@ BACKENDS: dict[str, Backend] = {
         ),
     )
 }
+
+
+DEFAULT_SOLVER = "daqp"
+"""The planner's default QP backend, named once, beside the registry (:mod:`avp_opt.scenario`,
+which validates solver names against :data:`BACKENDS`, imports it from here):
+:attr:`~avp_opt.scenario.PlannerSettings.solver`, the
+replanning loop's :attr:`avp_opt.avp.settings.AvpSettings.solver`, ``avp-opt plan --solver``,
+``compare``'s reference plan, the experiments and the benchmarks. DAQP, the dense dual
+active-set solver: on the reduced perching QPs it stops after a few dozen iterations at an exact
+active set, where OSQP's ADMM needs thousands at the planner's tolerances, and it was the
+fastest backend on the replanning step (``benchmarks/replan.py``), also in the tail. Known
+weakness (robustness campaign): on a FoV pass at the edge of feasibility, which OSQP and
+ProxSuite report infeasible, DAQP, like PIQP, can return "optimal" at a point that fails the
+planner's row re-check; the answer is refused, the fallback's infeasibility claim goes to the
+elastic LP like any other, and the FoV step reports what it decided. Any name of
+:data:`BACKENDS` may be chosen instead."""
+
+DEFAULT_FALLBACK: tuple[str, ...] = ("piqp", "proxsuite", "osqp")
+"""The default of :attr:`~avp_opt.scenario.PlannerSettings.fallback`, the backends tried after the
+first one when its answer cannot be used: PIQP (a proximal interior point method), ProxSuite (a
+proximal augmented Lagrangian), then OSQP (ADMM), other algorithms than :data:`DEFAULT_SOLVER`'s
+active set, so that one method's failure is not repeated. PIQP is first: in the elastic SCP's
+subproblems near convergence many trust-box and slack rows are active at once, and there DAQP's
+answer can miss a box row by a few 1e-6 where the interior point method stays accurate. OSQP is
+last: it is slow on the FoV QPs, but in the robustness campaign it planned the requests on which
+DAQP's answer failed the row re-check and ProxSuite stopped at its iteration limit."""
 
 
 def get_backend(name: str) -> tuple[Backend, Callable[[QPData, SolverOptions], Solution]]:

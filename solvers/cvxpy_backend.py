@@ -21,8 +21,8 @@ import numpy as np
 
 from ..errors import AvpError
 from ..formulations.kkt import infeasibility_certificate
-from ..formulations.qp import QPData
-from .base import Solution, SolverOptions, SolveStatus, make_solution
+from ..formulations.problem import QPData
+from ..formulations.solution import Solution, SolverOptions, SolveStatus, make_solution
 
 __all__ = ["solve"]
 

@@ -25,14 +25,14 @@ overdetermine the initial working set), -8 (unsupported) and any other flag are 
 
 Multipliers: DAQP's ``info["lam"]`` (one per row) is positive on an active upper bound and
 negative on an active lower bound, with stationarity ``H x + f + A' lam = 0``: the OSQP
-convention of :class:`~avp_opt.solvers.base.Solution`, used as is.
+convention of :class:`~avp_opt.formulations.solution.Solution`, used as is.
 
 Infeasible problems: DAQP detects infeasibility (flag -1) when the dual of its least-distance
-problem is unbounded, but the Python interface returns no Farkas certificate (``lam`` then holds
-the working-set multipliers, which on the test problems fail
+problem is unbounded, but the Python interface returns no Farkas certificate (``lam`` then holds the
+working-set multipliers, which on the test problems fail
 :func:`~avp_opt.formulations.kkt.check_farkas`), so
-:attr:`~avp_opt.solvers.base.Solution.certificate` is always ``None`` here, and ``x``/``y`` are
-NaN on ``PRIMAL_INFEASIBLE`` and ``DUAL_INFEASIBLE``. On an iteration limit (``MAX_ITER``) the
+:attr:`~avp_opt.formulations.solution.Solution.certificate` is always ``None`` here, and ``x``/``y``
+are NaN on ``PRIMAL_INFEASIBLE`` and ``DUAL_INFEASIBLE``. On an iteration limit (``MAX_ITER``) the
 returned ``x`` is DAQP's last iterate, not an answer.
 """
 
@@ -43,8 +43,8 @@ import time
 import daqp
 import numpy as np
 
-from ..formulations.qp import QPData
-from .base import Solution, SolverOptions, SolveStatus, make_solution
+from ..formulations.problem import QPData
+from ..formulations.solution import Solution, SolverOptions, SolveStatus, make_solution
 
 __all__ = ["solve"]
 

@@ -18,8 +18,8 @@ from typing import Any
 import numpy as np
 import osqp
 
-from ..formulations.qp import QPData
-from .base import Solution, SolverOptions, SolveStatus, make_solution
+from ..formulations.problem import QPData
+from ..formulations.solution import Solution, SolverOptions, SolveStatus, make_solution
 
 __all__ = ["solve"]
 

@@ -20,21 +20,21 @@ Status: ``PIQP_SOLVED`` is ``SOLVED``, ``PIQP_MAX_ITER_REACHED`` ``MAX_ITER``,
 ``PIQP_NUMERICS``, ``PIQP_UNSOLVED``, ``PIQP_INVALID_SETTINGS`` (and anything else) ``ERROR``.
 
 Multipliers: PIQP's Lagrangian is ``f + y'(A x - b) + z_u'(G x - h_u) + z_l'(h_l - G x)`` with
-``z_l, z_u >= 0``, so the row multipliers of :class:`~avp_opt.solvers.base.Solution` (OSQP
+``z_l, z_u >= 0``, so the row multipliers of :class:`~avp_opt.formulations.solution.Solution` (OSQP
 convention) are ``y`` on the equality rows and ``z_u - z_l`` on the others.
 
-Infeasible problems: PIQP tests a Farkas condition on the step of its dual iterates, which stays
-in its workspace; what the result holds on ``PIQP_PRIMAL_INFEASIBLE`` is the diverging dual
-iterate ``(y, z_u - z_l)``, whose direction is that step's up to the iterate it started from.
-It is returned as the candidate certificate, and ``x``/``y`` as NaN (no answer). Through
-:func:`avp_opt.solvers.solve_qp` the candidate is mapped to the full rows, projected on
-``ker A'`` and verified (:func:`~avp_opt.formulations.kkt.check_farkas`); one that fails is
-dropped, so :attr:`~avp_opt.solvers.base.Solution.certificate` is either verified or ``None``.
-PIQP's infeasibility tolerance ``eps_primal_inf`` is always set to 1e-6 (:data:`EPS_PRIMAL_INF`),
-the one departure from its defaults: at its default 1e-4 it stops as soon as ``|A'y|`` is below
-1e-4 of the terms, and the candidate then fails the 1e-6 check (on the hand-made problem of the
-tests); at 1e-6 it runs a few more iterations and every candidate of the tests passes. A
-tighter test can only delay a claim of infeasibility, never make one.
+Infeasible problems: PIQP tests a Farkas condition on the step of its dual iterates, which stays in
+its workspace; what the result holds on ``PIQP_PRIMAL_INFEASIBLE`` is the diverging dual iterate
+``(y, z_u - z_l)``, whose direction is that step's up to the iterate it started from. It is returned
+as the candidate certificate, and ``x``/``y`` as NaN (no answer). Through
+:func:`avp_opt.solvers.solve_qp` the candidate is mapped to the full rows, projected on ``ker A'``
+and verified (:func:`~avp_opt.formulations.kkt.check_farkas`); one that fails is dropped, so
+:attr:`~avp_opt.formulations.solution.Solution.certificate` is either verified or ``None``. PIQP's
+infeasibility tolerance ``eps_primal_inf`` is always set to 1e-6 (:data:`EPS_PRIMAL_INF`), the one
+departure from its defaults: at its default 1e-4 it stops as soon as ``|A'y|`` is below 1e-4 of the
+terms, and the candidate then fails the 1e-6 check (on the hand-made problem of the tests); at 1e-6
+it runs a few more iterations and every candidate of the tests passes. A tighter test can only delay
+a claim of infeasibility, never make one.
 """
 
 from __future__ import annotations
@@ -44,8 +44,8 @@ import time
 import numpy as np
 import piqp
 
-from ..formulations.qp import QPData
-from .base import Solution, SolverOptions, SolveStatus, make_solution
+from ..formulations.problem import QPData
+from ..formulations.solution import Solution, SolverOptions, SolveStatus, make_solution
 
 __all__ = ["solve"]
 

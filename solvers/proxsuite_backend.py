@@ -1,10 +1,10 @@
 """ProxSuite backend (ProxQP, dense augmented-Lagrangian QP solver).
 
-ProxQP gives no infeasibility certificate (0.6.5 to 0.8.0): its results hold ``x``, ``y``,
-``z``, ``info`` and the shifts ``se``/``si`` of its closest-feasible-problem mode, and the
-``dy``/``dz`` it tests for primal infeasibility stay in its workspace, so
-:attr:`~avp_opt.solvers.base.Solution.certificate` is always ``None`` here. On small infeasible
-problems it often does not even report infeasibility: it stops at the iteration limit
+ProxQP gives no infeasibility certificate (0.6.5 to 0.8.0): its results hold ``x``, ``y``, ``z``,
+``info`` and the shifts ``se``/``si`` of its closest-feasible-problem mode, and the ``dy``/``dz`` it
+tests for primal infeasibility stay in its workspace, so
+:attr:`~avp_opt.formulations.solution.Solution.certificate` is always ``None`` here. On small
+infeasible problems it often does not even report infeasibility: it stops at the iteration limit
 (``MAX_ITER``) with diverging multipliers.
 """
 
@@ -15,8 +15,8 @@ import time
 import numpy as np
 from proxsuite import proxqp
 
-from ..formulations.qp import QPData
-from .base import Solution, SolverOptions, SolveStatus, make_solution
+from ..formulations.problem import QPData
+from ..formulations.solution import Solution, SolverOptions, SolveStatus, make_solution
 
 __all__ = ["solve"]
 

@@ -17,7 +17,8 @@ import scipy.sparse as sp
 
 from avp_opt.formulations.elastic import conflicting_groups
 from avp_opt.formulations.kkt import check_farkas, infeasibility_certificate
-from avp_opt.formulations.qp import QPData, build_perching_qp, var_slice
+from avp_opt.formulations.problem import QPData
+from avp_opt.formulations.qp import build_perching_qp, var_slice
 from avp_opt.scenario import scenario_from_flags
 from avp_opt.solvers import SolverOptions, SolveStatus, solve_qp
 from avp_opt.spline import derivative_row

@@ -13,16 +13,14 @@ import scipy.sparse as sp
 from test_elastic import CASES
 
 import avp_opt.formulations.kkt as kkt
+import avp_opt.formulations.lp as lp_module
 from avp_opt.errors import SolverError
 from avp_opt.formulations.elastic import conflicting_groups
 from avp_opt.formulations.fov import fov_times, linearize_fov
-from avp_opt.formulations.kkt import (
-    LinearProgram,
-    check_farkas,
-    infeasibility_certificate,
-    solve_lp,
-)
-from avp_opt.formulations.qp import QPData, build_perching_qp
+from avp_opt.formulations.kkt import check_farkas, infeasibility_certificate
+from avp_opt.formulations.lp import LinearProgram, solve_lp
+from avp_opt.formulations.problem import QPData
+from avp_opt.formulations.qp import build_perching_qp
 from avp_opt.planner import plan
 from avp_opt.scenario import PlannerSettings, scenario_from_flags
 
@@ -217,15 +215,15 @@ def test_fallbacks_give_the_same_answer(monkeypatch: pytest.MonkeyPatch) -> None
     qp = fov_conflict(3.5)
     hard = fov_hard(qp)
     ref = conflicting_groups(qp, hard=hard)
-    real = kkt._solve_highs
+    real = lp_module._solve_highs
 
     def no_simplex(lp: LinearProgram, method: str = "highs-ds", **options: object) -> None:
         if method == "highs-ds":
-            lp.status = kkt.LP_SOLVER_ERROR
+            lp.status = lp_module.LP_SOLVER_ERROR
             return
         real(lp, method, **options)
 
-    monkeypatch.setattr(kkt, "_solve_highs", no_simplex)
+    monkeypatch.setattr(lp_module, "_solve_highs", no_simplex)
     r = conflicting_groups(qp, hard=hard)
     # (on one LP of the filters the interior point fails too and Clarabel answers)
     assert r.solver.split("+")[0] == "HIGHS-IPM" and "HIGHS" not in r.solver.split("+")
@@ -236,18 +234,18 @@ def test_fallbacks_give_the_same_answer(monkeypatch: pytest.MonkeyPatch) -> None
     assert y is not None and check_farkas(qp, y).valid
 
     def no_highs(lp: LinearProgram, *args: object, **options: object) -> None:
-        lp.status = kkt.LP_SOLVER_ERROR
+        lp.status = lp_module.LP_SOLVER_ERROR
 
-    monkeypatch.setattr(kkt, "_solve_highs", no_highs)
+    monkeypatch.setattr(lp_module, "_solve_highs", no_highs)
     r = conflicting_groups(qp, hard=hard, minimal=False)
     assert r.solver == "CLARABEL"  # 3e-5 above the optimum here, see the test above
     assert ref.objective <= r.objective * (1.0 + 1e-6)
     assert r.objective == pytest.approx(ref.objective, rel=1e-4)
 
     def nothing(lp: LinearProgram, *args: object, **options: object) -> None:
-        lp.status = kkt.LP_SOLVER_ERROR
+        lp.status = lp_module.LP_SOLVER_ERROR
 
-    monkeypatch.setattr(kkt, "_solve_cvxpy", nothing)
+    monkeypatch.setattr(lp_module, "_solve_cvxpy", nothing)
     with pytest.raises(SolverError, match="elastic LP did not solve"):
         conflicting_groups(qp, hard=hard)
     with pytest.raises(SolverError, match="phase-one LP"):
@@ -293,8 +291,10 @@ def both_paths(lp: LinearProgram, **options: object) -> tuple[LinearProgram, Lin
     direct, ref = dataclasses.replace(lp), dataclasses.replace(lp)
     method = str(options.pop("method", "highs-ds"))
     presolve = bool(options.pop("presolve", False))
-    assert kkt._solve_highspy(direct, method, presolve, dict(options)), "highspy did not answer"
-    kkt._solve_linprog(ref, method, presolve, **options)
+    assert lp_module._solve_highspy(direct, method, presolve, dict(options)), (
+        "highspy did not answer"
+    )
+    lp_module._solve_linprog(ref, method, presolve, **options)
     return direct, ref
 
 
@@ -425,15 +425,15 @@ def test_linprog_answers_when_highspy_cannot(monkeypatch: pytest.MonkeyPatch) ->
     import highspy
 
     calls: list[str] = []
-    real = kkt._solve_linprog
+    real = lp_module._solve_linprog
 
     def spy(lp: LinearProgram, *args: object, **options: object) -> None:
         calls.append("linprog")
         real(lp, *args, **options)
 
-    monkeypatch.setattr(kkt, "_solve_linprog", spy)
+    monkeypatch.setattr(lp_module, "_solve_linprog", spy)
     ref = random_lp(1)
-    kkt._solve_linprog(ref)
+    lp_module._solve_linprog(ref)
     calls.clear()
 
     def solved(**options: object) -> LinearProgram:
@@ -445,7 +445,7 @@ def test_linprog_answers_when_highspy_cannot(monkeypatch: pytest.MonkeyPatch) ->
     solved()
     solved(dual_feasibility_tolerance=1e-9, presolve=True)
     assert calls == []
-    h = kkt._highs_instance()
+    h = lp_module._highs_instance()
     assert h.getOptionValue("presolve")[1] == "on"
     solved()
     assert h.getOptionValue("presolve")[1] == "off" and calls == []
@@ -455,8 +455,8 @@ def test_linprog_answers_when_highspy_cannot(monkeypatch: pytest.MonkeyPatch) ->
     solved()
     assert calls == ["linprog"] * 2
     monkeypatch.undo()
-    monkeypatch.setattr(kkt, "_solve_linprog", spy)
-    monkeypatch.setattr(kkt, "_highs_instance", lambda: None)
+    monkeypatch.setattr(lp_module, "_solve_linprog", spy)
+    monkeypatch.setattr(lp_module, "_highs_instance", lambda: None)
     solved()
     assert calls == ["linprog"] * 3
 
@@ -471,7 +471,7 @@ def test_one_highs_object_per_thread() -> None:
     serial = []
     for lp in lps:
         serial.append(dataclasses.replace(lp))
-        kkt._solve_highs(serial[-1])
+        lp_module._solve_highs(serial[-1])
     start = threading.Barrier(2)
     found: dict[int, tuple[object, list[LinearProgram]]] = {}
 
@@ -479,8 +479,8 @@ def test_one_highs_object_per_thread() -> None:
         start.wait()
         out = [dataclasses.replace(lp) for lp in lps]
         for lp in out:
-            kkt._solve_highs(lp)
-        found[k] = (kkt._highs_instance(), out)  # kept alive: no id reuse
+            lp_module._solve_highs(lp)
+        found[k] = (lp_module._highs_instance(), out)  # kept alive: no id reuse
 
     threads = [threading.Thread(target=work, args=(k,)) for k in range(2)]
     for t in threads:
@@ -501,7 +501,7 @@ def test_highspy_prints_nothing() -> None:
 
     code = (
         "import numpy as np\n"
-        "from avp_opt.formulations.kkt import LinearProgram, solve_lp\n"
+        "from avp_opt.formulations.lp import LinearProgram, solve_lp\n"
         "lp = LinearProgram(c=np.ones(2), A_ub=np.array([[-1.0, -1.0]]), b_ub=np.array([-1.0]))\n"
         "assert solve_lp(lp) == 'optimal'\n"
         "assert solve_lp(lp, maxiter=50) == 'optimal'\n"

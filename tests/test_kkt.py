@@ -17,7 +17,7 @@ from avp_opt.formulations.kkt import (
     kkt_residuals,
     polish_certificate,
 )
-from avp_opt.formulations.qp import QPData
+from avp_opt.formulations.problem import QPData
 from avp_opt.formulations.reduce import eliminate_equalities
 from avp_opt.solvers import SolverOptions, SolveStatus, get_backend, solve_qp
 

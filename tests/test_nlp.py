@@ -9,7 +9,8 @@ import pytest
 import scipy.linalg as sla
 
 from avp_opt.errors import ScenarioError, SolverNotFound
-from avp_opt.formulations import build_perching_qp, eliminate_equalities, fov_times, linearize_fov
+from avp_opt.formulations import eliminate_equalities
+from avp_opt.formulations.fov import fov_times, linearize_fov
 from avp_opt.formulations.nlp import (
     FEAS_TOL,
     build_coefficient_nlp,
@@ -20,6 +21,7 @@ from avp_opt.formulations.nlp import (
     solve_nlp,
     zoh_matrices,
 )
+from avp_opt.formulations.qp import build_perching_qp
 from avp_opt.models import evaluate_many, fov_margin_function, thrust_function
 from avp_opt.planner import initial_duration
 from avp_opt.scenario import G, Scenario, scenario_from_flags

@@ -31,7 +31,8 @@ from avp_opt.avp.status import ExitStatus
 from avp_opt.avp.step import replan_step
 from avp_opt.errors import SolverError
 from avp_opt.formulations.kkt import kkt_residuals
-from avp_opt.formulations.qp import PerchingQP, QPData, build_perching_qp
+from avp_opt.formulations.problem import QPData
+from avp_opt.formulations.qp import PerchingQP, build_perching_qp
 from avp_opt.planner import KKT_TOL, ROW_TOL, initial_duration, plan
 from avp_opt.scenario import G, PlannerSettings, Scenario, scenario_from_flags
 from avp_opt.sim.controller import ControlOutput, GeometricController

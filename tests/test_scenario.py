@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from avp_opt import ScenarioError, load_scenario, scenario_from_flags
-from avp_opt.scenario import DEFAULT_FALLBACK, DEFAULT_SOLVER, PadFrame, Scenario, Vehicle
-from avp_opt.solvers import BACKENDS
+from avp_opt.scenario import PadFrame, Scenario, Vehicle
+from avp_opt.solvers import BACKENDS, DEFAULT_FALLBACK, DEFAULT_SOLVER
 
 DATA = Path(__file__).parent / "data"
 

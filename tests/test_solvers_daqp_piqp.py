@@ -13,7 +13,7 @@ from test_elastic import CASES as INFEASIBLE
 
 from avp_opt.errors import SolverError, SolverNotFound
 from avp_opt.formulations.kkt import check_farkas, kkt_residuals
-from avp_opt.formulations.qp import QPData
+from avp_opt.formulations.problem import QPData
 from avp_opt.planner import PlanResult, plan
 from avp_opt.scenario import PlannerSettings, Scenario, scenario_from_flags
 from avp_opt.solvers import (

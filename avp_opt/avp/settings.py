@@ -7,9 +7,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import ScenarioError, UnknownSolverError
-from ..scenario import DEFAULT_SOLVER, DYNAMIC_CHECKS
+from ..scenario import DYNAMIC_CHECKS
 from ..sim.detection import MODES as DETECTION_MODES
 from ..sim.estimator import EstimatorNoise
+from ..solvers import BACKENDS, DEFAULT_SOLVER
 
 __all__ = [
     "AvpSettings",
@@ -153,7 +154,7 @@ class AvpSettings:
     """Blur the rendered frames by the body rate over the exposure."""
     solver: str | None = DEFAULT_SOLVER
     """QP backend of the replanning; ``None`` takes the scenario's ``planner.solver``. Default
-    :data:`avp_opt.scenario.DEFAULT_SOLVER`, the planner's (its docstring says why;
+    :data:`avp_opt.solvers.DEFAULT_SOLVER`, the planner's (its docstring says why;
     ``benchmarks/replan.py`` times the step with every backend)."""
     fov_fallback: str = "drop-relaxed"
     """``planner.fov_fallback`` used inside the loop by ``planner.fov_method = "passes"`` (one
@@ -235,8 +236,6 @@ class AvpSettings:
             if not isinstance(getattr(self, name), (bool, np.bool_)):
                 raise ScenarioError(f"{name} must be True or False, got {getattr(self, name)!r}")
         if self.solver is not None:
-            from ..solvers import BACKENDS
-
             if self.solver not in BACKENDS:
                 raise UnknownSolverError(
                     f"solver = {self.solver!r} is not a known solver; choose one of: "

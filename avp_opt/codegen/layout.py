@@ -33,7 +33,7 @@ __all__ = ["INPUTS", "REFERENCE_SOLVER", "ReplanLayout", "layout_of", "reference
 REFERENCE_SOLVER = "proxsuite"
 """QP backend of the Python reference the C library is compared with (:func:`reference_scenario`,
 :mod:`avp_opt.codegen.sqp_reference`), on purpose not the planner's default
-(:data:`avp_opt.scenario.DEFAULT_SOLVER`, DAQP): the C library's solver is a dual active set
+(:data:`avp_opt.solvers.DEFAULT_SOLVER`, DAQP): the C library's solver is a dual active set
 (Goldfarb-Idnani) like DAQP, so a reference of that family could share its failure modes, while
 ProxSuite's proximal augmented Lagrangian is another method; its tolerances
 (:data:`avp_opt.codegen.binding.REFERENCE_OPTIONS`, with ProxSuite's inner-iteration and

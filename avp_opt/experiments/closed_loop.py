@@ -102,7 +102,7 @@ def scenario_for(task: EpisodeTask) -> Scenario:
 
 def episode_settings(task: EpisodeTask) -> AvpSettings:
     """The task's :class:`AvpSettings`: the defaults with its mode, detection and noise and no
-    frames kept (the loop's backend is the default, :data:`avp_opt.scenario.DEFAULT_SOLVER`)."""
+    frames kept (the loop's backend is the default, :data:`avp_opt.solvers.DEFAULT_SOLVER`)."""
     s = AvpSettings(mode=task.mode, detection=task.detection, keep_frames=0, noise_in=task.noise_in)
     if task.noise_std is not None:
         s = dataclasses.replace(s, noise=EstimatorNoise.scaled(task.noise_std))

@@ -30,6 +30,7 @@ from pathlib import Path
 from ..machine import machine_info
 from . import EXPERIMENT_NAMES, get_experiment
 from .base import RunConfig, markdown, write_outputs
+from .closed_loop import EpisodeTask, episode_settings
 from .executor import make_executor
 
 __all__ = [
@@ -100,8 +101,6 @@ def git_commit(source: Path | None = None, exclude: Path | None = None) -> str:
 
 
 def _closed_loop_backend() -> str:
-    from .closed_loop import EpisodeTask, episode_settings
-
     task = EpisodeTask(distance=3.5, mode="avp", detection="rendered", seed=SEED)
     return str(episode_settings(task).solver)
 

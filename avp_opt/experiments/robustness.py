@@ -2,7 +2,7 @@
 
 Each task draws one scenario from its own seed (:func:`~avp_opt.experiments.executor.task_seeds`)
 and plans it with :func:`avp_opt.planner.plan` (the default backend chain,
-:data:`~avp_opt.scenario.DEFAULT_SOLVER` then :data:`~avp_opt.scenario.DEFAULT_FALLBACK`):
+:data:`~avp_opt.solvers.DEFAULT_SOLVER` then :data:`~avp_opt.solvers.DEFAULT_FALLBACK`):
 
 * geometry: horizontal distance 1..8 m, inclination 0..90 deg, lateral offset -4..4 m, height
   -1..1 m (a floor-like pad above the start is "behind" it: a :class:`ScenarioError`), approach

@@ -38,6 +38,8 @@ from typing import Any
 import numpy as np
 from scipy import stats
 
+from ..codegen import CReplanner, build_c, export_c, reference_scenario
+from ..codegen.export import bench_example
 from ..compare import PAPER_SOLVING_TIME_MS
 from ..formulations.nlp import build_discrete_nlp, make_nlp_solver
 from ..machine import machine
@@ -145,9 +147,6 @@ def _row(kind: str, solver: str, status: str, times: list[float], **kw: Any) -> 
 
 
 def _c_rows(sc: Scenario, spec: TimingSpec) -> list[TimedRow]:
-    from ..codegen import CReplanner, build_c, export_c, reference_scenario
-    from ..codegen.export import bench_example
-
     ref = reference_scenario(sc)
     rows = []
     with tempfile.TemporaryDirectory() as tmp:

@@ -43,10 +43,10 @@ import numpy as np
 
 from ...errors import ScenarioError
 from ...scenario import Scenario
-from ...spline import derivative_row, from_seconds, to_seconds
+from ...spline import derivative_row, from_seconds, locate, to_seconds
 from ...trajectory import Trajectory
 from ..fov import fov_times, view_cone
-from ..qp import _locate, build_perching_qp, window_times
+from ..qp import build_perching_qp, window_times
 from ..reduce import eliminate_equalities
 from ..scp import DEFAULT_SPACING, DEFAULT_WEIGHT, penalty_points
 from .problem import ConstraintRows, NLPProblem, exact_cone_margin_sx, reference_cost, thrust_row
@@ -187,7 +187,7 @@ def build_coefficient_nlp(
         for k, phi in enumerate(frac):
             if not np.isfinite(targets[k]):
                 continue
-            seg, tau = _locate(D, phi * total0)
+            seg, tau = locate(D, phi * total0)
             pos, yaw, acc = _flat_at(z, n, N, seg, tau, D[seg], lam)
             add(exact_cone_margin_sx(scenario, pos, yaw, acc), targets[k], np.inf, f"fov[{k}]:cone")
 
@@ -201,7 +201,7 @@ def build_coefficient_nlp(
         slack = ca.SX.sym("s", times.size)
         need = []
         for k, t in enumerate(times):
-            seg, tau = _locate(D, float(t))
+            seg, tau = locate(D, float(t))
             pos, yaw, acc = _flat_at(z, n, N, seg, tau, D[seg], lam)
             h = exact_cone_margin_sx(scenario, pos, yaw, acc, ratio)
             need.append(c - h)

@@ -30,9 +30,11 @@ import scipy.sparse as sp
 
 from ...models import fov_margin_function
 from ...scenario import G, Scenario
+from ...solvers import DEFAULT_SOLVER, solve_qp
 from ...trajectory import Trajectory
 from ..kkt import KKTResiduals, kkt_residuals
-from ..qp import QPData
+from ..problem import QPData, group_of
+from ..qp import build_perching_qp
 
 __all__ = [
     "NLPProblem",
@@ -94,9 +96,6 @@ def thrust_row(scenario: Scenario, acc: ca.SX) -> tuple[ca.SX, float, float]:
 def reference_cost(scenario: Scenario, durations: np.ndarray) -> float:
     """Optimal snap cost of the FoV-free perching QP on ``durations`` (the default backend,
     :data:`~avp_opt.solvers.DEFAULT_SOLVER`), at least 1: the cost scale of both NLPs."""
-    from ...solvers import DEFAULT_SOLVER, solve_qp
-    from ..qp import build_perching_qp
-
     qp = build_perching_qp(scenario, list(durations))
     sol = solve_qp(qp.data, DEFAULT_SOLVER)
     value = float(sol.objective)
@@ -191,10 +190,11 @@ class NLPProblem:
         return np.asarray(self.function("g")(xv), dtype=float).ravel()
 
     def groups(self) -> dict[str, np.ndarray]:
-        """Row indices of ``g`` per group (the label before ``:``, e.g. ``fov[3]``)."""
+        """Row indices of ``g`` per group (:func:`~avp_opt.formulations.problem.group_of` of each
+        label, e.g. ``fov[3]``)."""
         out: dict[str, list[int]] = {}
         for i, lab in enumerate(self.labels):
-            out.setdefault(lab.split(":", 1)[0], []).append(i)
+            out.setdefault(group_of(lab), []).append(i)
         return {k: np.array(v, dtype=int) for k, v in out.items()}
 
 

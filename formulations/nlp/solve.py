@@ -27,9 +27,9 @@ import casadi as ca
 import numpy as np
 
 from ...errors import SolverNotFound
-from ...solvers.base import SolveStatus
 from ...trajectory import Trajectory
 from ..kkt import KKTResiduals
+from ..solution import SolveStatus
 from .problem import NLPProblem, constraint_violation, nlp_kkt_residuals
 
 __all__ = [

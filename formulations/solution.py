@@ -1,4 +1,10 @@
-"""What every QP backend returns: one status enum and one :class:`Solution`."""
+"""What every QP backend returns for a :class:`~avp_opt.formulations.problem.QPData`: one status
+enum (:class:`SolveStatus`, every native code mapped into it), the common options
+(:class:`SolverOptions`) and one :class:`Solution`, built by :func:`make_solution`.
+
+Part of the neutral QP layer: the backends (:mod:`avp_opt.solvers`) implement it, the perching
+formulation and the NLP solvers read it, and it imports only the problem and the KKT residuals.
+"""
 
 from __future__ import annotations
 
@@ -7,8 +13,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..formulations.kkt import KKTResiduals, kkt_residuals
-from ..formulations.qp import QPData
+from .kkt import KKTResiduals, kkt_residuals
+from .problem import QPData
 
 __all__ = ["SolveStatus", "Solution", "SolverOptions", "make_solution"]
 
@@ -53,7 +59,7 @@ class SolverOptions:
 
 @dataclass(frozen=True)
 class Solution:
-    """A backend's answer to a :class:`~avp_opt.formulations.qp.QPData`.
+    """A backend's answer to a :class:`~avp_opt.formulations.problem.QPData`.
 
     ``x`` is the primal, ``y`` the duals in the OSQP sign convention (one per row of ``A``;
     ``y > 0`` on an active upper bound), times in seconds. A backend without an answer (e.g. OSQP
