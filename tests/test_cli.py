@@ -182,7 +182,7 @@ def test_fov_policy_help_states_the_progress_share() -> None:
 def test_simulate_passes_fov_fallback_to_the_loop(
     monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    import avp_opt.avp
+    import avp_opt.cli
     from avp_opt.avp import AvpSettings
 
     seen: list[AvpSettings] = []
@@ -195,7 +195,7 @@ def test_simulate_passes_fov_fallback_to_the_loop(
         seen.append(settings)
         return _Result()
 
-    monkeypatch.setattr(avp_opt.avp, "run_episode", fake_run_episode)
+    monkeypatch.setattr(avp_opt.cli, "run_episode", fake_run_episode)  # the name the CLI calls
     for argv, expected in (
         ([], "drop-relaxed"),  # the loop's default
         (["--fov-fallback", "drop-all"], "drop-all"),

@@ -104,15 +104,13 @@ def test_cli_choices_match_the_library() -> None:
 
 
 def test_simulate_solver_flag_is_the_loop_backend(monkeypatch: pytest.MonkeyPatch) -> None:
-    import avp_opt.avp as avp_pkg
-
     seen: list[object] = []
 
     def fake(scenario, settings, seed=0):  # noqa: ANN001, ANN202
         seen.append(settings.solver)
         raise SystemExit(0)
 
-    monkeypatch.setattr(avp_pkg, "run_episode", fake)
+    monkeypatch.setattr(cli, "run_episode", fake)  # the name the CLI calls
     for argv, want in ((["--solver", "daqp"], "daqp"), ([], avp_settings.AvpSettings().solver)):
         with pytest.raises(SystemExit):
             main(["simulate", "--distance", "1.5", "--detection", "analytic", *argv])
@@ -122,15 +120,13 @@ def test_simulate_solver_flag_is_the_loop_backend(monkeypatch: pytest.MonkeyPatc
 def test_simulate_noise_flags_scale_the_named_model(monkeypatch: pytest.MonkeyPatch) -> None:
     """``--noise S`` multiplies every standard deviation of ``--noise-model`` by S (the rate and
     the correlation time kept); ``--noise-in control`` is the paper's protocol."""
-    import avp_opt.avp as avp_pkg
-
     seen: list[object] = []
 
     def fake(scenario, settings, seed=0):  # noqa: ANN001, ANN202
         seen.append(settings)
         raise SystemExit(0)
 
-    monkeypatch.setattr(avp_pkg, "run_episode", fake)
+    monkeypatch.setattr(cli, "run_episode", fake)  # the name the CLI calls
     base = ["simulate", "--distance", "1.5", "--detection", "analytic"]
     with pytest.raises(SystemExit):
         main(base)
