@@ -33,6 +33,7 @@ from .formulations.elastic import conflicting_groups
 from .formulations.kkt import KKTResiduals
 from .formulations.problem import QPData
 from .formulations.qp import PerchingQP
+from .formulations.reduce import EqualityCache
 from .fov_elastic import plan_with_scp
 from .fov_lookat import plan_with_look_at
 from .fov_planning import FovReport, plan_with_fov
@@ -50,9 +51,12 @@ __all__ = [
     "PlanResult",
     "ROW_TOL",
     "TOUCHDOWN_TOL",
+    "check_hover_and_touchdown",
     "initial_duration",
     "plan",
+    "solve_checked",
     "summary",
+    "unsolved_error",
 ]
 
 log = logging.getLogger(__name__)
@@ -112,7 +116,10 @@ def initial_duration(scenario: Scenario) -> float:
     return max(2.0 * math.sqrt(dist / A_REF), 4.0 * scenario.perch.t_k)
 
 
-def _precheck(scenario: Scenario) -> None:
+def check_hover_and_touchdown(scenario: Scenario) -> None:
+    """Raise :class:`InfeasibleError` before any QP when the motors cannot hover or the
+    touchdown thrust ``m alpha`` (eq. "acceleration constraint") lies outside the thrust
+    limits: no time allocation can help then."""
     v = scenario.vehicle
     weight = v.mass * G
     if v.thrust_max <= weight:
@@ -196,11 +203,12 @@ def _defect(qp: QPData, sol: Solution) -> str | None:
     return None
 
 
-def _solve_checked(
+def solve_checked(
     pqp: PerchingQP,
     chain: tuple[str, ...],
     options: SolverOptions | None,
     retry_infeasible: bool = True,
+    cache: EqualityCache | None = None,
 ) -> Solution:
     """Solve with the first backend of ``chain``, falling back along it (field ``fallback`` of
     :class:`~avp_opt.scenario.PlannerSettings`), and re-check every solved answer.
@@ -215,7 +223,10 @@ def _solve_checked(
     elastic LP, the planner raises). A ``PRIMAL_INFEASIBLE`` answer goes to the next backend,
     and stands when that one does not solve either; with ``retry_infeasible=False`` it is
     returned at once (the FoV passes: their elastic LP decides, and a second backend on an
-    infeasible QP only costs time, ProxSuite running to its iteration limit).
+    infeasible QP only costs time, ProxSuite running to its iteration limit). ``cache``: the
+    equality cache of the QPs solved together
+    (:class:`~avp_opt.formulations.reduce.EqualityCache`; the planner keeps one per
+    :func:`plan` call), ``None`` for none.
 
     Raises
     ------
@@ -232,7 +243,7 @@ def _solve_checked(
     for k, backend in enumerate(chain):
         if k:
             log.info("%s; trying %s", why, backend)
-        cand = solve_qp(data, backend, options) if k == 0 else solve_qp(data, backend)
+        cand = solve_qp(data, backend, options if k == 0 else None, cache)
         if cand.status.ok:
             defect = _defect(data, cand)
             if defect is None:
@@ -249,7 +260,7 @@ def _solve_checked(
             break
     # An infeasibility claim after a rejected answer is returned, not raised: no x of it is
     # used, and the callers ask the elastic LP about every claim (the FoV step drops the
-    # points it names; _failure makes it an InfeasibleError only when the LP needs slack).
+    # points it names; unsolved_error makes it an InfeasibleError only when the LP needs slack).
     claim = sol is not None and sol.status is SolveStatus.PRIMAL_INFEASIBLE
     if rejected and not claim:
         last = "" if sol is None else f"; {sol.solver}: {sol.status.value}"
@@ -301,7 +312,7 @@ def _touchdown_defect(pqp: PerchingQP, traj: Trajectory) -> str | None:
     return None
 
 
-def _failure(pqp: PerchingQP, chain: tuple[str, ...], sol: Solution) -> AvpError:
+def unsolved_error(pqp: PerchingQP, chain: tuple[str, ...], sol: Solution) -> AvpError:
     """The error for an unsolved perching QP: the elastic LP decides whether it is infeasible
     (``InfeasibleError`` naming the conflicting groups) or the backends failed (``SolverError``)."""
     elastic = conflicting_groups(pqp.data)
@@ -408,7 +419,7 @@ def _plan(
     t0: float,
     diagnostics: bool,
 ) -> PlanResult:
-    _precheck(scenario)
+    check_hover_and_touchdown(scenario)
     name = solver or scenario.planner.solver
     pl = scenario.planner
     chain = (name, *(b for b in pl.fallback if b != name))
@@ -416,6 +427,7 @@ def _plan(
         get_backend(backend)
     total = initial_duration(scenario)
     durations = np.full(pl.segments, total / pl.segments)
+    cache = EqualityCache()  # the QPs of this call share their equality rows and cost
     v = scenario.vehicle
     limits = DynamicLimits.of(v)
     mode = pl.dynamic_check
@@ -426,11 +438,11 @@ def _plan(
             pqp, sol, report = plan_with_scp(
                 scenario,
                 durations,
-                lambda q: _solve_checked(q, chain, options),
+                lambda q: solve_checked(q, chain, options, cache=cache),
                 previous,
                 t0 if previous is not None else None,
                 diagnostics,
-                lambda q: _solve_checked(q, chain, options),
+                lambda q: solve_checked(q, chain, options, cache=cache),
                 screen=lambda tr: _bounds_hold(tr, scenario.vehicle, limits, mode),
                 accept=(
                     (lambda tr: _limits_sampled_hold(tr, scenario.vehicle, limits))
@@ -442,7 +454,7 @@ def _plan(
             pqp, sol, report = plan_with_look_at(
                 scenario,
                 durations,
-                lambda q: _solve_checked(q, chain, options),
+                lambda q: solve_checked(q, chain, options, cache=cache),
                 previous,
                 t0 if previous is not None else None,
                 diagnostics,
@@ -451,15 +463,15 @@ def _plan(
             pqp, sol, report = plan_with_fov(
                 scenario,
                 durations,
-                lambda q: _solve_checked(q, chain, options),
+                lambda q: solve_checked(q, chain, options, cache=cache),
                 previous,
                 t_start=t0 if previous is not None else None,
                 diagnostics=diagnostics,
-                solve_pass=lambda q: _solve_checked(q, chain, options, retry_infeasible=False),
+                solve_pass=lambda q: solve_checked(q, chain, options, False, cache),
             )
         elapsed = time.perf_counter() - tic
         if not sol.status.ok:
-            raise _failure(pqp, chain, sol)
+            raise unsolved_error(pqp, chain, sol)
         traj = pqp.trajectory(sol.x)
         miss = _touchdown_defect(pqp, traj)
         if miss is not None:

@@ -23,7 +23,7 @@ from .kkt import (
 )
 from .lp import LinearProgram, solve_lp
 from .problem import QPData
-from .reduce import Reduction, eliminate_equalities
+from .reduce import EqualityCache, Reduction, eliminate_equalities
 from .solution import Solution, SolverOptions, SolveStatus, make_solution
 
 __all__ = [
@@ -36,6 +36,7 @@ __all__ = [
     "LinearProgram",
     "solve_lp",
     "QPData",
+    "EqualityCache",
     "Reduction",
     "eliminate_equalities",
     "Solution",

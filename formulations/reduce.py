@@ -40,7 +40,7 @@ import scipy.sparse as sp
 from ..errors import InfeasibleError
 from .problem import QPData
 
-__all__ = ["Reduction", "eliminate_equalities"]
+__all__ = ["EqualityCache", "Reduction", "eliminate_equalities"]
 
 FIXED_ROW_TOL = 1e-8
 """An inequality row ``g`` is fixed by the equalities when ``|g N| <= FIXED_ROW_TOL |g|`` (``N``
@@ -119,31 +119,46 @@ class _EqualityPart:
     eq_pinv_t: np.ndarray
 
 
-_CACHE: OrderedDict[bytes, _EqualityPart] = OrderedDict()
-_CACHE_SIZE = 8
-"""Equality parts kept: the QPs of one planning step (the FoV-free QP, its FoV passes and their
-fallbacks) share the equality rows, the right-hand side and the cost, so the null space, the
-Cholesky factor and the pseudo-inverse are computed once per step instead of once per QP."""
+class EqualityCache:
+    """The equality parts of the last few QPs eliminated, held by the caller that solves several
+    QPs with the same equality rows and cost (not by this module: nothing is kept between calls
+    of :func:`eliminate_equalities` that are not handed the same cache).
 
+    The QPs of one planning step (the FoV-free QP, its FoV passes and their fallbacks) share the
+    equality rows, the right-hand side and the cost, so the null space, the Cholesky factor and
+    the pseudo-inverse are computed once per step instead of once per QP: the planner holds one
+    cache per :func:`~avp_opt.planner.plan` call. Two steps of the replanning loop never share
+    an entry (the start state is in the right-hand side), so a longer-lived cache gains nothing
+    there. The key is the exact bytes of the equality rows, their right-hand side, ``P`` and
+    ``q``, so a hit is the same computation; the ``size`` most recently used entries are kept.
+    """
 
-def _equality_part(qp: QPData, A: np.ndarray, eq: np.ndarray) -> _EqualityPart:
-    """The cached equality part of ``qp`` (see :data:`_CACHE_SIZE`); the key is the exact bytes
-    of the equality rows, their right-hand side, ``P`` and ``q``, so a hit is the same
-    computation."""
-    E, b = A[eq], qp.l[eq]
-    P = qp.P.toarray()
-    key = b"".join(
-        (np.array(E.shape).tobytes(), E.tobytes(), b.tobytes(), P.tobytes(), qp.q.tobytes())
-    )
-    hit = _CACHE.get(key)
-    if hit is not None:
-        _CACHE.move_to_end(key)
-        return hit
-    part = _compute_equality_part(qp, P, E, b, eq)
-    _CACHE[key] = part
-    while len(_CACHE) > _CACHE_SIZE:
-        _CACHE.popitem(last=False)
-    return part
+    def __init__(self, size: int = 8) -> None:
+        if size < 1:
+            raise ValueError(f"an equality cache holds at least one entry, got size {size}")
+        self.size = size
+        self._parts: OrderedDict[bytes, _EqualityPart] = OrderedDict()
+
+    def __len__(self) -> int:
+        return len(self._parts)
+
+    def part(self, qp: QPData, A: np.ndarray, eq: np.ndarray) -> _EqualityPart:
+        """The equality part of ``qp`` (dense rows ``A``, equality rows ``eq``), from the cache
+        or computed and kept."""
+        E, b = A[eq], qp.l[eq]
+        P = qp.P.toarray()
+        key = b"".join(
+            (np.array(E.shape).tobytes(), E.tobytes(), b.tobytes(), P.tobytes(), qp.q.tobytes())
+        )
+        hit = self._parts.get(key)
+        if hit is not None:
+            self._parts.move_to_end(key)
+            return hit
+        part = _compute_equality_part(qp, P, E, b, eq)
+        self._parts[key] = part
+        while len(self._parts) > self.size:
+            self._parts.popitem(last=False)
+        return part
 
 
 def _compute_equality_part(
@@ -199,8 +214,10 @@ def _compute_equality_part(
     return _EqualityPart(z0, N, T, q_w, sigma, pinv_t)
 
 
-def eliminate_equalities(qp: QPData) -> Reduction:
-    """Eliminate the equality rows of ``qp`` (see the module docstring).
+def eliminate_equalities(qp: QPData, cache: EqualityCache | None = None) -> Reduction:
+    """Eliminate the equality rows of ``qp`` (see the module docstring), taking the part that
+    only the equality rows and the cost determine from ``cache`` when it holds it (and keeping
+    it there otherwise); without a cache it is computed afresh.
 
     Raises
     ------
@@ -211,7 +228,10 @@ def eliminate_equalities(qp: QPData) -> Reduction:
     eq = np.flatnonzero(qp.equality_mask)
     ineq = np.flatnonzero(~qp.equality_mask)
     A = qp.A.toarray()
-    part = _equality_part(qp, A, eq)
+    if cache is not None:
+        part = cache.part(qp, A, eq)
+    else:
+        part = _compute_equality_part(qp, qp.P.toarray(), A[eq], qp.l[eq], eq)
     z0, N, T = part.z0, part.N, part.T
     G = A[ineq]
     GT = G @ T

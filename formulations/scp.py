@@ -158,6 +158,7 @@ from ..trajectory import Trajectory
 from .fov import margin_and_gradient, margin_curvature
 from .problem import QPData
 from .qp import PerchingQP, build_perching_qp
+from .reduce import EqualityCache
 
 __all__ = [
     "DEFAULT_SPACING",
@@ -411,14 +412,17 @@ QPSolve = Callable[[QPData], Solution]
 
 
 def _chain(st: ScpSettings) -> QPSolve:
-    """``st.solver`` then ``st.fallback``, the first answer with status solved."""
+    """``st.solver`` then ``st.fallback``, the first answer with status solved; the
+    subproblems of one :func:`solve_scp` call share an equality cache (the same equality rows;
+    the cost too while no curvature term enters it)."""
+    cache = EqualityCache()
 
     def run(qp: QPData) -> Solution:
-        sol = solve_qp(qp, st.solver)
+        sol = solve_qp(qp, st.solver, None, cache)
         for backend in st.fallback:
             if sol.status is SolveStatus.SOLVED:
                 break
-            sol = solve_qp(qp, backend)
+            sol = solve_qp(qp, backend, None, cache)
         return sol
 
     return run

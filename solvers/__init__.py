@@ -41,7 +41,7 @@ import numpy as np
 from ..errors import SolverNotFound
 from ..formulations.kkt import check_farkas, polish_certificate
 from ..formulations.problem import QPData
-from ..formulations.reduce import eliminate_equalities
+from ..formulations.reduce import EqualityCache, eliminate_equalities
 from ..formulations.solution import Solution, SolverOptions, SolveStatus
 
 __all__ = [
@@ -180,18 +180,25 @@ def available_backends() -> list[str]:
 
 
 def solve_qp(
-    qp: QPData, solver: str = DEFAULT_SOLVER, options: SolverOptions | None = None
+    qp: QPData,
+    solver: str = DEFAULT_SOLVER,
+    options: SolverOptions | None = None,
+    cache: EqualityCache | None = None,
 ) -> Solution:
     """Solve ``qp`` with backend ``solver``; the answer is always in the full variables of ``qp``
     (primal and one dual per row), whatever the backend saw. ``options=None`` uses the backend's
     :attr:`Backend.accurate` options; pass ``SolverOptions()`` for the backend's own defaults.
-    A certificate of infeasibility is in the full rows too, and verified (module docstring)."""
+    A certificate of infeasibility is in the full rows too, and verified (module docstring).
+    ``cache``: where the equality elimination keeps what the equality rows and the cost alone
+    determine, for the next QPs that share them
+    (:class:`~avp_opt.formulations.reduce.EqualityCache`, held by the caller; ``None``:
+    computed afresh)."""
     entry, fn = get_backend(solver)
     opts = entry.accurate if options is None else options
     if not entry.eliminate_equalities:
         return _verified(qp, fn(qp, opts), None)
     t0 = time.perf_counter()
-    red = eliminate_equalities(qp)
+    red = eliminate_equalities(qp, cache)
     t_reduce = time.perf_counter() - t0
     sol = fn(red.reduced, opts)
     z, y = red.recover(sol.x, sol.y)

@@ -237,9 +237,9 @@ def test_planner_refuses_a_backend_answer_that_violates_a_row(
 
     from scipy.linalg import null_space
 
-    def sloppy(qp, solver, options):
+    def sloppy(qp, solver, options, cache):  # noqa: ANN001, ANN202
         """A "solved" answer moved off an attitude-window bound, every equality still exact."""
-        sol = real(qp, solver, options)
+        sol = real(qp, solver, options, cache)
         row = qp.labels.index("attitude_window:0.x")
         a = qp.A.getrow(row).toarray().ravel()
         N = null_space(qp.A.toarray()[qp.equality_mask])

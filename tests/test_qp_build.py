@@ -10,7 +10,6 @@ import numpy as np
 import pytest
 
 from avp_opt.codegen.binding import replan_request
-from avp_opt.formulations import reduce as reduce_mod
 from avp_opt.formulations.fov import fov_times, linearize_fov, trust_half_widths
 from avp_opt.formulations.qp import (
     START_ORDERS,
@@ -19,7 +18,7 @@ from avp_opt.formulations.qp import (
     var_slice,
     window_times,
 )
-from avp_opt.formulations.reduce import eliminate_equalities
+from avp_opt.formulations.reduce import EqualityCache, eliminate_equalities
 from avp_opt.models import evaluate_many, fov_linearization_function, rotation_function
 from avp_opt.planner import plan
 from avp_opt.scenario import Scenario, scenario_from_flags
@@ -135,31 +134,26 @@ def test_assembly_equals_the_row_by_row_construction(layout: dict) -> None:
         np.testing.assert_allclose(got.P.toarray(), P, rtol=1e-14, atol=0.0)
 
 
-def _uncached(qp):  # noqa: ANN001, ANN202
-    reduce_mod._CACHE.clear()
-    return eliminate_equalities(qp)
-
-
 def test_equality_cache_serves_the_qps_of_one_step_and_only_them() -> None:
     sc = scenario_from_flags(distance=3.5, incline_deg=90)
     first = plan(sc)
     d = first.qp.durations
     lin = linearize_fov(sc, first.trajectory, fov_times(float(d.sum()), 8))
     free, fov = build_perching_qp(sc, d).data, build_perching_qp(sc, d, lin).data
-    fresh = _uncached(fov)
-    reduce_mod._CACHE.clear()
-    eliminate_equalities(free)
-    assert len(reduce_mod._CACHE) == 1
-    cached = eliminate_equalities(fov)  # same equalities and cost: a hit
-    assert len(reduce_mod._CACHE) == 1
+    fresh = eliminate_equalities(fov)  # no cache: computed afresh
+    cache = EqualityCache()
+    eliminate_equalities(free, cache)
+    assert len(cache) == 1
+    cached = eliminate_equalities(fov, cache)  # same equalities and cost: a hit
+    assert len(cache) == 1
     for name in ("z0", "T", "dual_scale", "row_scale"):
         np.testing.assert_array_equal(getattr(cached, name), getattr(fresh, name))
     np.testing.assert_array_equal(cached.reduced.A.toarray(), fresh.reduced.A.toarray())
     # another start state changes the right-hand side: a new entry, the right answer
     moved = replan_request(sc, first.trajectory, 0.3)
     other = build_perching_qp(moved, d, lin).data
-    red = eliminate_equalities(other)
-    assert len(reduce_mod._CACHE) == 2
+    red = eliminate_equalities(other, cache)
+    assert len(cache) == 2
     E = other.A.toarray()[other.equality_mask]
     np.testing.assert_allclose(E @ red.z0, other.l[other.equality_mask], atol=1e-9)
     # relative to the sizes multiplied: T carries the whitening and sigma
@@ -176,7 +170,7 @@ def test_recovered_equality_multipliers_satisfy_stationarity() -> None:
     qp, sol = res.qp.data, res.solution
     grad = qp.P @ sol.x + qp.q + qp.A.T @ sol.y
     assert np.max(np.abs(grad)) < 1e-6 * (1.0 + np.max(np.abs(qp.P @ sol.x)))
-    red = _uncached(qp)
+    red = eliminate_equalities(qp)  # no cache: computed afresh
     E = qp.A.toarray()[qp.equality_mask]
     np.testing.assert_allclose(red.eq_pinv_t, np.linalg.pinv(E.T), rtol=1e-9, atol=1e-12)
 

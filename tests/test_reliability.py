@@ -33,6 +33,7 @@ from avp_opt.errors import SolverError
 from avp_opt.formulations.kkt import kkt_residuals
 from avp_opt.formulations.problem import QPData
 from avp_opt.formulations.qp import PerchingQP, build_perching_qp
+from avp_opt.formulations.reduce import EqualityCache
 from avp_opt.planner import KKT_TOL, ROW_TOL, initial_duration, plan
 from avp_opt.scenario import G, PlannerSettings, Scenario, scenario_from_flags
 from avp_opt.sim.controller import ControlOutput, GeometricController
@@ -167,9 +168,14 @@ def _spy(monkeypatch: pytest.MonkeyPatch, failing: tuple[str, ...] = ()) -> list
     calls: list[str] = []
     real = planner.solve_qp
 
-    def spy(qp: QPData, solver: str = "osqp", options: SolverOptions | None = None) -> Solution:
+    def spy(
+        qp: QPData,
+        solver: str = "osqp",
+        options: SolverOptions | None = None,
+        cache: EqualityCache | None = None,
+    ) -> Solution:
         calls.append(solver)
-        sol = real(qp, solver, options)
+        sol = real(qp, solver, options, cache)
         return _max_iter(qp, sol) if solver in failing else sol
 
     monkeypatch.setattr(planner, "solve_qp", spy)
@@ -461,7 +467,7 @@ def test_a_rejected_answer_then_an_infeasibility_claim_goes_to_the_elastic_lp(
     )
     sc = _scenario(bad, (claimed,), fov=False)
     pqp = build_perching_qp(sc, [initial_duration(sc) / 2] * 2)
-    sol = planner._solve_checked(pqp, (bad, claimed), None)
+    sol = planner.solve_checked(pqp, (bad, claimed), None)
     assert sol.status is SolveStatus.PRIMAL_INFEASIBLE and sol.solver == claimed
     with pytest.raises(SolverError, match="although it is feasible"):
         plan(sc)
@@ -469,11 +475,16 @@ def test_a_rejected_answer_then_an_infeasibility_claim_goes_to_the_elastic_lp(
     real = planner.solve_qp
     first = {"done": False}
 
-    def chain(qp: QPData, solver: str = "osqp", options: SolverOptions | None = None) -> Solution:
+    def chain(
+        qp: QPData,
+        solver: str = "osqp",
+        options: SolverOptions | None = None,
+        cache: EqualityCache | None = None,
+    ) -> Solution:
         if not first["done"]:  # the FoV-free QP: a clean answer
             first["done"] = True
-            return real(qp, "proxsuite")
-        return real(qp, solver, options)
+            return real(qp, "proxsuite", None, cache)
+        return real(qp, solver, options, cache)
 
     monkeypatch.setattr(planner, "solve_qp", chain)
     r = plan(

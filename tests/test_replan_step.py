@@ -106,9 +106,9 @@ def test_a_conflicting_pass_is_decided_by_the_elastic_lp_not_a_second_backend(
     used: list[str] = []
     real = planner_mod.solve_qp
 
-    def spy(qp, solver, options=None):  # noqa: ANN001, ANN202
+    def spy(qp, solver, options=None, cache=None):  # noqa: ANN001, ANN202
         used.append(solver)
-        return real(qp, solver, options)
+        return real(qp, solver, options, cache)
 
     monkeypatch.setattr(planner_mod, "solve_qp", spy)
     calls = _count_solves(monkeypatch)

@@ -27,8 +27,9 @@ import numpy as np
 
 from ..errors import AvpError, InfeasibleError, SolverError
 from ..formulations.nlp import FEAS_TOL, NLPProblem, NLPResult, build_coefficient_nlp, solve_nlp
+from ..formulations.reduce import EqualityCache
 from ..fov_planning import plan_with_fov
-from ..planner import _failure, _precheck, _solve_checked, initial_duration
+from ..planner import check_hover_and_touchdown, initial_duration, solve_checked, unsolved_error
 from ..scenario import Scenario
 from ..solvers import SolveStatus
 from ..thrust_bounds import check_thrust
@@ -98,15 +99,16 @@ def _pass(
     """Step 1 and the program of step 2 (module docstring) on ``durations``: the pass's plan, and
     the coefficient NLP with the pass's targets when its FoV rows were imposed (else ``None``)."""
     chain = (REFERENCE_SOLVER,)
+    cache = EqualityCache()  # the pass's QPs share their equality rows and cost
     pqp, sol, report = plan_with_fov(
         sc,
         durations,
-        lambda q: _solve_checked(q, chain, REFERENCE_OPTIONS),
+        lambda q: solve_checked(q, chain, REFERENCE_OPTIONS, cache=cache),
         previous,
         t_start=t0 if previous is not None else None,
     )
     if not sol.status.ok:
-        raise _failure(pqp, chain, sol)
+        raise unsolved_error(pqp, chain, sol)
     if not report.imposed:
         return pqp.trajectory(sol.x), None, None
     nlp = build_coefficient_nlp(sc, durations, fov_targets=report.targets, thrust_samples=0)
@@ -130,7 +132,7 @@ def reference_nlp(
 
 
 def _plan(sc: Scenario, previous: Trajectory | None, t0: float, tol: float) -> SqpReference:
-    _precheck(sc)
+    check_hover_and_touchdown(sc)
     pl = sc.planner
     durations = np.full(pl.segments, initial_duration(sc) / pl.segments)
     for attempt in range(pl.max_extensions + 1):
