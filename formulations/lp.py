@@ -108,12 +108,13 @@ class LinearProgram:
 
 
 def lp_solver() -> str:
-    """The first solver of the linear programs here and in :mod:`.elastic`: ``"HIGHS"``, the
-    HiGHS dual simplex (vertex solutions: exact zeros in slacks and certificates), called
-    through ``highspy`` (HiGHS's own bindings, a dependency of CVXPY) or, without it, through
-    :func:`scipy.optimize.linprog` (scipy's copy of HiGHS; always installed). The fallbacks are
-    HiGHS's interior point (``solve_lp(lp, "HIGHS", method="highs-ipm")``) and Clarabel through
-    CVXPY (``"CLARABEL"``)."""
+    """The first solver of the linear programs of :mod:`.kkt` and :mod:`.elastic`: ``"HIGHS"``,
+    the HiGHS dual simplex (vertex solutions: exact zeros in slacks and certificates), called
+    through ``highspy`` (HiGHS's own bindings, a dependency of this package) or, when
+    ``highspy`` refuses an option or reports an error, through :func:`scipy.optimize.linprog`
+    (scipy's copy of HiGHS). The fallbacks are HiGHS's interior point
+    (``solve_lp(lp, "HIGHS", method="highs-ipm")``) and Clarabel through CVXPY
+    (``"CLARABEL"``)."""
     return "HIGHS"
 
 
