@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import functools
 import math
 import time
 from collections.abc import Callable, Iterable
@@ -53,14 +54,17 @@ from .formulations.nlp import (
     make_nlp_solver,
 )
 from .formulations.nlp.coefficients import ElasticFov
-from .formulations.qp import QPData, attitude_window
+from .formulations.problem import QPData
+from .formulations.qp import attitude_window
 from .formulations.scp import ScpSettings, solve_scp
 from .fov_planning import exact_cone_margin
 from .metrics import TrajectoryMetrics, compute_metrics
 from .planner import PlanResult, plan
+from .plotting import plot_paths
 from .scenario import Scenario
 from .solvers import BACKENDS, DEFAULT_SOLVER, solve_qp
 from .thrust_bounds import check_thrust
+from .timing import timed
 from .trajectory import Trajectory
 
 __all__ = [
@@ -302,12 +306,8 @@ def _row(
 def _qp_rows(report: CompareReport, result: PlanResult, settings: CompareSettings) -> None:
     data = result.qp.data
     for backend in settings.qp_backends:
-        times, sol = [], None
-        for _ in range(settings.repeats):
-            tic = time.perf_counter()
-            sol = solve_qp(data, backend)
-            times.append(time.perf_counter() - tic)
-        assert sol is not None
+        times_ms, sol = timed(functools.partial(solve_qp, data, backend), settings.repeats)
+        times = [1e-3 * t for t in times_ms]
         traj = result.qp.trajectory(sol.x) if np.all(np.isfinite(sol.x)) else None
         kkt = sol.kkt_residuals(data)
         row = _row(
@@ -325,12 +325,8 @@ def _planner_rows(
 ) -> None:
     sc = report.scenario
     for backend in backends:
-        times, res = [], None
-        for _ in range(settings.repeats):
-            tic = time.perf_counter()
-            res = plan(sc, backend)
-            times.append(time.perf_counter() - tic)
-        assert res is not None
+        times_ms, res = timed(functools.partial(plan, sc, backend), settings.repeats)
+        times = [1e-3 * t for t in times_ms]
         report.rows.append(
             _row(
                 report,
@@ -607,8 +603,6 @@ def write_report(report: CompareReport, out: str | Path) -> dict[str, Path]:
     md_path = out_dir / "compare.md"
     md_path.write_text(_markdown(report), encoding="utf-8")
     png_path = out_dir / "compare_paths.png"
-    from .plotting import plot_paths
-
     plot_paths(report.paths, report.scenario, png_path)
     return {"csv": csv_path, "md": md_path, "png": png_path}
 
