@@ -129,8 +129,10 @@ class EqualityCache:
     the pseudo-inverse are computed once per step instead of once per QP: the planner holds one
     cache per :func:`~avp_opt.planner.plan` call. Two steps of the replanning loop never share
     an entry (the start state is in the right-hand side), so a longer-lived cache gains nothing
-    there. The key is the exact bytes of the equality rows, their right-hand side, ``P`` and
-    ``q``, so a hit is the same computation; the ``size`` most recently used entries are kept.
+    there. The keys are exact bytes, so a hit is the same computation: the null space and the
+    particular solution are keyed by the equality rows and their right-hand side (the
+    subproblems of one SCP call share them while their cost changes), the factor by those and
+    ``P`` and ``q``; the ``size`` most recently used entries of each are kept.
     """
 
     def __init__(self, size: int = 8) -> None:
@@ -138,32 +140,55 @@ class EqualityCache:
             raise ValueError(f"an equality cache holds at least one entry, got size {size}")
         self.size = size
         self._parts: OrderedDict[bytes, _EqualityPart] = OrderedDict()
+        self._rows: OrderedDict[bytes, _NullSpacePart] = OrderedDict()
 
     def __len__(self) -> int:
         return len(self._parts)
 
     def part(self, qp: QPData, A: np.ndarray, eq: np.ndarray) -> _EqualityPart:
         """The equality part of ``qp`` (dense rows ``A``, equality rows ``eq``), from the cache
-        or computed and kept."""
+        or computed and kept. Its two halves are kept apart: the null space, particular solution
+        and pseudo-inverse depend on the equality rows and their right-hand side alone (the
+        SCP's subproblems share them while their cost changes), the factor on the cost too."""
         E, b = A[eq], qp.l[eq]
         P = qp.P.toarray()
-        key = b"".join(
-            (np.array(E.shape).tobytes(), E.tobytes(), b.tobytes(), P.tobytes(), qp.q.tobytes())
-        )
+        rows_key = b"".join((np.array(E.shape).tobytes(), E.tobytes(), b.tobytes()))
+        key = b"".join((rows_key, P.tobytes(), qp.q.tobytes()))
         hit = self._parts.get(key)
         if hit is not None:
             self._parts.move_to_end(key)
             return hit
-        part = _compute_equality_part(qp, P, E, b, eq)
+        rows = self._rows.get(rows_key)
+        if rows is None:
+            rows = _null_space_part(qp, E, b, eq)
+            self._rows[rows_key] = rows
+        else:
+            self._rows.move_to_end(rows_key)
+        part = _cost_part(qp, P, rows)
         self._parts[key] = part
-        while len(self._parts) > self.size:
-            self._parts.popitem(last=False)
+        for kept in (self._parts, self._rows):
+            while len(kept) > self.size:
+                kept.popitem(last=False)
         return part
+
+
+@dataclass(frozen=True)
+class _NullSpacePart:
+    """What the equality rows and their right-hand side alone determine: a particular solution
+    ``z0``, the null-space basis ``N`` and the transposed pseudo-inverse of the rows."""
+
+    z0: np.ndarray
+    N: np.ndarray
+    eq_pinv_t: np.ndarray
 
 
 def _compute_equality_part(
     qp: QPData, P: np.ndarray, E: np.ndarray, b: np.ndarray, eq: np.ndarray
 ) -> _EqualityPart:
+    return _cost_part(qp, P, _null_space_part(qp, E, b, eq))
+
+
+def _null_space_part(qp: QPData, E: np.ndarray, b: np.ndarray, eq: np.ndarray) -> _NullSpacePart:
     if eq.size:
         # Variables that no equality row touches (e.g. the slacks of an elastic formulation)
         # are free: the null space is block diagonal, ker E = ker E1 (+) those coordinates,
@@ -196,6 +221,13 @@ def _compute_equality_part(
         z0 = np.zeros(qp.n)
         N = np.eye(qp.n)
         pinv_t = np.zeros((0, qp.n))
+    for arr in (z0, N, pinv_t):
+        arr.setflags(write=False)
+    return _NullSpacePart(z0, N, pinv_t)
+
+
+def _cost_part(qp: QPData, P: np.ndarray, rows: _NullSpacePart) -> _EqualityPart:
+    z0, N = rows.z0, rows.N
     H = N.T @ P @ N
     H = 0.5 * (H + H.T)
     try:
@@ -209,9 +241,9 @@ def _compute_equality_part(
     q_w = T.T @ (P @ z0 + qp.q)
     sigma = max(1.0, float(np.max(np.abs(q_w))) if q_w.size else 1.0)
     T = sigma * T
-    for arr in (z0, N, T, q_w, pinv_t):
+    for arr in (T, q_w):
         arr.setflags(write=False)
-    return _EqualityPart(z0, N, T, q_w, sigma, pinv_t)
+    return _EqualityPart(z0, N, T, q_w, sigma, rows.eq_pinv_t)
 
 
 def eliminate_equalities(qp: QPData, cache: EqualityCache | None = None) -> Reduction:
