@@ -455,3 +455,14 @@ def test_gyroscopic_term_constant_is_half_the_inertia_spread_and_sharp():
     finer_q = (jq[2] - jq[0]) * np.abs(om[:, 2]) * np.sqrt(w12)
     assert np.all(np.linalg.norm(np.cross(om, jq * om), axis=-1) <= finer_q * (1 + 1e-12))
     assert np.all(finer_q <= (jq[2] - jq[0]) / 2 * np.sum(om * om, axis=-1) * (1 + 1e-12))
+
+
+def test_the_row_cross_product_has_numpys_bits():
+    """quantities._cross (the sampled check's hot path) is numpy.cross to the last bit."""
+    from avp_opt.dynamic_bounds.quantities import _cross
+
+    rng = np.random.default_rng(7)
+    for k in (1, 3, 257):
+        a = rng.normal(size=(k, 3)) * 10.0 ** rng.uniform(-8, 8, size=(k, 1))
+        b = rng.normal(size=(k, 3))
+        assert np.array_equal(_cross(a, b), np.cross(a, b))

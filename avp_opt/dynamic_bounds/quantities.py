@@ -14,6 +14,15 @@ def _dot(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     return np.sum(u * v, axis=-1, keepdims=True)
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise cross product of samples ``(K, 3)``: the same products and differences as
+    :func:`numpy.cross` (so the same bits) without its axis bookkeeping, which cost a third of
+    the sampled flight-limit check."""
+    a0, a1, a2 = a[:, 0], a[:, 1], a[:, 2]
+    b0, b1, b2 = b[:, 0], b[:, 1], b[:, 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
 def _unit(
     u: np.ndarray, ud: np.ndarray, udd: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -54,13 +63,13 @@ def _flat(
         xc = np.concatenate([cp, sp, zero], axis=-1)  # c x e3
         cd = -dpsi[:, None] * xc
         cdd = -ddpsi[:, None] * xc - dpsi[:, None] ** 2 * c
-        u = np.cross(c, b3)
-        ud = np.cross(cd, b3) + np.cross(c, b3d)
-        udd = np.cross(cdd, b3) + 2 * np.cross(cd, b3d) + np.cross(c, b3dd)
+        u = _cross(c, b3)
+        ud = _cross(cd, b3) + _cross(c, b3d)
+        udd = _cross(cdd, b3) + 2 * _cross(cd, b3d) + _cross(c, b3dd)
         b1, b1d, b1dd, rho, _ = _unit(u, ud, udd)
-        b2 = np.cross(b3, b1)
-        b2d = np.cross(b3d, b1) + np.cross(b3, b1d)
-        b2dd = np.cross(b3dd, b1) + 2 * np.cross(b3d, b1d) + np.cross(b3, b1dd)
+        b2 = _cross(b3, b1)
+        b2d = _cross(b3d, b1) + _cross(b3, b1d)
+        b2dd = _cross(b3dd, b1) + 2 * _cross(b3d, b1d) + _cross(b3, b1dd)
         rot = np.stack([b1, b2, b3], axis=-1)
         rot_d = np.stack([b1d, b2d, b3d], axis=-1)
         rot_dd = np.stack([b1dd, b2dd, b3dd], axis=-1)
@@ -77,7 +86,7 @@ def _flat(
         om = vee(om_hat)
         omd = vee(omd_hat)
         jd = np.asarray(vehicle.inertia, dtype=float)
-        mom = omd * jd + np.cross(om, om * jd)
+        mom = omd * jd + _cross(om, om * jd)
     return {
         "thrust_rate": vehicle.mass * nd[:, 0],
         "body_rate": np.linalg.norm(om, axis=-1),
