@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import platform
 import re
 from pathlib import Path
@@ -10,7 +11,7 @@ import casadi
 import numpy as np
 import pytest
 
-from avp_opt.experiments.results_doc import _git, git_commit, main
+from avp_opt.experiments.results_doc import _git, git_commit, main, runs_from_document
 
 
 def test_results_doc_writes_header_and_section(tmp_path: Path) -> None:
@@ -50,3 +51,56 @@ def test_git_commit_outside_a_checkout(tmp_path: Path) -> None:
     if _git(["rev-parse", "--show-toplevel"], tmp_path) is not None:
         pytest.skip("the temporary folder is inside a git checkout")
     assert git_commit(tmp_path) == "unknown (not a git checkout)"
+
+
+def test_update_reruns_one_experiment_and_keeps_the_others(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    doc = tmp_path / "results.md"
+    assert main(["--out", str(doc), "--quick", "--only", "fov-velocity", "--workers", "1"]) == 0
+    kept_md = (tmp_path / "fov-velocity.md").read_text()
+    record = json.loads((tmp_path / "results.json").read_text())
+    assert [r["name"] for r in record["runs"]] == ["fov-velocity"]
+    # another experiment, added by an update: the first one's section and record stay
+    args = ["--out", str(doc), "--quick", "--only", "anticipation", "--workers", "1", "--update"]
+    assert main(args) == 0
+    text = doc.read_text()
+    record2 = json.loads((tmp_path / "results.json").read_text())
+    assert [r["name"] for r in record2["runs"]] == ["fov-velocity", "anticipation"]
+    assert record2["runs"][0] == record["runs"][0]
+    assert kept_md.partition("\n")[2].strip() in text
+    assert "## `fov-velocity`: " in text and "## `anticipation`: " in text
+    assert "This build reran 1 of the 2 experiments" in text
+    for r in record2["runs"]:
+        assert f"| `{r['commit']}`, {r['date']} |" in text
+    # the kept runs must come from this machine and these settings
+    record2["machine"]["CPU"] = "a CPU that is not this one"
+    (tmp_path / "results.json").write_text(json.dumps(record2))
+    capsys.readouterr()
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("results_doc: ") and "CPU" in err and "\n" not in err
+    record2["machine"]["CPU"] = record["machine"]["CPU"]
+    record2["quick"] = False
+    (tmp_path / "results.json").write_text(json.dumps(record2))
+    assert main(args) == 2
+    assert "full runs" in capsys.readouterr().err
+
+
+def test_update_adopts_a_document_without_a_record(tmp_path: Path) -> None:
+    """A document generated before results.json existed: its runs are read from its header."""
+    doc = tmp_path / "results.md"
+    assert main(["--out", str(doc), "--quick", "--only", "fov-velocity", "--workers", "1"]) == 0
+    (tmp_path / "results.json").unlink()
+    runs, machine, quick = runs_from_document(doc.read_text(), tmp_path)
+    assert quick and [r.name for r in runs] == ["fov-velocity"]
+    assert runs[0].text == (tmp_path / "fov-velocity.md").read_text()
+    assert re.fullmatch(r"\d{4}-\d\d-\d\d \d\d:\d\d UTC", runs[0].date)
+    assert machine["Python"] == platform.python_version()
+
+
+def test_update_needs_only(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as exc:
+        main(["--out", "x.md", "--update"])
+    assert exc.value.code == 2
+    assert "--update" in capsys.readouterr().err

@@ -13,12 +13,22 @@ the output folder; the date; the machine: CPU model, cores, Python, numpy and Ca
 the OpenBLAS core type from ``threadpoolctl``; the wall time of each experiment) and every
 ``NAME.md`` as a section, unedited but for its heading (``## `NAME`: title``). Nothing in it is
 written by hand: a conclusion that is not in an experiment's own paragraph is not in the document.
+
+A campaign can take an hour, so ``--only NAME ... --update`` reruns those experiments alone and
+keeps the others' sections: the record of every run (its commit, date, command, wall time)
+is kept in ``results.json`` beside the document (:data:`MANIFEST`), each run's commit and date
+appear in the experiment table, and the update is refused (:class:`ResultsUpdateError`) when
+the kept runs were made on another machine (CPU, cores, Python, numpy or CasADi differ) or
+with the other settings (quick against full). A document written before the record existed
+is adopted from its own generated header (:func:`runs_from_document`).
 """
 
 from __future__ import annotations
 
 import argparse
 import datetime
+import json
+import re
 import shlex
 import subprocess
 import sys
@@ -34,12 +44,15 @@ from .closed_loop import EpisodeTask, episode_settings
 from .executor import make_executor
 
 __all__ = [
+    "MANIFEST",
     "SEED",
     "ExperimentRun",
+    "ResultsUpdateError",
     "build",
     "git_commit",
     "main",
     "render",
+    "runs_from_document",
 ]
 
 SEED = 0
@@ -47,11 +60,24 @@ SEED = 0
 
 TITLE = "# The paper's experiments, reproduced"
 
+MANIFEST = "results.json"
+"""The record of the document's runs, beside it (format 1: ``machine``, ``quick``, ``runs``)."""
+
+_COMPARED = ("CPU", "cores", "Python", "numpy", "CasADi")
+"""The machine fields that must agree for ``--update`` to keep another run's section (the
+load average and the BLAS libraries loaded at the time are not part of the machine)."""
+
+
+class ResultsUpdateError(ValueError):
+    """``--update`` cannot keep the document's other runs (another machine or settings, or
+    no record of them)."""
+
 
 @dataclass(frozen=True)
 class ExperimentRun:
     """One experiment of the document: its name, title, the paper's table or figure, its
-    ``NAME.md`` text, the files written (by kind) and the wall time of the run, s."""
+    ``NAME.md`` text, the files written (by kind), the wall time of the run, s, and the
+    commit, date (UTC) and command that produced it."""
 
     name: str
     title: str
@@ -59,6 +85,9 @@ class ExperimentRun:
     text: str
     files: dict[str, Path]
     wall_time_s: float
+    commit: str = ""
+    date: str = ""
+    command: str = ""
 
 
 def _git(args: Sequence[str], cwd: Path) -> str | None:
@@ -116,6 +145,107 @@ def _section(run: ExperimentRun) -> str:
     return f"{first}\n{rest}".rstrip() + "\n"
 
 
+def _comparable(machine: dict[str, str]) -> dict[str, str]:
+    out = {k: machine.get(k, "") for k in _COMPARED}
+    out["cores"] = out["cores"].split(";")[0].strip()
+    return out
+
+
+def _files(name: str, folder: Path) -> dict[str, Path]:
+    return {
+        kind: folder / f"{name}.{kind}"
+        for kind in ("csv", "md", "png")
+        if (folder / f"{name}.{kind}").is_file()
+    }
+
+
+def runs_from_document(text: str, folder: Path) -> tuple[list[ExperimentRun], dict[str, str], bool]:
+    """The runs, machine and settings (``quick``) of a document that this module generated
+    before :data:`MANIFEST` existed, read from its header (commit, date, command, machine
+    fields and the experiment table) and the ``NAME.md`` files in ``folder``."""
+    fields = dict(re.findall(r"^\| ([^|`]+?) \| (.+?) \|$", text, re.M))
+    commit = fields.get("commit", "").strip("`")
+    date = fields.get("generated", "")
+    command = fields.get("command", "").strip("`")
+    if not commit or not date:
+        raise ResultsUpdateError("the document has no generated header to keep its runs from")
+    machine = {k: fields[k] for k in _COMPARED if k in fields}
+    runs = []
+    for name, paper_ref, wall in re.findall(
+        r"^\| `([a-z-]+)`: .*? \| (.*?) \| ([0-9.]+) s \| .* \|$", text, re.M
+    ):
+        md = folder / f"{name}.md"
+        if not md.is_file():
+            raise ResultsUpdateError(f"{md} is missing: run {name} again")
+        body = md.read_text()
+        runs.append(
+            ExperimentRun(
+                name=name,
+                title=body.partition("\n")[0].removeprefix("# "),
+                paper_ref=paper_ref,
+                text=body,
+                files=_files(name, folder),
+                wall_time_s=float(wall),
+                commit=commit,
+                date=date,
+                command=command,
+            )
+        )
+    return runs, machine, "quick settings" in text
+
+
+def _read_manifest(doc: Path) -> tuple[list[ExperimentRun], dict[str, str], bool]:
+    folder = doc.parent
+    path = folder / MANIFEST
+    if not path.is_file():
+        if not doc.is_file():
+            raise ResultsUpdateError(f"{doc} does not exist: nothing to update")
+        return runs_from_document(doc.read_text(), folder)
+    data = json.loads(path.read_text())
+    runs = []
+    for r in data["runs"]:
+        md = folder / f"{r['name']}.md"
+        if not md.is_file():
+            raise ResultsUpdateError(f"{md} is missing: run {r['name']} again")
+        runs.append(
+            ExperimentRun(
+                name=r["name"],
+                title=r["title"],
+                paper_ref=r["paper_ref"],
+                text=md.read_text(),
+                files=_files(r["name"], folder),
+                wall_time_s=float(r["wall_time_s"]),
+                commit=r["commit"],
+                date=r["date"],
+                command=r["command"],
+            )
+        )
+    return runs, dict(data["machine"]), bool(data["quick"])
+
+
+def _write_manifest(
+    doc: Path, runs: Sequence[ExperimentRun], machine: dict[str, str], quick: bool
+) -> None:
+    data = {
+        "format": 1,
+        "quick": quick,
+        "machine": machine,
+        "runs": [
+            {
+                "name": r.name,
+                "title": r.title,
+                "paper_ref": r.paper_ref,
+                "wall_time_s": round(r.wall_time_s, 1),
+                "commit": r.commit,
+                "date": r.date,
+                "command": r.command,
+            }
+            for r in runs
+        ],
+    }
+    (doc.parent / MANIFEST).write_text(json.dumps(data, indent=1) + "\n")
+
+
 def _seconds(t: float) -> str:
     return f"{t:.1f} s" if t < 10 else f"{t:.0f} s"
 
@@ -130,9 +260,13 @@ def render(
     executor: str,
     command: str,
     loop_backend: str,
+    kept: Sequence[str] = (),
 ) -> str:
-    """The document's text from the runs and the header fields."""
+    """The document's text from the runs and the header fields (``commit``, ``date`` and
+    ``command`` are those of this build; a run made by an earlier build, named in ``kept``,
+    names its own)."""
     mode = "quick settings, not the full runs" if quick else "full settings"
+    commits = {r.commit or commit for r in runs}
     lines = [
         TITLE,
         "",
@@ -145,9 +279,21 @@ def render(
         "the experiment's own paragraph on where we agree with the paper and where and why we "
         "differ. Each run's table and figure are next to this file (`NAME.csv`, `NAME.png`).",
         "",
+    ]
+    if kept:
+        lines += [
+            f"This build reran {len(runs) - len(kept)} of the {len(runs)} experiments "
+            "(`--update`); the others are kept from earlier builds on the same machine, each "
+            "with the commit and date of its own run (table below; `results.json` records "
+            "their commands).",
+            "",
+        ]
+    lines += [
         "| field | value |",
         "|---|---|",
-        f"| commit | `{commit}` |",
+        f"| commit | `{commit}`"
+        + (" (this build; each experiment's own below)" if len(commits) > 1 else "")
+        + " |",
         f"| generated | {date} |",
         f"| command | `{command}` |",
     ]
@@ -156,19 +302,20 @@ def render(
         f"| executor | {executor} |",
         f"| replanning backend of the closed-loop runs | {loop_backend} |",
         "",
-        "| experiment | paper | wall time | files |",
-        "|---|---|---|---|",
+        "| experiment | paper | run | wall time | files |",
+        "|---|---|---|---|---|",
     ]
     for run in runs:
         files = ", ".join(
             f"[{p.name}]({p.name})" for kind, p in run.files.items() if kind in ("csv", "png")
         )
         lines.append(
-            f"| `{run.name}`: {run.title} | {run.paper_ref} | {_seconds(run.wall_time_s)} "
+            f"| `{run.name}`: {run.title} | {run.paper_ref} "
+            f"| `{run.commit or commit}`, {run.date or date} | {_seconds(run.wall_time_s)} "
             f"| {files} |"
         )
     total = sum(r.wall_time_s for r in runs)
-    lines += [f"| total | | {_seconds(total)} | |", ""]
+    lines += [f"| total | | | {_seconds(total)} | |", ""]
     for run in runs:
         lines += ["", _section(run)]
     return "\n".join(lines).rstrip() + "\n"
@@ -181,9 +328,12 @@ def build(
     quick: bool = False,
     workers: int | None = None,
     command: str | None = None,
+    update: bool = False,
 ) -> Path:
     """Run ``names`` (default: every experiment, in :data:`EXPERIMENT_NAMES`' order), write
-    their files into ``out``'s folder and the document to ``out``; returns ``out``."""
+    their files into ``out``'s folder and the document to ``out``; returns ``out``. With
+    ``update``, the document's other experiments are kept (module docstring); raises
+    :class:`ResultsUpdateError` when they cannot be."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -199,9 +349,26 @@ def build(
     commit = git_commit(exclude=folder)
     date = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
     machine = machine_info()
+    command = command or "python -m avp_opt.experiments.results_doc"
+    kept: dict[str, ExperimentRun] = {}
+    if update:
+        old_runs, old_machine, old_quick = _read_manifest(doc)
+        if old_quick != quick:
+            raise ResultsUpdateError(
+                f"{doc} holds {'quick' if old_quick else 'full'} runs: update it with the same "
+                "settings"
+            )
+        now, then = _comparable(machine), _comparable(old_machine)
+        differ = [k for k in _COMPARED if now[k] != then[k]]
+        if differ:
+            raise ResultsUpdateError(
+                f"{doc}'s runs were made with another {', '.join(differ)} "
+                f"({'; '.join(f'{then[k]} there, {now[k]} here' for k in differ)}): run them all"
+            )
+        kept = {r.name: r for r in old_runs if r.name not in chosen}
     executor = make_executor(workers=workers)
     config = RunConfig(quick=quick, seed=SEED, executor=executor)
-    runs = []
+    fresh: dict[str, ExperimentRun] = {}
     for name in chosen:
         exp = get_experiment(name)
         print(f"{name}: running", file=sys.stderr, flush=True)
@@ -211,17 +378,19 @@ def build(
         files = write_outputs(result, folder)
         if result.figure is not None:
             plt.close(result.figure)
-        runs.append(
-            ExperimentRun(
-                name=name,
-                title=result.title,
-                paper_ref=result.paper_ref,
-                text=markdown(result),
-                files=files,
-                wall_time_s=wall,
-            )
+        fresh[name] = ExperimentRun(
+            name=name,
+            title=result.title,
+            paper_ref=result.paper_ref,
+            text=markdown(result),
+            files=files,
+            wall_time_s=wall,
+            commit=commit,
+            date=date,
+            command=command,
         )
         print(f"{name}: {_seconds(wall)}", file=sys.stderr, flush=True)
+    runs = [fresh.get(n) or kept[n] for n in EXPERIMENT_NAMES if n in fresh or n in kept]
     text = render(
         runs,
         commit=commit,
@@ -229,11 +398,13 @@ def build(
         machine=machine,
         quick=quick,
         executor=executor.name,
-        command=command or "python -m avp_opt.experiments.results_doc",
+        command=command,
         loop_backend=_closed_loop_backend(),
+        kept=[r.name for r in runs if r.name not in fresh],
     )
     folder.mkdir(parents=True, exist_ok=True)
     doc.write_text(text)
+    _write_manifest(doc, runs, machine, quick)
     print(f"wrote {doc}", file=sys.stderr)
     return doc
 
@@ -256,12 +427,31 @@ def main(argv: Sequence[str] | None = None) -> int:
         help="run only these experiments: " + ", ".join(EXPERIMENT_NAMES),
     )
     ap.add_argument("--workers", type=int, help="local processes (default: the CPUs available)")
+    ap.add_argument(
+        "--update",
+        action="store_true",
+        help="with --only: keep the document's other experiments (made on this machine with "
+        "the same settings) and rerun only these",
+    )
     args = ap.parse_args(argv)
     if args.workers is not None and args.workers < 1:
         ap.error("--workers must be at least 1")
+    if args.update and not args.only:
+        ap.error("--update reruns the experiments of --only and keeps the others: name them")
     given = list(sys.argv[1:] if argv is None else argv)
     command = shlex.join(["python", "-m", "avp_opt.experiments.results_doc", *given])
-    build(args.out, args.only, quick=args.quick, workers=args.workers, command=command)
+    try:
+        build(
+            args.out,
+            args.only,
+            quick=args.quick,
+            workers=args.workers,
+            command=command,
+            update=args.update,
+        )
+    except ResultsUpdateError as exc:
+        print(f"results_doc: {exc}", file=sys.stderr)
+        return 2
     return 0
 
 
