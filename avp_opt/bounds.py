@@ -69,7 +69,7 @@ import numpy as np
 import numpy.typing as npt
 
 from .bounds_float import as_exact_float, as_exact_floats, poly_float_proof
-from .exact_poly import QPoly, as_fraction
+from .exact_poly import QPoly, as_fraction, interval, to_float
 
 __all__ = [
     "FLOAT_METHOD",
@@ -98,14 +98,6 @@ FLOAT_METHOD = "bernstein-float"
 # --------------------------------------------------------------------------------------------
 # exact conversion and validation
 # --------------------------------------------------------------------------------------------
-
-
-def _interval(lo: Real, hi: Real) -> tuple[Fraction, Fraction]:
-    lo_q = as_fraction(lo, "lo")
-    hi_q = as_fraction(hi, "hi")
-    if not lo_q < hi_q:
-        raise ValueError(f"need lo < hi, got lo={lo!r}, hi={hi!r}")
-    return lo_q, hi_q
 
 
 def to_fractions(coeffs: CoeffsLike) -> list[Fraction]:
@@ -276,7 +268,7 @@ def count_distinct_roots(coeffs: CoeffsLike, lo: Real, hi: Real) -> int:
         NaN / infinities / no coefficients.
     """
     p = to_qpoly(coeffs)
-    return p.count_roots(*_interval(lo, hi))
+    return p.count_roots(*interval(lo, hi))
 
 
 def bernstein_coefficients(coeffs: CoeffsLike, lo: Real, hi: Real) -> list[Fraction]:
@@ -307,7 +299,7 @@ def bernstein_coefficients(coeffs: CoeffsLike, lo: Real, hi: Real) -> list[Fract
         :math:`\beta_0, \dots, \beta_n`.
     """
     a = to_qpoly(coeffs)
-    return a.bernstein(*_interval(lo, hi))
+    return a.bernstein(*interval(lo, hi))
 
 
 # --------------------------------------------------------------------------------------------
@@ -344,13 +336,6 @@ class BoundCheck:
     max_value: float
     t_at_max: float
     roots_in_interval: int = -1
-
-
-def _to_float(x: Fraction) -> float:
-    try:
-        return float(x)
-    except OverflowError:
-        return math.inf if x > 0 else -math.inf
 
 
 def _sample_report(hf: npt.NDArray[Any], lo: float, hi: float, samples: int) -> tuple[float, float]:
@@ -390,7 +375,7 @@ def _float_proof(
 
 def _check_upper(h: QPoly, b: Fraction, lo: Fraction, hi: Fraction, samples: int) -> BoundCheck:
     # float report (never decides)
-    max_value, t_at_max = _sample_report(h.to_floats(), _to_float(lo), _to_float(hi), samples)
+    max_value, t_at_max = _sample_report(h.to_floats(), to_float(lo), to_float(hi), samples)
 
     def result(ok: bool, method: str, roots: int = -1) -> BoundCheck:
         return BoundCheck(ok, method, max_value, t_at_max, roots)
@@ -409,7 +394,7 @@ def _check_upper(h: QPoly, b: Fraction, lo: Fraction, hi: Fraction, samples: int
         return result(True, "bernstein")
 
     # (3) quick exact rejection at the worst float sample (clamped into [lo, hi])
-    if math.isfinite(t_at_max) and max_value >= _to_float(b):
+    if math.isfinite(t_at_max) and max_value >= to_float(b):
         t = min(max(Fraction(t_at_max), lo), hi)
         if f.sign_at(t) >= 0:
             return result(False, "sample")
@@ -424,7 +409,7 @@ def _check_args(
 ) -> tuple[QPoly, Fraction, Fraction, Fraction]:
     h = to_qpoly(coeffs)
     b = as_fraction(bound, "bound")
-    lo_q, hi_q = _interval(lo, hi)
+    lo_q, hi_q = interval(lo, hi)
     if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 2:
         raise ValueError(f"samples must be an integer >= 2, got {samples!r}")
     return h, b, lo_q, hi_q

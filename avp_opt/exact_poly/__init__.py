@@ -4,7 +4,17 @@ Python (:class:`fractions.Fraction`) otherwise, with identical results."""
 
 from __future__ import annotations
 
-from .qpoly import BACKENDS, QPoly, Rational, as_fraction, default_backend, dot, exact_backend
+from .qpoly import (
+    BACKENDS,
+    QPoly,
+    Rational,
+    as_fraction,
+    default_backend,
+    dot,
+    exact_backend,
+    interval,
+    to_float,
+)
 
 __all__ = [
     "BACKENDS",
@@ -14,4 +24,6 @@ __all__ = [
     "default_backend",
     "dot",
     "exact_backend",
+    "interval",
+    "to_float",
 ]

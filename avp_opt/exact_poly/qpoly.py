@@ -177,7 +177,7 @@ class QPoly:
     def to_floats(self) -> npt.NDArray[np.float64]:
         """Coefficients rounded to the nearest binary64 (:attr:`coeffs` order, zero gives
         ``[0.0]``); a magnitude beyond the float range becomes ``+-inf``."""
-        return np.array([_to_float(c) for c in self.coeffs], dtype=float)
+        return np.array([to_float(c) for c in self.coeffs], dtype=float)
 
     def __call__(self, x: Rational) -> Fraction:
         """Exact value :math:`p(x)` at the rational (or float, used exactly) point ``x``."""
@@ -266,7 +266,7 @@ class QPoly:
         ValueError
             For the zero polynomial or ``lo >= hi``.
         """
-        lo_q, hi_q = _interval(lo, hi)
+        lo_q, hi_q = interval(lo, hi)
         if self.is_zero():
             raise ValueError("the zero polynomial has infinitely many roots")
         if self.degree == 0:
@@ -283,7 +283,7 @@ class QPoly:
         ValueError
             If ``lo >= hi``.
         """
-        lo_q, hi_q = _interval(lo, hi)
+        lo_q, hi_q = interval(lo, hi)
         if self.is_zero():
             return [Fraction(0)]
         return [Fraction(b) for b in self._k.bernstein(self._c, lo_q, hi_q)]
@@ -297,7 +297,7 @@ class QPoly:
         ValueError
             If ``lo >= hi``.
         """
-        lo_q, hi_q = _interval(lo, hi)
+        lo_q, hi_q = interval(lo, hi)
         if self.is_zero():
             return [0]
         return [int(s) for s in self._k.bernstein_signs(self._c, lo_q, hi_q)]
@@ -319,14 +319,23 @@ def dot(u: Sequence[QPoly], v: Sequence[QPoly]) -> QPoly:
     return total
 
 
-def _to_float(x: Fraction) -> float:
+def to_float(x: Fraction) -> float:
+    """``float(x)``, with ``+-inf`` for a rational beyond the float range (never raises)."""
     try:
         return float(x)
     except OverflowError:
         return math.inf if x > 0 else -math.inf
 
 
-def _interval(lo: Rational, hi: Rational) -> tuple[Fraction, Fraction]:
+def interval(lo: object, hi: object) -> tuple[Fraction, Fraction]:
+    """The exact ends of the interval ``[lo, hi]`` (any finite real scalars, numpy ones
+    included: :func:`as_fraction`).
+
+    Raises
+    ------
+    ValueError
+        If an end is not finite or ``lo >= hi``.
+    """
     lo_q = as_fraction(lo, "lo")
     hi_q = as_fraction(hi, "hi")
     if not lo_q < hi_q:
