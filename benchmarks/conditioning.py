@@ -25,6 +25,7 @@ from avp_opt.formulations.reduce import eliminate_equalities
 from avp_opt.planner import initial_duration
 from avp_opt.scenario import scenario_from_flags
 from avp_opt.solvers import SolverOptions, get_backend, solve_qp
+from avp_opt.spline import monomial_to_bernstein
 
 CASES = {
     "wall 1.5 m": dict(distance=1.5),
@@ -36,16 +37,24 @@ CASES = {
 QUICK = ("wall 3.5 m",)
 
 
-def naive_qp(qp: QPData, durations: np.ndarray, degree: int) -> QPData:
-    """The same QP in monomial coefficients in seconds: ``z_tilde = D c`` with
-    ``D = diag(T^k)`` per block."""
+def to_planner_variables(durations: np.ndarray, degree: int) -> np.ndarray:
+    """``K`` with ``z = K c``: the planner's Bernstein coefficients ``z`` of the monomial
+    coefficients in seconds ``c`` (``z = M^-1 D c``, ``D = diag(T^k)`` per block,
+    :func:`avp_opt.spline.monomial_to_bernstein`)."""
     k = np.arange(degree + 1)
-    d = np.concatenate([np.tile(T**k, 4) for T in durations])
-    D = sp.diags(d)
+    inv = monomial_to_bernstein(degree)
+    return np.asarray(
+        sp.block_diag([inv * (T**k)[None, :] for T in durations for _ in range(4)]).toarray()
+    )
+
+
+def naive_qp(qp: QPData, durations: np.ndarray, degree: int) -> QPData:
+    """The same QP in monomial coefficients in seconds (:func:`to_planner_variables`)."""
+    K = to_planner_variables(durations, degree)
     return QPData(
-        P=sp.csc_matrix(D @ qp.P @ D),
-        q=d * qp.q,
-        A=sp.csc_matrix(qp.A @ D),
+        P=sp.csc_matrix(K.T @ qp.P.toarray() @ K),
+        q=K.T @ qp.q,
+        A=sp.csc_matrix(qp.A.toarray() @ K),
         l=qp.l,
         u=qp.u,
         labels=qp.labels,
@@ -77,13 +86,12 @@ def run(cases: tuple[str, ...]) -> list[Row]:
         T = initial_duration(s)
         pqp = build_perching_qp(s, np.full(2, T / 2))
         naive = naive_qp(pqp.data, pqp.durations, pqp.degree)
-        k = np.arange(pqp.degree + 1)
-        D = np.concatenate([np.tile(T_i**k, 4) for T_i in pqp.durations])
+        K = to_planner_variables(pqp.durations, pqp.degree)
         red = eliminate_equalities(pqp.data)
-        ref = solve_qp(pqp.data, "cvxpy").x  # normalised coefficients, tight tolerances
+        ref = solve_qp(pqp.data, "cvxpy").x  # Bernstein coefficients, tight tolerances
         for label, qp, shift, scale in (
-            ("naive (seconds, equalities kept)", naive, np.zeros_like(ref), np.diag(D)),
-            ("ours (normalised, eliminated)", red.reduced, red.z0, red.T),
+            ("naive (seconds, equalities kept)", naive, np.zeros_like(ref), K),
+            ("ours (Bernstein, eliminated)", red.reduced, red.z0, red.T),
         ):
             out = {}
             for backend in ("osqp", "proxsuite"):

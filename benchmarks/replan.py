@@ -36,7 +36,7 @@ broken into their parts (each timed on its own, so they need not add up exactly)
 (``--profile``).
 
 Scaling (``--no-scaling`` skips it): the step's latency against the number of segments (1 to 8),
-FoV points (0 to 32) and the degree (7 to 13), one varied at a time around 2 segments, 8 points,
+FoV points (0 to 32) and the degree (7 to 15), one varied at a time around 2 segments, 8 points,
 degree 9; a table and a plot (``benchmarks/results/scaling.md``, ``scaling.png``).
 
     python -m benchmarks.replan [--quick] [--json F] [--backend B] [--no-scaling] [--profile]
@@ -120,7 +120,7 @@ class Config:
     """Runs of each recorded episode step per backend (the step's figure is their median)."""
     segments: tuple[int, ...] = (1, 2, 3, 4, 5, 6, 7, 8)
     fov_points: tuple[int, ...] = (0, 1, 2, 4, 8, 12, 16, 24, 32)
-    degrees: tuple[int, ...] = (7, 8, 9, 10, 11, 12, 13)
+    degrees: tuple[int, ...] = (7, 8, 9, 10, 11, 12, 13, 14, 15)
 
 
 FULL = Config()

@@ -323,6 +323,10 @@ class _ElasticLP:
             under = np.where(self.finite_l[soft_rows], np.maximum(lo - Az, 0.0), 0.0)
         slack = np.zeros(self.qp.m)
         slack[soft_rows] = self.rn[soft_rows] * (over + under)
+        # A slack within the row's tolerance is the LP's round-off, not a conflict: the point is
+        # read off the dual's marginals, accurate to ~1e-10 on the equilibrated rows, which is
+        # up to ~1e-6 in the units of a snap row of norm 4e3 (Bernstein d4 rows at 0.9 s).
+        slack[slack <= self.row_tol] = 0.0
         return _Point(zs / self.cn, slack, float(self.row_w @ slack), y)
 
     def by_group(self, point: _Point, names: Sequence[str]) -> dict[str, float]:

@@ -1,11 +1,13 @@
 """The perching QP on spline coefficients (paper eq. "op_problem").
 
-Decision vector ``z``: the normalised-time coefficients (:mod:`avp_opt.spline`) laid out
-segment-major, ``z[((i * 4) + a) * (N + 1) + k]`` for segment ``i``, axis ``a`` (x, y, z, yaw) and
-power ``k``. The problem is a :class:`~avp_opt.formulations.problem.QPData` (``min 1/2 z'Pz + q'z
-s.t.  l <= A z <= u``, equality rows ``l = u``). Every row carries a label ``"group:detail"``; the
-groups are ``start``, ``continuity``, ``touchdown``, ``impact_velocity``, ``attitude_window`` and,
-when the FoV constraint is on, ``fov[k]`` and ``trust_region[k]`` for each expansion point ``k``.
+Decision vector ``z``: the Bernstein coefficients in normalised time (:mod:`avp_opt.spline`,
+which says why not the paper's monomials) laid out segment-major,
+``z[((i * 4) + a) * (N + 1) + k]`` for segment ``i``, axis ``a`` (x, y, z, yaw) and basis
+polynomial ``k``. The problem is a :class:`~avp_opt.formulations.problem.QPData`
+(``min 1/2 z'Pz + q'z s.t.  l <= A z <= u``, equality rows ``l = u``). Every row carries a
+label ``"group:detail"``; the groups are ``start``, ``continuity``, ``touchdown``,
+``impact_velocity``, ``attitude_window`` and, when the FoV constraint is on, ``fov[k]`` and
+``trust_region[k]`` for each expansion point ``k``.
 
 The paper's ``c^T Q c`` (eq. "op_problem") is ``1/2 z^T P z`` with ``P = 2 Q``.
 """
@@ -23,7 +25,7 @@ import scipy.sparse as sp
 
 from ..errors import ScenarioError
 from ..scenario import Scenario
-from ..spline import cost_matrix, derivative_rows, locate_many, to_seconds
+from ..spline import cost_matrix, derivative_rows, locate_many, to_monomial, to_seconds
 from ..trajectory import Trajectory
 from .fov import FovLinearization, trust_half_widths
 from .problem import QPData
@@ -83,11 +85,15 @@ class PerchingQP:
     durations: np.ndarray
     degree: int
 
-    def normalised_coeffs(self, z: np.ndarray) -> np.ndarray:
-        """``z`` as an array (segments, 4, N+1) of normalised-time coefficients; variables after
-        the coefficients (the slacks of an elastic formulation, :mod:`.scp`) are ignored."""
+    def basis_coeffs(self, z: np.ndarray) -> np.ndarray:
+        """``z`` as an array (segments, 4, N+1) of Bernstein coefficients; variables after the
+        coefficients (the slacks of an elastic formulation, :mod:`.scp`) are ignored."""
         size = len(self.durations) * 4 * (self.degree + 1)
         return np.asarray(z, float)[:size].reshape(len(self.durations), 4, self.degree + 1)
+
+    def normalised_coeffs(self, z: np.ndarray) -> np.ndarray:
+        """:meth:`basis_coeffs` as monomial coefficients in normalised time, (segments, 4, N+1)."""
+        return to_monomial(self.basis_coeffs(z))
 
     def trajectory(self, z: np.ndarray, meta: dict | None = None) -> Trajectory:
         """The trajectory of a solution ``z``, in the monomial-in-seconds exchange basis."""

@@ -70,8 +70,11 @@ class Backend:
     accurate: SolverOptions
     """Options the planner uses by default: tighter than the backend's own defaults (OSQP's
     1e-3 leaves ~1e-3 relative error in the coefficients), so that backends agree to 1e-4
-    (DAQP, PIQP and ProxSuite to 1e-6 on the perching QPs; PIQP needs 1e-11 for that, at 1e-9
-    it stops up to 5e-5 away on some FoV QPs)."""
+    (DAQP, PIQP and ProxSuite to 1e-6 on the perching QPs). ProxSuite runs at 1e-11: its
+    duality-gap test on the whitened reduced problem (identity Hessian) bounds the distance to
+    the minimum only by ``sqrt(2 gap)``, and at 1e-9 it stopped 2e-6 (relative) away on the
+    1.5 m wall. PIQP runs at 1e-9: at 1e-11 it reaches its iteration limit on FoV
+    subproblems of the Bernstein-basis program (every pad of ``test_solvers_daqp_piqp``)."""
 
 
 BACKENDS: dict[str, Backend] = {
@@ -91,7 +94,7 @@ BACKENDS: dict[str, Backend] = {
             "proxsuite",
             True,
             "ProxQP, dense proximal augmented Lagrangian",
-            SolverOptions(eps_abs=1e-9, max_iter=100, max_inner_iter=300, check_duality_gap=True),
+            SolverOptions(eps_abs=1e-11, max_iter=100, max_inner_iter=300, check_duality_gap=True),
         ),
         Backend(
             "daqp",
@@ -107,7 +110,7 @@ BACKENDS: dict[str, Backend] = {
             "piqp",
             True,
             "PIQP, dense proximal interior point",
-            SolverOptions(eps_abs=1e-11, eps_rel=1e-11, max_iter=250),
+            SolverOptions(eps_abs=1e-9, eps_rel=1e-9, max_iter=250),
         ),
         Backend(
             "cvxpy",

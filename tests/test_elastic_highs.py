@@ -105,36 +105,40 @@ def violations(qp: QPData, z: np.ndarray) -> np.ndarray:
 
 @pytest.mark.parametrize("case", sorted(QPS))
 def test_elastic_objective_matches_independent_primal(case: str) -> None:
-    """Against CVXPY's HiGHS on the primal model to 1e-6, and against Clarabel: to 1e-6 on the
-    hand-made conflicts; on the FoV QPs (hard rows of norm up to 5e3) Clarabel stops 3e-5 above
-    the optimum ("optimal_inaccurate" when its tolerances are tightened), with hard rows
-    violated 100 times more than at HiGHS's point, so there it only bounds it from above."""
+    """Against CVXPY's HiGHS on the primal model to 1e-6. Clarabel, the interior-point
+    reference, is no match on these rows (equilibrated snap rows of the Bernstein-basis program):
+    it stops 2-3e-5 above the optimum on the FoV QPs, 0.5-2 % above it on two of the hand-made
+    conflicts and fails on the third, with hard rows violated more than at HiGHS's point, so it
+    only bounds the optimum from above where it answers."""
     import cvxpy as cp
 
     qp, hard = case_qp(case)
     r = conflicting_groups(qp, hard=hard, minimal=False)
     assert r.solver == "HIGHS" and r.lp_solves == 1 and not r.feasible
-    if "HIGHS" in cp.installed_solvers():
-        value, _ = primal_elastic(qp, hard, "HIGHS")
-        assert r.objective == pytest.approx(value, rel=1e-6)
-    clarabel, zc = primal_elastic(qp, hard, "CLARABEL")
-    if case.startswith("fov"):
-        assert r.objective <= clarabel * (1.0 + 1e-6)
-        assert r.objective == pytest.approx(clarabel, rel=1e-4)
+    value, _ = primal_elastic(qp, hard, "HIGHS")
+    assert r.objective == pytest.approx(value, rel=1e-6)
+    try:
+        clarabel, zc = primal_elastic(qp, hard, "CLARABEL")
+    except cp.error.SolverError:
+        zc = None
     else:
-        assert r.objective == pytest.approx(clarabel, rel=1e-6)
+        assert r.objective <= clarabel * (1.0 + 1e-6)
     # r.z holds the hard rows and its violations of the soft ones are the reported slacks.
     groups = qp.groups()
     viol = violations(qp, r.z)
     hard_rows = np.concatenate([groups[g] for g in hard])
     scale = 1.0 + np.abs(np.where(np.isfinite(qp.l), qp.l, np.where(np.isfinite(qp.u), qp.u, 0.0)))
     assert np.all(viol[hard_rows] <= 1e-7 * scale[hard_rows])
+    # a violation within the analysis' row tolerance (1e-6 (1 + |bound|)) is not a slack
+    bound = np.maximum(*(np.where(np.isfinite(b), np.abs(b), 0.0) for b in (qp.l, qp.u)))
+    viol[viol <= 1e-6 * (1.0 + bound)] = 0.0
     assert float(np.delete(viol, hard_rows).sum()) == pytest.approx(r.total, rel=1e-9)
     assert r.total == pytest.approx(r.objective, rel=1e-12)  # unit weights
     for g, v in r.slack_by_group.items():
         assert v == pytest.approx(float(viol[groups[g]].sum()), rel=1e-9)
     # at Clarabel's point the hard rows hold less well: it is no better a point
-    assert viol[hard_rows].max() <= max(violations(qp, zc)[hard_rows].max(), 1e-9)
+    if zc is not None:
+        assert viol[hard_rows].max() <= max(violations(qp, zc)[hard_rows].max(), 1e-9)
 
 
 @pytest.mark.parametrize("case", sorted(QPS))

@@ -8,6 +8,7 @@ import dataclasses
 import casadi as ca
 import numpy as np
 import pytest
+from numpy.polynomial import polynomial as npoly
 
 from avp_opt.codegen.binding import replan_request
 from avp_opt.formulations.fov import fov_times, linearize_fov, trust_half_widths
@@ -128,7 +129,8 @@ def test_assembly_equals_the_row_by_row_construction(layout: dict) -> None:
         got = build_perching_qp(sc, d, fov).data
         A, lo, hi, labels, P = _reference_qp(sc, d, fov)
         assert got.labels == labels
-        np.testing.assert_allclose(got.A.toarray(), A, rtol=1e-14, atol=0.0)
+        # round-off only: the Bernstein rows sum signed terms in another order
+        np.testing.assert_allclose(got.A.toarray(), A, rtol=1e-12, atol=1e-13 * np.abs(A).max())
         np.testing.assert_allclose(got.l, lo, rtol=1e-14, atol=1e-300)
         np.testing.assert_allclose(got.u, hi, rtol=1e-14, atol=1e-300)
         np.testing.assert_allclose(got.P.toarray(), P, rtol=1e-14, atol=0.0)
@@ -172,7 +174,8 @@ def test_recovered_equality_multipliers_satisfy_stationarity() -> None:
     assert np.max(np.abs(grad)) < 1e-6 * (1.0 + np.max(np.abs(qp.P @ sol.x)))
     red = eliminate_equalities(qp)  # no cache: computed afresh
     E = qp.A.toarray()[qp.equality_mask]
-    np.testing.assert_allclose(red.eq_pinv_t, np.linalg.pinv(E.T), rtol=1e-9, atol=1e-12)
+    want = np.linalg.pinv(E.T)
+    np.testing.assert_allclose(red.eq_pinv_t, want, rtol=1e-9, atol=1e-10 * np.abs(want).max())
 
 
 @pytest.mark.parametrize("k", [1, 3, 8, 57])
@@ -191,3 +194,27 @@ def test_packed_evaluation_equals_one_call_per_sample(k: int) -> None:
     for i in range(k):
         np.testing.assert_allclose(R[i], np.asarray(rotation_function()(a[i], psi[i])), atol=1e-15)
     assert isinstance(fn, ca.Function)
+
+
+@pytest.mark.parametrize("degree,segments", [(13, 2), (14, 3), (15, 2), (15, 4)])
+def test_high_degrees_plan(degree: int, segments: int) -> None:
+    """Degrees up to 15 plan (the monomial basis failed from 13 with 2 segments): the exchange
+    trajectory is continuous to snap at every break and meets the touchdown conditions, checked
+    on its monomials in seconds with numpy's polynomials."""
+    sc = scenario_from_flags(distance=3.5, incline_deg=90)
+    sc = sc.replace(planner=dataclasses.replace(sc.planner, degree=degree, segments=segments))
+    res = plan(sc)
+    traj = res.trajectory
+    assert traj.coeffs.shape == (segments, 4, degree + 1)
+    for i in range(segments - 1):
+        T = traj.durations[i]
+        for order in range(5):
+            left = [npoly.polyval(T, npoly.polyder(traj.coeffs[i, a], order)) for a in range(4)]
+            right = [npoly.polyder(traj.coeffs[i + 1, a], order)[0] for a in range(4)]
+            scale = 1.0 + max(abs(v) for v in left)
+            assert np.allclose(left, right, rtol=0.0, atol=1e-6 * scale), (i, order)
+    T = traj.durations[-1]
+    end = [npoly.polyval(T, traj.coeffs[-1, a]) for a in range(3)]
+    np.testing.assert_allclose(end, sc.touchdown_position, atol=1e-6)
+    acc = [npoly.polyval(T, npoly.polyder(traj.coeffs[-1, a], 2)) for a in range(3)]
+    np.testing.assert_allclose(acc, sc.touchdown_acceleration, atol=1e-5)

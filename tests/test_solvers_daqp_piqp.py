@@ -65,20 +65,40 @@ def test_registry_entries() -> None:
         get_backend("daqp2")
 
 
-@pytest.mark.parametrize("fov", [False, True], ids=["nofov", "fov"])
+def _agree(x: np.ndarray, ref: np.ndarray) -> None:
+    """Coefficients equal to 1e-6, in norm and one by one relative to the largest."""
+    assert _rel(x, ref) < 1e-6
+    assert np.max(np.abs(x - ref)) < 1e-6 * float(np.abs(ref).max())
+
+
 @pytest.mark.parametrize("pad", sorted(PADS))
 @pytest.mark.parametrize("backend", NEW)
-def test_coefficients_agree_with_proxsuite(backend: str, pad: str, fov: bool) -> None:
-    r, ref = planned(pad, backend, fov), planned(pad, "proxsuite", fov)
+def test_fov_free_plans_agree_with_proxsuite(backend: str, pad: str) -> None:
+    """Without the FoV the plan is one strictly convex QP per duration: its minimum is unique,
+    so every backend's plan is the same."""
+    r, ref = planned(pad, backend, False), planned(pad, "proxsuite", False)
     assert r.solution.solver == backend and r.solution.status is SolveStatus.SOLVED
-    assert r.fov.imposed == ref.fov.imposed == fov
+    assert not r.fov.imposed and not ref.fov.imposed
     assert np.array_equal(r.qp.durations, ref.qp.durations)
     assert r.qp.data.m == ref.qp.data.m
-    assert _rel(r.solution.x, ref.solution.x) < 1e-6
-    # and coefficient by coefficient, relative to the largest one
-    scale = float(np.abs(ref.solution.x).max())
-    assert np.max(np.abs(r.solution.x - ref.solution.x)) < 1e-6 * scale
+    _agree(r.solution.x, ref.solution.x)
     assert r.solution.objective == pytest.approx(ref.solution.objective, rel=1e-6)
+
+
+@pytest.mark.parametrize("pad", sorted(PADS))
+@pytest.mark.parametrize("backend", NEW)
+def test_fov_qp_minimum_agrees_with_proxsuite(backend: str, pad: str) -> None:
+    """With the FoV the plan comes from a sequence of convex subproblems (the SCP of
+    :mod:`avp_opt.formulations.scp`) whose path moves with each backend's round-off, so plans
+    are not compared; the backend's own SCP ends without a failed subproblem, and on one and the
+    same subproblem, ProxSuite's final FoV QP, the strictly convex minimum is the same."""
+    r, ref = planned(pad, backend, True), planned(pad, "proxsuite", True)
+    assert r.fov.imposed and ref.fov.imposed
+    assert r.fov.scp.get("status") != "solver_failed", r.fov.scp
+    sol = solve_qp(ref.qp.data, backend)
+    assert sol.status is SolveStatus.SOLVED, sol.native_status
+    _agree(sol.x, ref.solution.x)
+    assert sol.objective == pytest.approx(ref.solution.objective, rel=1e-6)
 
 
 @pytest.mark.parametrize("fov", [False, True], ids=["nofov", "fov"])
@@ -218,14 +238,15 @@ def test_daqp_solves_the_high_degree_layouts_itself(degree: int) -> None:
     sc = scenario_from_flags(distance=3.5, incline_deg=90)
     pl = dataclasses.replace(sc.planner, degree=degree, fallback=())
     ours = plan(sc.replace(planner=dataclasses.replace(pl, solver="daqp")))
-    ref = plan(sc.replace(planner=dataclasses.replace(pl, solver="proxsuite")))
     # Solved by DAQP itself (no fallback), and checked independently of its iteration count (an
     # active-set path can change with CPU- and BLAS-dependent round-off at a tie): the KKT
-    # residuals of its answer, recomputed from the data, and the unique (strictly convex) minimum.
+    # residuals of its answer, recomputed from the data, and the unique (strictly convex) minimum
+    # of its final QP, solved again by ProxSuite (the FoV plan's SCP path is not compared).
     assert ours.solution.solver == "daqp" and ours.solution.status is SolveStatus.SOLVED
     k = ours.solution.kkt_residuals(ours.qp.data)
     p_scale = float(np.abs(ours.qp.data.P @ ours.solution.x).max())
     assert k.primal < 1e-6 and k.dual < 1e-6
     assert k.stationarity < 1e-6 * p_scale and k.complementarity < 1e-6 * p_scale
-    scale = np.max(np.abs(ref.trajectory.coeffs))
-    np.testing.assert_allclose(ours.trajectory.coeffs, ref.trajectory.coeffs, atol=1e-5 * scale)
+    ref = solve_qp(ours.qp.data, "proxsuite")
+    assert ref.status is SolveStatus.SOLVED, ref.native_status
+    np.testing.assert_allclose(ours.solution.x, ref.x, atol=1e-5 * float(np.abs(ref.x).max()))

@@ -25,10 +25,13 @@ from .interface import INPUT_FIELDS, OUTPUT_FIELDS, STATUS_OF_ERROR, ctypes_stru
 from .layout import reference_scenario
 
 REFERENCE_OPTIONS = SolverOptions(
-    eps_abs=1e-11, max_iter=200, max_inner_iter=300, check_duality_gap=True
+    eps_abs=1e-13, eps_rel=0.0, max_iter=1000, max_inner_iter=1000, check_duality_gap=True
 )
 """ProxSuite tolerances of the Python reference: tighter than the planner's defaults, so that a
-comparison at 1e-6 measures the C code and not the reference's stopping point."""
+comparison at 1e-6 measures the C code and not the reference's stopping point. (At
+``eps_abs = 1e-11`` it stopped up to 1.4e-6 (relative) from the minimum on which DAQP and the C
+library agree to 1e-10; at 1e-13 and no relative tolerance, within 2e-9 on the cases measured,
+for two or three more iterations.)"""
 
 __all__ = [
     "REFERENCE_OPTIONS",

@@ -38,6 +38,7 @@ import casadi as ca
 from ..errors import CodegenError
 from ..planner import A_REF
 from ..scenario import G, Scenario
+from ..spline import bernstein_to_monomial
 from . import interface
 from .layout import ReplanLayout, layout_of, reference_scenario
 from .qp_workspace import layout_header, workspace_doubles
@@ -201,6 +202,14 @@ def _config(
         f"#define AVP_CASADI_W {fn.sz_w()}",
         f"#define AVP_CASADI_IW {fn.sz_iw()}",
         f"#define AVP_CASADI_NNZ {nnz}",
+        "/* Bernstein to normalised-time monomial coefficients, row-major (W x W, exact integers;",
+        "   avp_opt.spline.bernstein_to_monomial): c_tilde[k] = sum_i M[k][i] b[i]. */",
+        "#define AVP_BASIS_TO_MONOMIAL { \\",
+        *(
+            "    " + ", ".join(f"{v:.1f}" for v in row) + ", \\"
+            for row in bernstein_to_monomial(lay.degree)
+        ),
+        "}",
         "#endif",
         "",
     ]

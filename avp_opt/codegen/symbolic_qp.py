@@ -40,7 +40,7 @@ from ..formulations.fov import PROGRESS_SHARE, trust_half_widths
 from ..formulations.qp import START_ORDERS
 from ..models import fov_linearization_function
 from ..scenario import G, Scenario
-from ..spline import cost_matrix
+from ..spline import basis_derivative, cost_matrix
 from .interface import PARAMETERS, parameter_sizes
 from .layout import ReplanLayout, layout_of
 
@@ -50,15 +50,14 @@ QP_INPUTS = tuple(name for name, _ in PARAMETERS)
 """The run-time inputs the QP depends on, concatenated in this order into its parameter ``p``."""
 
 
-def _derivative_row(N: int, order: int, tau: ca.SX | float, D: ca.SX) -> list[ca.SX]:
-    """Symbolic :func:`avp_opt.spline.derivative_row`: ``k!/(k-r)! tau^(k-r) / D^r``."""
-    out: list[ca.SX] = []
-    for k in range(N + 1):
-        if k < order:
-            out.append(ca.SX(0))
-        else:
-            out.append(math.perm(k, order) * tau ** (k - order) / D**order)
-    return out
+def _derivative_row(N: int, order: int, tau: ca.SX | float, D: ca.SX) -> list[ca.SX | None]:
+    """Symbolic :func:`avp_opt.spline.derivative_row`: the Bernstein basis' ``order``-th
+    derivative at ``tau`` (:func:`avp_opt.spline.basis_derivative`) over ``D^r``; ``None``
+    where it is exactly zero (a numeric ``tau`` at an end of the segment)."""
+    return [
+        None if isinstance(w, float) and w == 0.0 else w / D**order
+        for w in basis_derivative(N, order, tau)
+    ]
 
 
 class _Rows:
@@ -130,9 +129,9 @@ def qp_data_function(scenario: Scenario) -> tuple[ca.Function, tuple[str, ...]]:
     def row_of(seg: int, axis: int, order: int, tau) -> ca.SX:
         r = ca.SX(1, n)
         vals = _derivative_row(N, order, tau, D)
-        for k in range(w):
-            if k >= order:
-                r[(seg * 4 + axis) * w + k] = vals[k]
+        for k, v in enumerate(vals):
+            if v is not None:
+                r[(seg * 4 + axis) * w + k] = v
         return r
 
     names = ("x", "y", "z", "yaw")

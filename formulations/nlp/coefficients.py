@@ -43,7 +43,15 @@ import numpy as np
 
 from ...errors import ScenarioError
 from ...scenario import Scenario
-from ...spline import derivative_row, from_seconds, locate, to_seconds
+from ...spline import (
+    basis_derivative,
+    derivative_row,
+    from_monomial,
+    from_seconds,
+    locate,
+    to_monomial,
+    to_seconds,
+)
 from ...trajectory import Trajectory
 from ..fov import fov_times, view_cone
 from ..qp import build_perching_qp, window_times
@@ -239,7 +247,7 @@ def build_coefficient_nlp(
         return float(np.asarray(xv, float).ravel()[-1]) if free_time else 1.0
 
     def to_trajectory(xv: np.ndarray) -> Trajectory:
-        c = coeffs_of(xv).reshape(S, 4, N + 1)
+        c = to_monomial(coeffs_of(xv).reshape(S, 4, N + 1))
         d = D * scale_of(xv)
         secs = np.stack([to_seconds(c[i], d[i]) for i in range(S)])
         # the backend's name, status and time are the NLPResult's; the file's metrics, vehicle
@@ -262,7 +270,8 @@ def build_coefficient_nlp(
             )
         if not free_time and abs(scale - 1.0) > 1e-9:
             raise ScenarioError("a fixed-time NLP needs a trajectory of the same duration")
-        c = np.stack([from_seconds(traj.coeffs[i], d[i]) for i in range(S)]).ravel()
+        c = from_monomial(np.stack([from_seconds(traj.coeffs[i], d[i]) for i in range(S)]))
+        c = c.ravel()
         # Undo the scaling: the coefficients at lam are those of the base allocation.
         zb = c - sum(scale**r * z0_r for r, z0_r in z0_parts.items())
         wv = pinv_T @ zb
@@ -311,11 +320,12 @@ def _window_bounds(data) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _symbolic_derivative(z, degree: int, seg: int, axis: int, order: int, tau) -> ca.SX:
-    """``sum_k k!/(k-r)! z_k tau^(k-r)`` for a symbolic ``tau`` (no 1/T^r factor)."""
+    """``d^r p / d tau^r`` of the Bernstein coefficients in ``z`` at a symbolic ``tau`` (no
+    1/T^r factor; :func:`~avp_opt.spline.basis_derivative`)."""
     start = (seg * 4 + axis) * (degree + 1)
     out = ca.SX(0.0)
-    for k in range(order, degree + 1):
-        out = out + math.perm(k, order) * z[start + k] * tau ** (k - order)
+    for k, weight in enumerate(basis_derivative(degree, order, tau)):
+        out = out + weight * z[start + k]
     return out
 
 

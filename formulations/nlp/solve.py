@@ -143,7 +143,12 @@ def _options(
             },
         }
     qp_opts["error_on_fail"] = False
-    extra = {} if convexify is None else {"convexify_strategy": convexify}
+    # CasADi's symmetric QR (casadi_cvx_symm_schur) deflates an off-diagonal entry only below
+    # 1e-10 (|d_i| + |d_i+1|), so Lagrangian Hessians with eigenvalues near zero take thousands
+    # of its iterations (O(n) each). At the default limit of 50 the convexification fails and
+    # CasADi 3.8's sqpmethod stops without a status ("basic_string: construction from null"):
+    # on the 3.5 m wall's coefficient NLP in the Bernstein basis it needed more than 1000.
+    extra = {} if convexify is None else {"convexify_strategy": convexify, "max_iter_eig": 100_000}
     return "sqpmethod", {
         **extra,
         "qpsol": inner,
@@ -152,6 +157,11 @@ def _options(
         "max_iter": max_iter,
         "tol_pr": tol,
         "tol_du": tol,
+        # A start at the optimum (a plan's own NLP) has a first step at round-off (6e-14 on the
+        # 3.5 m wall) whose line search fails on merit noise; CasADi's default minimum step
+        # then stops it as "search direction too small" before the QP's multipliers are taken.
+        # Steps are in the whitened coordinates (O(1)): 1e-16 is below double precision there.
+        "min_step_size": 1e-16,
         "print_header": False,
         "print_iteration": False,
         "print_status": False,

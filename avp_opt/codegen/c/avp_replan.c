@@ -137,13 +137,19 @@ int avp_i_solve(avp_workspace *ws, const double *H, const double *g, int *iterat
     return 0;
 }
 
+/* The QP's Bernstein coefficients z to the exchange format: monomials in seconds
+   (avp_opt.spline.to_monomial, then to_seconds). */
 void avp_i_to_seconds(const double *z, double D, double *coeffs) {
-    int s, a, k;
+    static const double basis[W * W] = AVP_BASIS_TO_MONOMIAL;
+    int s, a, k, i;
     for (s = 0; s < AVP_SEGMENTS; ++s)
         for (a = 0; a < 4; ++a) {
+            const double *b = z + (s * 4 + a) * W;
             double scale = 1.0;
             for (k = 0; k < W; ++k) {
-                coeffs[(s * 4 + a) * W + k] = z[(s * 4 + a) * W + k] / scale;
+                double c = 0.0;
+                for (i = 0; i <= k; ++i) c += basis[k * W + i] * b[i];
+                coeffs[(s * 4 + a) * W + k] = c / scale;
                 scale *= D;
             }
         }
