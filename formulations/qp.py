@@ -1,9 +1,9 @@
 """The perching QP on spline coefficients (paper eq. "op_problem").
 
 Decision vector ``z``: the Bernstein coefficients in normalised time (:mod:`avp_opt.spline`,
-which says why not the paper's monomials) laid out segment-major,
-``z[((i * 4) + a) * (N + 1) + k]`` for segment ``i``, axis ``a`` (x, y, z, yaw) and basis
-polynomial ``k``. The problem is a :class:`~avp_opt.formulations.problem.QPData`
+which says why not the paper's monomials) laid out segment-major by
+:class:`~avp_opt.spline_layout.CoefficientLayout`. The problem is a
+:class:`~avp_opt.formulations.problem.QPData`
 (``min 1/2 z'Pz + q'z s.t.  l <= A z <= u``, equality rows ``l = u``). Every row carries a
 label ``"group:detail"``; the groups are ``start``, ``continuity``, ``touchdown``,
 ``impact_velocity``, ``attitude_window`` and, when the FoV constraint is on, ``fov[k]`` and
@@ -26,6 +26,7 @@ import scipy.sparse as sp
 from ..errors import ScenarioError
 from ..scenario import Scenario
 from ..spline import cost_matrix, derivative_rows, locate_many, to_monomial, to_seconds
+from ..spline_layout import AXES, CoefficientLayout
 from ..trajectory import Trajectory
 from .fov import FovLinearization, trust_half_widths
 from .problem import QPData
@@ -88,8 +89,7 @@ class PerchingQP:
     def basis_coeffs(self, z: np.ndarray) -> np.ndarray:
         """``z`` as an array (segments, 4, N+1) of Bernstein coefficients; variables after the
         coefficients (the slacks of an elastic formulation, :mod:`.scp`) are ignored."""
-        size = len(self.durations) * 4 * (self.degree + 1)
-        return np.asarray(z, float)[:size].reshape(len(self.durations), 4, self.degree + 1)
+        return CoefficientLayout(len(self.durations), self.degree).blocks(z)
 
     def normalised_coeffs(self, z: np.ndarray) -> np.ndarray:
         """:meth:`basis_coeffs` as monomial coefficients in normalised time, (segments, 4, N+1)."""
@@ -103,10 +103,10 @@ class PerchingQP:
 
 
 def var_slice(seg: int, axis: int, degree: int) -> slice:
-    """Slice of ``z`` holding the coefficients of segment ``seg`` and axis ``axis``."""
-    w = degree + 1
-    start = (seg * 4 + axis) * w
-    return slice(start, start + w)
+    """Slice of ``z`` holding the coefficients of segment ``seg`` and axis ``axis``
+    (:meth:`~avp_opt.spline_layout.CoefficientLayout.block`; the slice does not depend on the
+    number of segments)."""
+    return CoefficientLayout(seg + 1, degree).block(seg, axis)
 
 
 class _Rows:
@@ -163,16 +163,15 @@ def _fixed_rows(degree: int, segments: int) -> tuple[np.ndarray, np.ndarray, np.
     """The start, continuity and touchdown rows of a layout for unit durations, the derivative
     order of each row and the segment of each column (row ``r`` of the QP is
     ``unit[r] / T[col_seg] ** orders[r]``), and their labels. Read-only, shared."""
-    w = degree + 1
-    n = segments * 4 * w
-    names = ("x", "y", "z", "yaw")
+    lay = CoefficientLayout(segments, degree)
+    n = lay.n
+    names = AXES
     rows: list[np.ndarray] = []
     orders: list[int] = []
     labels: list[str] = []
 
     def put(seg: int, axis: int, order: int, tau: float, sign: float, row: np.ndarray) -> None:
-        start = (seg * 4 + axis) * w
-        row[start : start + w] = sign * _unit_row(degree, order, tau)
+        row[lay.block(seg, axis)] = sign * _unit_row(degree, order, tau)
 
     def keep(row: np.ndarray, order: int, label: str) -> None:
         rows.append(row)
@@ -202,7 +201,7 @@ def _fixed_rows(degree: int, segments: int) -> tuple[np.ndarray, np.ndarray, np.
     keep(r, 0, "touchdown:yaw")
     unit = np.vstack(rows)
     order_arr = np.array(orders)
-    col_seg = np.repeat(np.arange(segments), 4 * w)
+    col_seg = np.repeat(np.arange(segments), len(AXES) * lay.width)
     for arr in (unit, order_arr, col_seg):
         arr.setflags(write=False)
     return unit, order_arr, col_seg, tuple(labels)
@@ -250,27 +249,23 @@ def build_perching_qp(
             f"durations must be {pl.segments} positive numbers (one per segment), got {list(d)}"
         )
     N = pl.degree
-    w = N + 1
     S = pl.segments
-    n = S * 4 * w
+    lay = CoefficientLayout(S, N)
+    n = lay.n
 
     P = _cost_hessian(N, pl.cost_derivative, pl.yaw_weight, tuple(d.tolist()))
 
     rows = _Rows(n)
 
-    cols_w = np.arange(w)
-
     def place(vals: np.ndarray, seg: np.ndarray, axis: int) -> np.ndarray:
-        """Rows ``(K, n)`` holding ``vals[k]`` (``(K, w)``) in the block of ``(seg_k, axis)``."""
+        """Rows ``(K, n)`` holding ``vals[k]`` (``(K, N+1)``) in the block of ``(seg_k, axis)``."""
         out = np.zeros((seg.size, n))
-        cols = ((seg * 4 + axis) * w)[:, None] + cols_w
-        out[np.arange(seg.size)[:, None], cols] = vals
+        out[np.arange(seg.size)[:, None], lay.columns(seg, axis)] = vals
         return out
 
     def row_of(seg: int, axis: int, order: int, tau: float) -> np.ndarray:
         out = np.zeros(n)
-        start = (seg * 4 + axis) * w
-        out[start : start + w] = _unit_row(N, order, tau) / d[seg] ** order
+        out[lay.block(seg, axis)] = _unit_row(N, order, tau) / d[seg] ** order
         return out
 
     st = scenario.start

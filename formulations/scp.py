@@ -154,6 +154,7 @@ from ..fov_planning import exact_cone_margin
 from ..scenario import G, Scenario
 from ..solvers import DEFAULT_SOLVER, Solution, SolveStatus, solve_qp
 from ..spline import derivative_rows, locate_many
+from ..spline_layout import CoefficientLayout
 from ..trajectory import Trajectory
 from .fov import margin_and_gradient, margin_curvature
 from .problem import QPData
@@ -323,7 +324,7 @@ def flat_state_map(pqp: PerchingQP, times: np.ndarray) -> np.ndarray:
     ``(K, 7, n)`` with ``xi_k = M[k] @ z``, ``xi = (x, y, z, psi, a_x, a_y, a_z)``."""
     d = pqp.durations
     N = pqp.degree
-    w = N + 1
+    lay = CoefficientLayout(len(d), N)
     n = pqp.data.n
     seg, tau = locate_many(d, np.asarray(times, float))
     pos = derivative_rows(N, 0, tau, d[seg])
@@ -333,8 +334,7 @@ def flat_state_map(pqp: PerchingQP, times: np.ndarray) -> np.ndarray:
     for j, (axis, vals) in enumerate(
         [(0, pos), (1, pos), (2, pos), (3, pos), (0, acc), (1, acc), (2, acc)]
     ):
-        cols = ((seg * 4 + axis) * w)[:, None] + np.arange(w)
-        out[k, j, cols] = vals
+        out[k, j, lay.columns(seg, axis)] = vals
     return out
 
 

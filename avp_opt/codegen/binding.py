@@ -20,6 +20,7 @@ from ..errors import AvpError, CodegenError, InfeasibleError, ScenarioError, Sol
 from ..planner import PlanResult, plan
 from ..scenario import Scenario
 from ..solvers import SolverOptions
+from ..spline_layout import CoefficientLayout
 from ..trajectory import Trajectory
 from .interface import INPUT_FIELDS, OUTPUT_FIELDS, STATUS_OF_ERROR, ctypes_struct
 from .layout import reference_scenario
@@ -128,10 +129,11 @@ class CReplanner:
         inp.pad_azimuth = math.radians(tg.azimuth_deg)
         inp.duration = scenario.planner.duration or 0.0
         if previous is not None:
-            if previous.coeffs.shape != (self.segments, 4, self.degree + 1):
+            shape = CoefficientLayout(self.segments, self.degree).shape
+            if previous.coeffs.shape != shape:
                 raise CodegenError(
                     f"the previous plan has shape {previous.coeffs.shape}; this library takes "
-                    f"{(self.segments, 4, self.degree + 1)}"
+                    f"{shape}"
                 )
             inp.previous_durations[:] = [float(x) for x in previous.durations]
             inp.previous_coeffs[:] = [float(x) for x in previous.coeffs.ravel()]
@@ -172,7 +174,7 @@ class CReplanner:
             }
             traj = Trajectory(
                 durations=np.array(out.durations[:]),
-                coeffs=np.array(out.coeffs[:]).reshape(self.segments, 4, self.degree + 1),
+                coeffs=CoefficientLayout(self.segments, self.degree).blocks(out.coeffs[:]),
                 t0=float(t0),
                 meta={"solver": solver},
                 scenario=scenario,

@@ -39,6 +39,7 @@ from ..errors import CodegenError
 from ..planner import A_REF
 from ..scenario import G, Scenario
 from ..spline import bernstein_to_monomial
+from ..spline_layout import AXES
 from . import interface
 from .layout import ReplanLayout, layout_of, reference_scenario
 from .qp_workspace import layout_header, workspace_doubles
@@ -182,6 +183,9 @@ def _config(
         f"#define AVP_DEGREE {lay.degree}          /* polynomial degree N */",
         f"#define AVP_SEGMENTS {lay.segments}          /* segments S */",
         f"#define AVP_COEFFS {lay.coeffs}          /* S * 4 * (N + 1) QP variables */",
+        f"#define AVP_AXES {len(AXES)}          /* {', '.join(AXES)} */",
+        "/* coefficient k of segment s, axis a (avp_opt.spline_layout.CoefficientLayout) */",
+        f"#define AVP_COEFF(s, a, k) ((((s) * AVP_AXES + (a)) * {lay.coefficients.width}) + (k))",
         f"#define AVP_ROWS {m}          /* QP rows */",
         f"#define AVP_EQ_ROWS {meq}          /* equality rows (the first ones) */",
         f"#define AVP_NP {fn.nnz_in(0)}          /* parameters of avp_qp_data */",

@@ -27,6 +27,7 @@ import numpy as np
 
 from ..errors import CodegenError
 from ..scenario import Scenario
+from ..spline_layout import CoefficientLayout
 
 __all__ = ["REFERENCE_SOLVER", "ReplanLayout", "layout_of", "reference_scenario"]
 
@@ -57,9 +58,14 @@ class ReplanLayout:
     has_v_slope: bool
 
     @property
+    def coefficients(self) -> CoefficientLayout:
+        """Where each coefficient sits in ``coeffs`` (the planner's layout)."""
+        return CoefficientLayout(self.segments, self.degree)
+
+    @property
     def coeffs(self) -> int:
         """Number of QP variables, ``S * 4 * (N + 1)``."""
-        return self.segments * 4 * (self.degree + 1)
+        return self.coefficients.n
 
 
 def layout_of(scenario: Scenario) -> ReplanLayout:

@@ -41,6 +41,7 @@ from ..formulations.qp import START_ORDERS
 from ..models import fov_linearization_function
 from ..scenario import G, Scenario
 from ..spline import basis_derivative, cost_matrix
+from ..spline_layout import AXES
 from .interface import PARAMETERS, parameter_sizes
 from .layout import ReplanLayout, layout_of
 
@@ -85,7 +86,7 @@ def _poly(c: list[ca.SX], t: ca.SX) -> ca.SX:
 def _previous_state(lay: ReplanLayout, d: ca.SX, c: ca.SX, t: ca.SX) -> ca.SX:
     """``xi = (x, y, z, psi, a_x, a_y, a_z)`` of the previous plan at ``t`` s after its start,
     as :meth:`Trajectory.evaluate` (last segment extrapolated; first before its start)."""
-    S, w = lay.segments, lay.degree + 1
+    S, w, cl = lay.segments, lay.degree + 1, lay.coefficients
     breaks = [ca.SX(0)]
     for i in range(S):
         breaks.append(breaks[-1] + d[i])
@@ -93,7 +94,7 @@ def _previous_state(lay: ReplanLayout, d: ca.SX, c: ca.SX, t: ca.SX) -> ca.SX:
     for axis, order in ((0, 0), (1, 0), (2, 0), (3, 0), (0, 2), (1, 2), (2, 2)):
         value = ca.SX(0)
         for i in range(S - 1, -1, -1):
-            coef = [c[(i * 4 + axis) * w + k] for k in range(w)]
+            coef = [c[cl.start(i, axis) + k] for k in range(w)]
             for _ in range(order):
                 coef = [coef[k] * k for k in range(1, len(coef))] or [ca.SX(0)]
             v = _poly(coef, t - breaks[i])
@@ -111,8 +112,8 @@ def qp_data_function(scenario: Scenario) -> tuple[ca.Function, tuple[str, ...]]:
     the last two inputs and four outputs are those of the module docstring's SQP."""
     lay = layout_of(scenario)
     pl, perch = scenario.planner, scenario.perch
-    N, S, w = lay.degree, lay.segments, lay.degree + 1
-    n = lay.coeffs
+    N, S, cl = lay.degree, lay.segments, lay.coefficients
+    n = cl.n
     sizes = parameter_sizes(S, n)
     p = ca.SX.sym("p", sum(sizes))
     use_fov = ca.SX.sym("use_fov")
@@ -131,10 +132,10 @@ def qp_data_function(scenario: Scenario) -> tuple[ca.Function, tuple[str, ...]]:
         vals = _derivative_row(N, order, tau, D)
         for k, v in enumerate(vals):
             if v is not None:
-                r[(seg * 4 + axis) * w + k] = v
+                r[cl.start(seg, axis) + k] = v
         return r
 
-    names = ("x", "y", "z", "yaw")
+    names = AXES
     start = [pos, vel, acc, jerk, snap]
     yaw0 = [yaw[0], yaw[1], yaw[2], ca.SX(0), ca.SX(0)]
     for order in range(START_ORDERS):
@@ -214,13 +215,14 @@ def qp_data_function(scenario: Scenario) -> tuple[ca.Function, tuple[str, ...]]:
 
 def _cost_hessian(lay: ReplanLayout, order: int, yaw_weight: float, D: ca.SX) -> ca.SX:
     """``P`` of eq. "cost integral": block diagonal ``2 w_a H(D)`` per segment and axis."""
-    w = lay.degree + 1
+    cl = lay.coefficients
+    w = cl.width
     h = cost_matrix(lay.degree, order, 1.0)
     scale = D ** (1 - 2 * order)
     H = ca.SX(lay.coeffs, lay.coeffs)
     for i in range(lay.segments):
         for axis in range(4):
-            base = (i * 4 + axis) * w
+            base = cl.start(i, axis)
             weight = 2.0 * (yaw_weight if axis == 3 else 1.0)
             for k in range(w):
                 for m in range(w):

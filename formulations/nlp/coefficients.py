@@ -52,6 +52,7 @@ from ...spline import (
     to_monomial,
     to_seconds,
 )
+from ...spline_layout import CoefficientLayout
 from ...trajectory import Trajectory
 from ..fov import fov_times, view_cone
 from ..qp import build_perching_qp, window_times
@@ -92,9 +93,7 @@ def _rhs_order(label: str) -> int:
 
 def _row(n: int, degree: int, seg: int, axis: int, order: int, tau: float, dur: float):
     r = np.zeros(n)
-    w = degree + 1
-    start = (seg * 4 + axis) * w
-    r[start : start + w] = derivative_row(degree, order, tau, dur)
+    r[CoefficientLayout(seg + 1, degree).block(seg, axis)] = derivative_row(degree, order, tau, dur)
     return r
 
 
@@ -247,7 +246,7 @@ def build_coefficient_nlp(
         return float(np.asarray(xv, float).ravel()[-1]) if free_time else 1.0
 
     def to_trajectory(xv: np.ndarray) -> Trajectory:
-        c = to_monomial(coeffs_of(xv).reshape(S, 4, N + 1))
+        c = to_monomial(CoefficientLayout(S, N).blocks(coeffs_of(xv)))
         d = D * scale_of(xv)
         secs = np.stack([to_seconds(c[i], d[i]) for i in range(S)])
         # the backend's name, status and time are the NLPResult's; the file's metrics, vehicle
@@ -322,7 +321,7 @@ def _window_bounds(data) -> tuple[np.ndarray, np.ndarray]:
 def _symbolic_derivative(z, degree: int, seg: int, axis: int, order: int, tau) -> ca.SX:
     """``d^r p / d tau^r`` of the Bernstein coefficients in ``z`` at a symbolic ``tau`` (no
     1/T^r factor; :func:`~avp_opt.spline.basis_derivative`)."""
-    start = (seg * 4 + axis) * (degree + 1)
+    start = CoefficientLayout(seg + 1, degree).start(seg, axis)
     out = ca.SX(0.0)
     for k, weight in enumerate(basis_derivative(degree, order, tau)):
         out = out + weight * z[start + k]

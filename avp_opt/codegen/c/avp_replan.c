@@ -143,13 +143,13 @@ void avp_i_to_seconds(const double *z, double D, double *coeffs) {
     static const double basis[W * W] = AVP_BASIS_TO_MONOMIAL;
     int s, a, k, i;
     for (s = 0; s < AVP_SEGMENTS; ++s)
-        for (a = 0; a < 4; ++a) {
-            const double *b = z + (s * 4 + a) * W;
+        for (a = 0; a < AVP_AXES; ++a) {
+            const double *b = z + AVP_COEFF(s, a, 0);
             double scale = 1.0;
             for (k = 0; k < W; ++k) {
                 double c = 0.0;
                 for (i = 0; i <= k; ++i) c += basis[k * W + i] * b[i];
-                coeffs[(s * 4 + a) * W + k] = c / scale;
+                coeffs[AVP_COEFF(s, a, k)] = c / scale;
                 scale *= D;
             }
         }

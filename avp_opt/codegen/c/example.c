@@ -123,7 +123,7 @@ int main(int argc, char **argv) {
         for (k = 0; k < 4; ++k) {
             int j;
             printf("  %s", k == 0 ? "x  " : k == 1 ? "y  " : k == 2 ? "z  " : "yaw");
-            for (j = 0; j <= AVP_DEGREE; ++j) printf(" %.17g", out.coeffs[(i * 4 + k) * (AVP_DEGREE + 1) + j]);
+            for (j = 0; j <= AVP_DEGREE; ++j) printf(" %.17g", out.coeffs[AVP_COEFF(i, k, j)]);
             printf("\n");
         }
     }
