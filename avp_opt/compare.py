@@ -572,9 +572,9 @@ def _active_fov_rows(result: PlanResult, n_p: int) -> np.ndarray:
     data = result.qp.data
     active = np.zeros(n_p, bool)
     az = data.A @ result.solution.x
-    for i, label in enumerate(data.labels):
-        if label.startswith("fov[") and label.endswith(":cone"):
-            k = int(label[4 : label.index("]")])
+    for i, spec in enumerate(data.rows):
+        if spec.group == "fov" and spec.index is not None:
+            k = spec.index
             slack = az[i] - data.l[i]
             active[k] = bool(slack <= 1e-6 * (1.0 + abs(data.l[i])))
     return active

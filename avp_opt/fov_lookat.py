@@ -88,7 +88,7 @@ def plan_with_look_at(
     P = sp.csc_matrix(data.P + sp.csc_matrix(2.0 * (My.T * w) @ My))
     q = data.q - 2.0 * My.T @ (w * ref)
     tracked = PerchingQP(
-        QPData(P=P, q=q, A=data.A, l=data.l, u=data.u, labels=data.labels),
+        QPData(P=P, q=q, A=data.A, l=data.l, u=data.u, rows=data.rows),
         scenario,
         base.durations,
         base.degree,

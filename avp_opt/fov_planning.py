@@ -20,13 +20,14 @@ For one time allocation:
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from .formulations.elastic import conflicting_groups
 from .formulations.fov import flat_state, fov_times, linearize_fov
+from .formulations.problem import QPData
 from .formulations.qp import PerchingQP, build_perching_qp
 from .metrics import fov_margins
 from .scenario import Scenario
@@ -124,11 +125,17 @@ def exact_cone_margin(scenario: Scenario, traj: Trajectory, t: np.ndarray) -> np
     return np.minimum(front, cone)
 
 
-def _fov_points_of(groups: dict[str, float]) -> set[int]:
+_FOV_FAMILIES = ("fov", "trust_region")
+"""The groups a FoV point adds to the QP (its cone row and its trust region)."""
+
+
+def _fov_points_of(data: QPData, groups: Iterable[str]) -> set[int]:
+    """The FoV points whose cone or trust-region group is among ``groups``."""
     points = set()
-    for name in groups:
-        if name.startswith(("fov[", "trust_region[")):
-            points.add(int(name[name.index("[") + 1 : name.index("]")]))
+    for g in groups:
+        spec = data.group_specs[g]
+        if spec.group in _FOV_FAMILIES and spec.index is not None:
+            points.add(spec.index)
     return points
 
 
@@ -195,7 +202,7 @@ def plan_with_fov(
             trial_sol = pass_solve(trial)
             if trial_sol.status is SolveStatus.SOLVED:
                 break
-            hard = [g for g in trial.data.groups() if not g.startswith(("fov[", "trust_region["))]
+            hard = [g for g, r in trial.data.group_specs.items() if r.group not in _FOV_FAMILIES]
             elastic = conflicting_groups(
                 trial.data, hard=hard, minimal=pl.fov_fallback == "drop-conflicting"
             )
@@ -208,7 +215,7 @@ def plan_with_fov(
                 trial_sol = solve(trial)
                 if trial_sol.status is SolveStatus.SOLVED:
                     break
-            names = _fov_points_of(elastic.conflict)
+            names = _fov_points_of(trial.data, elastic.conflict)
             conflict = elastic.describe()
             if elastic.feasible:  # the backend failed on a QP the LP shows to be feasible
                 conflict = (

@@ -57,7 +57,7 @@ def naive_qp(qp: QPData, durations: np.ndarray, degree: int) -> QPData:
         A=sp.csc_matrix(qp.A.toarray() @ K),
         l=qp.l,
         u=qp.u,
-        labels=qp.labels,
+        rows=qp.rows,
     )
 
 

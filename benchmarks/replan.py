@@ -379,7 +379,7 @@ def breakdown(case: ReplanInputs, backend: str, cfg: Config) -> dict[str, float]
     }
     if len(res.fov.kept) < len(res.fov.times):  # the pass with every point failed
         full = build_perching_qp(req, d, lin).data
-        hard = [g for g in full.groups() if not g.startswith(("fov[", "trust_region["))]
+        hard = [g for g, r in full.group_specs.items() if r.group not in ("fov", "trust_region")]
         parts["elastic LP (the FoV conflict)"] = lambda: conflicting_groups(
             full, hard=hard, minimal=pl.fov_fallback == "drop-conflicting"
         )

@@ -148,14 +148,15 @@ def conflicting_groups(
     if isinstance(hard, str):
         hard = (hard,)
     groups = qp.groups()
-    hard_names = tuple(g for g in groups if _matches(g, hard))
+    family = {g: r.group for g, r in qp.group_specs.items()}
+    hard_names = tuple(g for g in groups if g in hard or family[g] in hard)
     soft_names = tuple(g for g in groups if g not in hard_names)
     for key, value in (weights or {}).items():
         if not (np.isfinite(value) and value > 0.0):
             raise ValueError(f"weight of '{key}' must be a positive number, got {value!r}")
     row_w = np.zeros(qp.m)
     for g in soft_names:
-        row_w[groups[g]] = _weight(g, weights)
+        row_w[groups[g]] = _weight(g, family[g], weights)
     lp = _ElasticLP(qp, row_w, groups, hard_names, tol)
     first = lp.solve(soft_names, hard_names)
     if first is None:
@@ -196,16 +197,13 @@ def conflicting_groups(
     )
 
 
-def _matches(group: str, names: Collection[str]) -> bool:
-    return group in names or group.split("[", 1)[0] in names
-
-
-def _weight(group: str, weights: Mapping[str, float] | None) -> float:
+def _weight(group: str, family: str, weights: Mapping[str, float] | None) -> float:
+    """The weight of ``group`` (e.g. ``fov[3]``): its own, else its family's (``fov``), else 1."""
     if not weights:
         return 1.0
     if group in weights:
         return float(weights[group])
-    return float(weights.get(group.split("[", 1)[0], 1.0))
+    return float(weights.get(family, 1.0))
 
 
 _CLARABEL_RETRIES: list[tuple[str, dict[str, object]]] = [

@@ -5,9 +5,9 @@ which says why not the paper's monomials) laid out segment-major by
 :class:`~avp_opt.spline_layout.CoefficientLayout`. The problem is a
 :class:`~avp_opt.formulations.problem.QPData`
 (``min 1/2 z'Pz + q'z s.t.  l <= A z <= u``, equality rows ``l = u``). Every row carries a
-label ``"group:detail"``; the groups are ``start``, ``continuity``, ``touchdown``,
-``impact_velocity``, ``attitude_window`` and, when the FoV constraint is on, ``fov[k]`` and
-``trust_region[k]`` for each expansion point ``k``.
+:class:`~.rows.RowSpec` (label ``"group[k]:detail"``); the groups are ``start``,
+``continuity``, ``touchdown``, ``impact_velocity``, ``attitude_window`` and, when the FoV
+constraint is on, ``fov[k]`` and ``trust_region[k]`` for each expansion point ``k``.
 
 The paper's ``c^T Q c`` (eq. "op_problem") is ``1/2 z^T P z`` with ``P = 2 Q``.
 """
@@ -30,6 +30,7 @@ from ..spline_layout import AXES, CoefficientLayout
 from ..trajectory import Trajectory
 from .fov import FovLinearization, trust_half_widths
 from .problem import QPData
+from .rows import RowSpec
 
 __all__ = [
     "PerchingQP",
@@ -37,6 +38,14 @@ __all__ = [
     "attitude_window",
     "window_times",
     "var_slice",
+    "TRUST_STATES",
+    "continuity_spec",
+    "fov_specs",
+    "impact_spec",
+    "start_spec",
+    "touchdown_spec",
+    "trust_specs",
+    "window_spec",
 ]
 
 START_ORDERS = 5
@@ -110,30 +119,30 @@ def var_slice(seg: int, axis: int, degree: int) -> slice:
 
 
 class _Rows:
-    """Accumulates labelled dense row blocks."""
+    """Accumulates dense row blocks and their specifications."""
 
     def __init__(self, n: int) -> None:
         self.n = n
         self.blocks: list[np.ndarray] = []
         self.lo: list[float] = []
         self.hi: list[float] = []
-        self.labels: list[str] = []
+        self.specs: list[RowSpec] = []
 
-    def add(self, row: np.ndarray, lo: float, hi: float, label: str) -> None:
+    def add(self, row: np.ndarray, lo: float, hi: float, spec: RowSpec) -> None:
         """One row ``(n,)``."""
         self.blocks.append(row.reshape(1, -1))
         self.lo.append(float(lo))
         self.hi.append(float(hi))
-        self.labels.append(label)
+        self.specs.append(spec)
 
     def add_many(
-        self, rows: np.ndarray, lo: np.ndarray, hi: np.ndarray, labels: Sequence[str]
+        self, rows: np.ndarray, lo: np.ndarray, hi: np.ndarray, specs: Sequence[RowSpec]
     ) -> None:
-        """Rows ``(K, n)`` with ``K`` bounds each and their labels."""
+        """Rows ``(K, n)`` with ``K`` bounds each and their specifications."""
         self.blocks.append(rows)
         self.lo.extend(np.asarray(lo, float).tolist())
         self.hi.extend(np.asarray(hi, float).tolist())
-        self.labels.extend(labels)
+        self.specs.extend(specs)
 
     def matrix(self) -> sp.csc_matrix:
         if not self.blocks:
@@ -158,66 +167,114 @@ def _cost_hessian(
     return sp.csc_matrix(sp.block_diag(blocks))
 
 
+def start_spec(order: int, axis: int) -> RowSpec:
+    """The start row of derivative ``order`` on ``axis`` (eq. "op_problem", initial state)."""
+    return RowSpec("start", f"d{order}.{AXES[axis]}", True, order=order, axis=axis, sample=0)
+
+
+def continuity_spec(brk: int, order: int, axis: int) -> RowSpec:
+    """The continuity row of derivative ``order`` on ``axis`` at inner break ``brk`` (1..S-1)."""
+    detail = f"{brk}.d{order}.{AXES[axis]}"
+    return RowSpec("continuity", detail, True, order=order, axis=axis, sample=brk)
+
+
+def touchdown_spec(order: int, axis: int, segments: int) -> RowSpec:
+    """The touchdown row: position (order 0) or acceleration (order 2, eq. "acceleration
+    constraint") on x, y, z, or the yaw (axis 3, order 0), at the last break."""
+    detail = "yaw" if axis == 3 else f"{('position', '', 'acceleration')[order]}.{AXES[axis]}"
+    return RowSpec("touchdown", detail, True, order=order, axis=axis, sample=segments)
+
+
+def impact_spec(which: str, segments: int) -> RowSpec:
+    """The impact-velocity row ``v_in`` (into the pad) or ``v_slope`` (up its slope)."""
+    return RowSpec("impact_velocity", which, True, order=1, sample=segments)
+
+
+def window_spec(sample: int, axis: int) -> RowSpec:
+    """The attitude-window row (acceleration, eq. "acceleration discrete ineq constraint") of
+    ``sample`` on ``axis`` (x, y, z)."""
+    return RowSpec("attitude_window", f"{sample}.{AXES[axis]}", order=2, axis=axis, sample=sample)
+
+
 @functools.lru_cache(maxsize=32)
 def _fixed_rows(degree: int, segments: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple]:
     """The start, continuity and touchdown rows of a layout for unit durations, the derivative
     order of each row and the segment of each column (row ``r`` of the QP is
-    ``unit[r] / T[col_seg] ** orders[r]``), and their labels. Read-only, shared."""
+    ``unit[r] / T[col_seg] ** orders[r]``), and their specifications. Read-only, shared."""
     lay = CoefficientLayout(segments, degree)
     n = lay.n
-    names = AXES
     rows: list[np.ndarray] = []
     orders: list[int] = []
-    labels: list[str] = []
+    specs: list[RowSpec] = []
 
     def put(seg: int, axis: int, order: int, tau: float, sign: float, row: np.ndarray) -> None:
         row[lay.block(seg, axis)] = sign * _unit_row(degree, order, tau)
 
-    def keep(row: np.ndarray, order: int, label: str) -> None:
+    def keep(row: np.ndarray, spec: RowSpec) -> None:
         rows.append(row)
-        orders.append(order)
-        labels.append(label)
+        orders.append(cast(int, spec.order))
+        specs.append(spec)
 
     for order in range(START_ORDERS):
         for axis in range(4):
             r = np.zeros(n)
             put(0, axis, order, 0.0, 1.0, r)
-            keep(r, order, f"start:d{order}.{names[axis]}")
+            keep(r, start_spec(order, axis))
     for i in range(segments - 1):
         for order in range(START_ORDERS):
             for axis in range(4):
                 r = np.zeros(n)
                 put(i, axis, order, 1.0, 1.0, r)
                 put(i + 1, axis, order, 0.0, -1.0, r)
-                keep(r, order, f"continuity:{i + 1}.d{order}.{names[axis]}")
+                keep(r, continuity_spec(i + 1, order, axis))
     last = segments - 1
-    for order, what in ((0, "position"), (2, "acceleration")):
+    for order in (0, 2):
         for axis in range(3):
             r = np.zeros(n)
             put(last, axis, order, 1.0, 1.0, r)
-            keep(r, order, f"touchdown:{what}.{names[axis]}")
+            keep(r, touchdown_spec(order, axis, segments))
     r = np.zeros(n)
     put(last, 3, 0, 1.0, 1.0, r)
-    keep(r, 0, "touchdown:yaw")
+    keep(r, touchdown_spec(0, 3, segments))
     unit = np.vstack(rows)
     order_arr = np.array(orders)
     col_seg = np.repeat(np.arange(segments), len(AXES) * lay.width)
     for arr in (unit, order_arr, col_seg):
         arr.setflags(write=False)
-    return unit, order_arr, col_seg, tuple(labels)
+    return unit, order_arr, col_seg, tuple(specs)
 
 
 @functools.lru_cache(maxsize=64)
-def _window_labels(count: int) -> tuple[str, ...]:
-    """Labels of ``count`` attitude-window samples, sample-major then axis."""
-    return tuple(f"attitude_window:{j}.{a}" for j in range(count) for a in ("x", "y", "z"))
+def _window_specs(count: int) -> tuple[RowSpec, ...]:
+    """The rows of ``count`` attitude-window samples (acceleration), sample-major then axis."""
+    return tuple(window_spec(j, a) for j in range(count) for a in range(3))
+
+
+TRUST_STATES = ("x", "y", "z", "yaw", "ax", "ay", "az")
+"""The flat state of a FoV point, in the order of its trust-region rows (eq. "FoV linear")."""
+
+
+def trust_specs(group: str, point: int) -> tuple[RowSpec, ...]:
+    """The seven trust-region rows ``group[point]`` on the flat state of a FoV point
+    (:data:`TRUST_STATES`: position and yaw, order 0; acceleration, order 2)."""
+    return tuple(
+        RowSpec(
+            group,
+            x,
+            index=point,
+            order=0 if j < 4 else 2,
+            axis=j if j < 4 else j - 4,
+            sample=point,
+        )
+        for j, x in enumerate(TRUST_STATES)
+    )
 
 
 @functools.lru_cache(maxsize=256)
-def _fov_labels(pid: int) -> tuple[str, tuple[str, ...]]:
-    """Labels of FoV point ``pid``: its cone row and its seven trust-region rows."""
-    states = ("x", "y", "z", "yaw", "ax", "ay", "az")
-    return f"fov[{pid}]:cone", tuple(f"trust_region[{pid}]:{x}" for x in states)
+def fov_specs(pid: int) -> tuple[RowSpec, tuple[RowSpec, ...]]:
+    """The rows of FoV point ``pid``: its cone row (eq. "FoV linear") and its seven
+    trust-region rows."""
+    return RowSpec("fov", "cone", index=pid, sample=pid), trust_specs("trust_region", pid)
 
 
 @functools.lru_cache(maxsize=256)
@@ -275,7 +332,7 @@ def build_perching_qp(
     yaw0 = np.radians([st.yaw_deg, st.yaw_rate_deg, st.yaw_accel_deg, 0.0, 0.0])
     # start (order-major, then axis), continuity, touchdown position, acceleration and yaw:
     # the unit-duration rows of the layout divided by T_seg^order (:func:`_fixed_rows`)
-    unit, orders, col_seg, fixed_labels = _fixed_rows(N, S)
+    unit, orders, col_seg, fixed_specs = _fixed_rows(N, S)
     last = S - 1
     s = scenario.touchdown_position
     a_f = scenario.touchdown_acceleration
@@ -291,16 +348,16 @@ def build_perching_qp(
     # T ** r by the same scalar power as row_of, so that both give the same bits
     powers = np.array([[d[i] ** r for i in range(S)] for r in range(START_ORDERS)])
     fixed = unit / powers[orders][:, col_seg]
-    rows.add_many(fixed, values, values, fixed_labels)
+    rows.add_many(fixed, values, values, fixed_specs)
 
     pad = scenario.pad
     vel = [row_of(last, axis, 1, 1.0) for axis in range(3)]
     if scenario.perch.v_in is not None:
         r = cast(np.ndarray, -sum(pad.normal[a] * vel[a] for a in range(3)))
-        rows.add(r, scenario.perch.v_in, scenario.perch.v_in, "impact_velocity:v_in")
+        rows.add(r, scenario.perch.v_in, scenario.perch.v_in, impact_spec("v_in", S))
     if scenario.perch.v_slope is not None:
         r = cast(np.ndarray, sum(pad.upslope[a] * vel[a] for a in range(3)))
-        rows.add(r, scenario.perch.v_slope, scenario.perch.v_slope, "impact_velocity:v_slope")
+        rows.add(r, scenario.perch.v_slope, scenario.perch.v_slope, impact_spec("v_slope", S))
 
     lo, hi = attitude_window(scenario)
     t_win = window_times(scenario, float(d.sum()))
@@ -308,10 +365,10 @@ def build_perching_qp(
         seg_w, tau_w = locate_many(d, t_win)
         acc_w = derivative_rows(N, 2, tau_w, d[seg_w])
         per_axis = [place(acc_w, seg_w, axis) for axis in range(3)]
-        # row order: sample-major, then axis (x, y, z), as the labels say
+        # row order: sample-major, then axis (x, y, z), as the specifications say
         win = np.stack(per_axis, axis=1).reshape(-1, n)
         rows.add_many(
-            win, np.tile(lo, t_win.size), np.tile(hi, t_win.size), _window_labels(t_win.size)
+            win, np.tile(lo, t_win.size), np.tile(hi, t_win.size), _window_specs(t_win.size)
         )
 
     if fov is not None and len(fov.times):
@@ -327,9 +384,9 @@ def build_perching_qp(
         cone = np.einsum("ki,kin->kn", g, Sx)
         rhs = np.array([g[k] @ xi0[k] for k in range(len(g))]) - fov.h0 + fov.targets
         for k, pid in enumerate(np.asarray(fov.ids, int).tolist()):
-            cone_label, box_labels = _fov_labels(pid)
-            rows.add(cone[k], rhs[k], np.inf, cone_label)
-            rows.add_many(Sx[k], xi0[k] - half, xi0[k] + half, box_labels)
+            cone_spec, box_specs = fov_specs(pid)
+            rows.add(cone[k], rhs[k], np.inf, cone_spec)
+            rows.add_many(Sx[k], xi0[k] - half, xi0[k] + half, box_specs)
 
     data = QPData(
         P=P,
@@ -337,6 +394,6 @@ def build_perching_qp(
         A=rows.matrix(),
         l=np.array(rows.lo),
         u=np.array(rows.hi),
-        labels=tuple(rows.labels),
+        rows=tuple(rows.specs),
     )
     return PerchingQP(data=data, scenario=scenario, durations=d, degree=N)

@@ -294,7 +294,7 @@ def eliminate_equalities(qp: QPData, cache: EqualityCache | None = None) -> Redu
         A=sp.csc_matrix(GT / norms[:, None]),
         l=lo,
         u=hi,
-        labels=tuple(qp.labels[i] for i in ineq),
+        rows=tuple(qp.rows[i] for i in ineq),
     )
     return Reduction(
         full=qp,

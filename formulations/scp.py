@@ -158,8 +158,9 @@ from ..spline_layout import CoefficientLayout
 from ..trajectory import Trajectory
 from .fov import margin_and_gradient, margin_curvature
 from .problem import QPData
-from .qp import PerchingQP, build_perching_qp
+from .qp import PerchingQP, build_perching_qp, trust_specs
 from .reduce import EqualityCache
+from .rows import RowSpec
 
 __all__ = [
     "DEFAULT_SPACING",
@@ -377,12 +378,11 @@ def _subproblem(
     box_hi = (xi0[trusted] + half).ravel()
     lo = np.concatenate([base.l, np.zeros(K), rhs, box_lo])
     hi = np.concatenate([base.u, np.full(K, np.inf), np.full(K, np.inf), box_hi])
-    names = ("x", "y", "z", "yaw", "ax", "ay", "az")
-    labels = (
-        base.labels
-        + tuple(f"scp_slack[{k}]:nonneg" for k in range(K))
-        + tuple(f"scp_cone[{k}]:linear" for k in range(K))
-        + tuple(f"scp_trust[{k}]:{x}" for k in trusted for x in names)
+    specs = (
+        base.rows
+        + tuple(RowSpec("scp_slack", "nonneg", index=k, sample=k) for k in range(K))
+        + tuple(RowSpec("scp_cone", "linear", index=k, sample=k) for k in range(K))
+        + tuple(r for k in trusted for r in trust_specs("scp_trust", int(k)))
     )
     if thrust is not None:
         f = xi0[:, 4:] + np.array([0.0, 0.0, G])  # specific force of the iterate, m/s^2
@@ -396,7 +396,9 @@ def _subproblem(
         A = sp.vstack([A, sp.hstack([sp.csc_matrix(rows), sp.csc_matrix((K, K))])], format="csc")
         lo = np.concatenate([lo, t_lo])
         hi = np.concatenate([hi, t_hi])
-        labels = labels + tuple(f"scp_thrust[{k}]:linear" for k in range(K))
+        specs = specs + tuple(
+            RowSpec("scp_thrust", "linear", index=k, order=2, sample=k) for k in range(K)
+        )
     q_z = np.zeros(n)
     P_z = P_scaled
     if curvature is not None and z0 is not None:
@@ -404,7 +406,7 @@ def _subproblem(
         q_z = -(curvature @ z0)
     P = sp.block_diag([P_z, SLACK_REGULARISATION * I_K], format="csc")
     q = np.concatenate([q_z, np.full(K, weight_dt)])
-    return QPData(P=P, q=q, A=A, l=lo, u=hi, labels=labels)
+    return QPData(P=P, q=q, A=A, l=lo, u=hi, rows=specs)
 
 
 QPSolve = Callable[[QPData], Solution]
@@ -439,7 +441,7 @@ def _projection(base: QPData, P_scaled: sp.csc_matrix, M: np.ndarray, target: np
     goal = (target * np.sqrt(W)[None, :] / math.sqrt(K)).ravel()
     P = sp.csc_matrix(2.0 * flat.T @ flat) + 1e-6 * P_scaled
     q = -2.0 * flat.T @ goal
-    return QPData(P=P, q=q, A=base.A, l=base.l, u=base.u, labels=base.labels)
+    return QPData(P=P, q=q, A=base.A, l=base.l, u=base.u, rows=base.rows)
 
 
 def solve_scp(

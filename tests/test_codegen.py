@@ -82,7 +82,7 @@ def _rel(a, b):
 )
 def test_symbolic_qp_equals_the_numeric_builder(flags, offset, stretch):
     sc = scenario_from_flags(**flags)
-    f, labels = qp_data_function(sc)
+    f, specs = qp_data_function(sc)
     T = initial_duration(sc) * stretch
     S = sc.planner.segments
     prev = plan(sc).trajectory
@@ -116,7 +116,7 @@ def test_symbolic_qp_equals_the_numeric_builder(flags, offset, stretch):
         policy=sc.planner.fov_policy,
     )
     q = build_perching_qp(sc, np.full(S, T / S), lin).data
-    assert labels == q.labels
+    assert specs == q.rows
     assert np.allclose(H, q.P.toarray(), rtol=1e-12, atol=1e-9 * np.abs(H).max())
     assert np.allclose(A, q.A.toarray(), rtol=1e-12, atol=1e-11 * np.abs(A).max())
     for got, want in ((lo[:, 0], q.l), (hi[:, 0], q.u)):
@@ -151,9 +151,9 @@ def test_symbolic_qp_equals_the_numeric_builder(flags, offset, stretch):
     fixed = np.linspace(-0.3, 0.1, n_p)
     _, _, A2, lo2, hi2, _, _, _, _ = (np.array(ca.DM(x)) for x in f(p, 1, fixed, 1))
     assert np.array_equal(A2, A)
-    cone = [i for i, lab in enumerate(labels) if lab.endswith(":cone")]
+    cone = [i for i, r in enumerate(specs) if r.group == "fov"]
     assert np.allclose(lo2[cone, 0] - lo[cone, 0], fixed - lin.targets, atol=1e-12)
-    others = [i for i in range(len(labels)) if i not in cone]
+    others = [i for i in range(len(specs)) if i not in cone]
     assert np.array_equal(lo2[others], lo[others]) and np.array_equal(hi2, hi)
     # use_fov = 0: the FoV-free QP's rows, the FoV rows unbounded
     base = build_perching_qp(sc, np.full(S, T / S)).data

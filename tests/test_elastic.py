@@ -17,7 +17,7 @@ import scipy.sparse as sp
 
 from avp_opt.formulations.elastic import conflicting_groups
 from avp_opt.formulations.kkt import check_farkas, infeasibility_certificate
-from avp_opt.formulations.problem import QPData
+from avp_opt.formulations.problem import QPData, RowSpec
 from avp_opt.formulations.qp import build_perching_qp, var_slice
 from avp_opt.scenario import scenario_from_flags
 from avp_opt.solvers import SolverOptions, SolveStatus, solve_qp
@@ -36,19 +36,24 @@ def toy(b_lower: float = 2.0) -> QPData:
         A=sp.csc_matrix(np.array(A)),
         l=np.array([0.0, -INF, b_lower, -INF, 0.5]),
         u=np.array([0.0, 1.0, INF, 5.0, 0.5]),
-        labels=("link:0", "a:0", "b:0", "c:0", "link:1"),
+        rows=(
+            RowSpec("link", "0", True),
+            RowSpec("a", "0"),
+            RowSpec("b", "0"),
+            RowSpec("c", "0"),
+            RowSpec("link", "1", True),
+        ),
     )
 
 
 def subset(qp: QPData, groups: set[str]) -> QPData:
     """The QP restricted to the rows of ``groups``."""
-    rows = np.flatnonzero([lab.split(":", 1)[0] in groups for lab in qp.labels])
-    return QPData(qp.P, qp.q, qp.A[rows], qp.l[rows], qp.u[rows], tuple(qp.labels[i] for i in rows))
+    return qp.select(np.flatnonzero([r.key in groups for r in qp.rows]))
 
 
-def with_rows(qp: QPData, rows: np.ndarray, lo, hi, labels) -> QPData:
+def with_rows(qp: QPData, rows: np.ndarray, lo, hi, specs) -> QPData:
     A = sp.vstack([qp.A, sp.csc_matrix(np.atleast_2d(rows))]).tocsc()
-    return QPData(qp.P, qp.q, A, np.r_[qp.l, lo], np.r_[qp.u, hi], qp.labels + tuple(labels))
+    return QPData(qp.P, qp.q, A, np.r_[qp.l, lo], np.r_[qp.u, hi], qp.rows + tuple(specs))
 
 
 def assert_irreducible(qp: QPData, conflict: set[str], hard: set[str]) -> None:
@@ -112,18 +117,21 @@ def test_hard_groups_that_conflict_by_themselves() -> None:
 
 
 def test_a_row_with_crossed_bounds() -> None:
-    qp = with_rows(toy(0.5), np.array([0.0, 0.0, 1.0]), 3.0, 2.0, ["d:0"])
+    qp = with_rows(toy(0.5), np.array([0.0, 0.0, 1.0]), 3.0, 2.0, [RowSpec("d", "0")])
     r = conflicting_groups(qp, hard=("link",))
     assert r.conflict == pytest.approx({"d": 1.0})
 
 
 def test_hard_families_match_indexed_groups() -> None:
     qp = toy()
-    labels = tuple(
-        lab.replace("a:", "fov[0]:").replace("b:", "fov[1]:").replace("c:", "trust_region[0]:")
-        for lab in qp.labels
+    indexed = {"a": ("fov", 0), "b": ("fov", 1), "c": ("trust_region", 0)}
+    specs = tuple(
+        RowSpec(indexed[r.group][0], r.detail, index=indexed[r.group][1])
+        if r.group in indexed
+        else r
+        for r in qp.rows
     )
-    qp = QPData(qp.P, qp.q, qp.A, qp.l, qp.u, labels)
+    qp = QPData(qp.P, qp.q, qp.A, qp.l, qp.u, specs)
     r = conflicting_groups(qp, hard=("link", "fov"))
     assert not r.hard_feasible  # fov[0] and fov[1] are both hard and conflict
     r = conflicting_groups(qp, hard=("link",), weights={"fov": 2.0, "fov[1]": 5.0})
@@ -150,7 +158,8 @@ def touchdown_trust() -> QPData:
     qp = perching()
     A = qp.A.toarray()
     i = qp.labels.index("touchdown:position.x")
-    return with_rows(qp, A[i], qp.l[i] + 0.5, qp.l[i] + 1.0, ["trust_region[0]:x"])
+    box = RowSpec("trust_region", "x", index=0, order=0, axis=0, sample=0)
+    return with_rows(qp, A[i], qp.l[i] + 0.5, qp.l[i] + 1.0, [box])
 
 
 def across_the_break() -> QPData:
@@ -158,7 +167,11 @@ def across_the_break() -> QPData:
     segment 1. Only continuity makes them conflict."""
     rows = np.vstack([_row(0, 0, 0, 1.0), _row(1, 0, 0, 0.0)])
     return with_rows(
-        perching(), rows, [2.0, -INF], [INF, 1.5], ["fov[1]:cone", "trust_region[1]:x"]
+        perching(),
+        rows,
+        [2.0, -INF],
+        [INF, 1.5],
+        [RowSpec("fov", "cone", index=1), RowSpec("trust_region", "x", index=1)],
     )
 
 
@@ -167,7 +180,7 @@ def against_impact_velocity() -> QPData:
     qp = perching()
     A = qp.A.toarray()
     j, k = qp.labels.index("impact_velocity:v_in"), qp.labels.index("impact_velocity:v_slope")
-    return with_rows(qp, A[j] + A[k], 0.0, INF, ["fov[2]:cone"])
+    return with_rows(qp, A[j] + A[k], 0.0, INF, [RowSpec("fov", "cone", index=2)])
 
 
 CASES = {

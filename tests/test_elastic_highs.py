@@ -153,8 +153,7 @@ def test_conflict_and_certificates_check(case: str) -> None:
     c = check_farkas(qp, y)
     assert c.valid, c.message
     keep = set(hard) | set(r.conflict)
-    rows = np.flatnonzero([lab.split(":", 1)[0] in keep for lab in qp.labels])
-    sub = QPData(qp.P, qp.q, qp.A[rows], qp.l[rows], qp.u[rows], tuple(qp.labels[i] for i in rows))
+    sub = qp.select(np.flatnonzero([r.key in keep for r in qp.rows]))
     ys = infeasibility_certificate(sub)
     assert ys is not None and check_farkas(sub, ys).valid
     assert set(r.conflict) <= set(check_farkas(sub, ys).groups)

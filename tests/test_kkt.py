@@ -17,7 +17,7 @@ from avp_opt.formulations.kkt import (
     kkt_residuals,
     polish_certificate,
 )
-from avp_opt.formulations.problem import QPData
+from avp_opt.formulations.problem import QPData, RowSpec
 from avp_opt.formulations.reduce import eliminate_equalities
 from avp_opt.solvers import SolverOptions, SolveStatus, get_backend, solve_qp
 
@@ -48,7 +48,13 @@ def toy(b_lower: float = 2.0) -> QPData:
         A=sp.csc_matrix(A),
         l=np.array([0.0, -INF, b_lower, -INF, 0.5]),
         u=np.array([0.0, 1.0, INF, 5.0, 0.5]),
-        labels=("link:0", "a:0", "b:0", "c:0", "link:1"),
+        rows=(
+            RowSpec("link", "0", True),
+            RowSpec("a", "0"),
+            RowSpec("b", "0"),
+            RowSpec("c", "0"),
+            RowSpec("link", "1", True),
+        ),
     )
 
 
@@ -158,9 +164,10 @@ def test_polish_removes_solver_noise() -> None:
 
 def test_inconsistent_equalities_carry_a_certificate() -> None:
     qp = toy()
-    bad = QPData(qp.P, qp.q, qp.A, np.r_[0.0, -INF, -INF, -INF, 0.5], qp.u, qp.labels)
+    bad = QPData(qp.P, qp.q, qp.A, np.r_[0.0, -INF, -INF, -INF, 0.5], qp.u, qp.rows)
     A = sp.vstack([bad.A, sp.csc_matrix([[1.0, -1.0, 0.0]])]).tocsc()
-    bad = QPData(bad.P, bad.q, A, np.r_[bad.l, 0.7], np.r_[bad.u, 0.7], bad.labels + ("d:0",))
+    d0 = RowSpec("d", "0", True)
+    bad = QPData(bad.P, bad.q, A, np.r_[bad.l, 0.7], np.r_[bad.u, 0.7], bad.rows + (d0,))
     with pytest.raises(InfeasibleError) as e:
         eliminate_equalities(bad)
     cert = e.value.details["certificate"]
@@ -195,7 +202,8 @@ def test_a_row_fixed_by_the_equalities() -> None:
     row = sp.csc_matrix([[2.0, -2.0, 0.0]])  # 2 (x1 - x2) = 1 on the equalities
     for lo, hi, feasible in ((1.5, 3.0, False), (0.0, 1.0, True), (1.0, 1.0 + 1e-13, True)):
         A = sp.vstack([base.A, row]).tocsc()
-        qp = QPData(base.P, base.q, A, np.r_[base.l, lo], np.r_[base.u, hi], base.labels + ("e:0",))
+        e0 = RowSpec("e", "0")
+        qp = QPData(base.P, base.q, A, np.r_[base.l, lo], np.r_[base.u, hi], base.rows + (e0,))
         red = eliminate_equalities(qp)
         assert list(red.fixed_rows) == [qp.m - 1]
         assert red.reduced.A.toarray()[-1].tolist() == [0.0] * red.reduced.n

@@ -13,7 +13,7 @@ from test_elastic import CASES as INFEASIBLE
 
 from avp_opt.errors import SolverError, SolverNotFound
 from avp_opt.formulations.kkt import check_farkas, kkt_residuals
-from avp_opt.formulations.problem import QPData
+from avp_opt.formulations.problem import QPData, RowSpec
 from avp_opt.planner import PlanResult, plan
 from avp_opt.scenario import PlannerSettings, Scenario, scenario_from_flags
 from avp_opt.solvers import (
@@ -158,7 +158,7 @@ def _one_variable(sign: float) -> QPData:
         A=sp.csc_matrix(np.array([[1.0, 0.0], [0.0, 1.0]])),
         l=np.array([-INF if upper else -1.0, 0.5]),
         u=np.array([1.0 if upper else INF, 0.5]),
-        labels=("bound:0", "link:0"),
+        rows=(RowSpec("bound", "0"), RowSpec("link", "0", True)),
     )
 
 
@@ -205,7 +205,7 @@ def test_unbounded_qp_is_dual_infeasible(backend: str) -> None:
         A=sp.csc_matrix(np.array([[1.0, 1.0], [1.0, -1.0]])),
         l=np.array([-1.0, -INF]),
         u=np.array([INF, 1.0]),
-        labels=("a:0", "b:0"),
+        rows=(RowSpec("a", "0"), RowSpec("b", "0")),
     )
     entry, solve = get_backend(backend)
     sol = solve(qp, entry.accurate)

@@ -127,12 +127,10 @@ def export_c(
         directory.mkdir(parents=True, exist_ok=True)
     except OSError as e:
         raise CodegenError(f"cannot create {directory}: {e.strerror}") from e
-    fn, labels = qp_data_function(scenario)
+    fn, specs = qp_data_function(scenario)
     sqp = formulation == "sqp"
-    eq_rows = sum(1 for lab in labels if not lab.startswith(("attitude_window", "fov[", "trust")))
-    if any(
-        lab.startswith(("attitude_window", "fov[", "trust")) for lab in labels[:eq_rows]
-    ) or not all(lab.startswith(("attitude_window", "fov[", "trust")) for lab in labels[eq_rows:]):
+    eq_rows = sum(1 for r in specs if r.equality)
+    if not all(r.equality for r in specs[:eq_rows]):
         raise CodegenError("internal: the equality rows are not the first rows of the QP")
     gen = ca.CodeGenerator("avp_qp_data.c", {"with_header": True, "casadi_int": "int"})
     gen.add(fn)
@@ -144,8 +142,8 @@ def export_c(
     for name in _STATIC:
         (directory / name).write_text((src / name).read_text())
     nnz = sum(fn.nnz_out(i) for i in range(fn.n_out()))
-    m = len(labels)
-    cone = [i for i, lab in enumerate(labels) if lab.endswith(":cone")]
+    m = len(specs)
+    cone = [i for i, r in enumerate(specs) if r.group == "fov"]
     if len(cone) != lay.fov_points or cone != [cone[0] + 8 * k for k in range(len(cone))]:
         raise CodegenError("internal: the FoV cone rows are not every 8th row from the first")
     config = _config(scenario, lay, m, eq_rows, fn, nnz, cone[0] if cone else m, sqp)

@@ -37,11 +37,19 @@ import casadi as ca
 import numpy as np
 
 from ..formulations.fov import PROGRESS_SHARE, trust_half_widths
-from ..formulations.qp import START_ORDERS
+from ..formulations.qp import (
+    START_ORDERS,
+    continuity_spec,
+    fov_specs,
+    impact_spec,
+    start_spec,
+    touchdown_spec,
+    window_spec,
+)
+from ..formulations.rows import RowSpec
 from ..models import fov_linearization_function
 from ..scenario import G, Scenario
 from ..spline import basis_derivative, cost_matrix
-from ..spline_layout import AXES
 from .interface import PARAMETERS, parameter_sizes
 from .layout import ReplanLayout, layout_of
 
@@ -67,13 +75,13 @@ class _Rows:
         self.rows: list[ca.SX] = []
         self.lo: list[ca.SX] = []
         self.hi: list[ca.SX] = []
-        self.labels: list[str] = []
+        self.specs: list[RowSpec] = []
 
-    def add(self, row: ca.SX, lo, hi, label: str) -> None:
+    def add(self, row: ca.SX, lo, hi, spec: RowSpec) -> None:
         self.rows.append(row)
         self.lo.append(ca.SX(lo) if not isinstance(lo, ca.SX) else lo)
         self.hi.append(ca.SX(hi) if not isinstance(hi, ca.SX) else hi)
-        self.labels.append(label)
+        self.specs.append(spec)
 
 
 def _poly(c: list[ca.SX], t: ca.SX) -> ca.SX:
@@ -103,11 +111,12 @@ def _previous_state(lay: ReplanLayout, d: ca.SX, c: ca.SX, t: ca.SX) -> ca.SX:
     return ca.vertcat(*vals)
 
 
-def qp_data_function(scenario: Scenario) -> tuple[ca.Function, tuple[str, ...]]:
+def qp_data_function(scenario: Scenario) -> tuple[ca.Function, tuple[RowSpec, ...]]:
     """``f(p, use_fov, targets, fixed_targets) -> (H, g, A, lba, uba, margin, target, gradient,
     curvature)``
     of the perching QP ``min 1/2 z'Hz + g'z, lba <= A z <= uba`` in the normalised coefficients
-    of :mod:`avp_opt.formulations.qp`, and the row labels. ``p`` is :data:`QP_INPUTS`
+    of :mod:`avp_opt.formulations.qp`, and the rows' specifications (the same as the numpy
+    builder's, from the same constructors). ``p`` is :data:`QP_INPUTS`
     concatenated (:func:`qp_parameter_vector`); ``targets`` has one entry per FoV point (m);
     the last two inputs and four outputs are those of the module docstring's SQP."""
     lay = layout_of(scenario)
@@ -135,18 +144,17 @@ def qp_data_function(scenario: Scenario) -> tuple[ca.Function, tuple[str, ...]]:
                 r[cl.start(seg, axis) + k] = v
         return r
 
-    names = AXES
     start = [pos, vel, acc, jerk, snap]
     yaw0 = [yaw[0], yaw[1], yaw[2], ca.SX(0), ca.SX(0)]
     for order in range(START_ORDERS):
         for axis in range(4):
             value = start[order][axis] if axis < 3 else yaw0[order]
-            rows.add(row_of(0, axis, order, 0.0), value, value, f"start:d{order}.{names[axis]}")
+            rows.add(row_of(0, axis, order, 0.0), value, value, start_spec(order, axis))
     for i in range(S - 1):
         for order in range(START_ORDERS):
             for axis in range(4):
                 r = row_of(i, axis, order, 1.0) - row_of(i + 1, axis, order, 0.0)
-                rows.add(r, 0.0, 0.0, f"continuity:{i + 1}.d{order}.{names[axis]}")
+                rows.add(r, 0.0, 0.0, continuity_spec(i + 1, order, axis))
 
     # Pad frame (PadFrame.from_angles) and touchdown (Scenario.touchdown_*).
     dvec = ca.vertcat(ca.cos(azim), ca.sin(azim), 0)
@@ -157,26 +165,24 @@ def qp_data_function(scenario: Scenario) -> tuple[ca.Function, tuple[str, ...]]:
     a_td = perch.alpha * normal - ca.vertcat(0, 0, G)
     last = S - 1
     for axis in range(3):
-        rows.add(
-            row_of(last, axis, 0, 1.0), s_td[axis], s_td[axis], f"touchdown:position.{names[axis]}"
-        )
+        rows.add(row_of(last, axis, 0, 1.0), s_td[axis], s_td[axis], touchdown_spec(0, axis, S))
     for axis in range(3):
         rows.add(
             row_of(last, axis, 2, 1.0),
             a_td[axis],
             a_td[axis],
-            f"touchdown:acceleration.{names[axis]}",
+            touchdown_spec(2, axis, S),
         )
     diff = azim - yaw[0]
     psi_f = yaw[0] + diff - 2 * math.pi * ca.floor(diff / (2 * math.pi) + 0.5)
-    rows.add(row_of(last, 3, 0, 1.0), psi_f, psi_f, "touchdown:yaw")
+    rows.add(row_of(last, 3, 0, 1.0), psi_f, psi_f, touchdown_spec(0, 3, S))
     vel_rows = [row_of(last, axis, 1, 1.0) for axis in range(3)]
     if perch.v_in is not None:
         r = -(normal[0] * vel_rows[0] + normal[1] * vel_rows[1] + normal[2] * vel_rows[2])
-        rows.add(r, perch.v_in, perch.v_in, "impact_velocity:v_in")
+        rows.add(r, perch.v_in, perch.v_in, impact_spec("v_in", S))
     if perch.v_slope is not None:
         r = upslope[0] * vel_rows[0] + upslope[1] * vel_rows[1] + upslope[2] * vel_rows[2]
-        rows.add(r, perch.v_slope, perch.v_slope, "impact_velocity:v_slope")
+        rows.add(r, perch.v_slope, perch.v_slope, impact_spec("v_slope", S))
 
     lo, hi = _window_box(scenario, a_td)
     for j in range(lay.window_samples):
@@ -189,7 +195,7 @@ def qp_data_function(scenario: Scenario) -> tuple[ca.Function, tuple[str, ...]]:
                 r = r + ca.if_else(ca.logic_and(after, before), 1, 0) * row_of(
                     seg, axis, 2, u - seg
                 )
-            rows.add(r, lo[axis], hi[axis], f"attitude_window:{j}.{names[axis]}")
+            rows.add(r, lo[axis], hi[axis], window_spec(j, axis))
 
     margins: list[ca.SX] = []
     policy: list[ca.SX] = []
@@ -210,7 +216,7 @@ def qp_data_function(scenario: Scenario) -> tuple[ca.Function, tuple[str, ...]]:
         ["p", "use_fov", "targets", "fixed_targets"],
         ["h", "g", "a", "lba", "uba", "margin", "target", "gradient", "curvature"],
     )
-    return f, tuple(rows.labels)
+    return f, tuple(rows.specs)
 
 
 def _cost_hessian(lay: ReplanLayout, order: int, yaw_weight: float, D: ca.SX) -> ca.SX:
@@ -260,7 +266,6 @@ def _fov_rows(rows, scenario, lay, row_of, T, prev_d, prev_c, offset, pad_s, use
     xs, ps = ca.SX.sym("xi", 7), ca.SX.sym("s", 3)
     h_xs, _ = lin(xs[0:3], xs[3], xs[4:7], ps, ca.DM(cam.offset), math.radians(cam.tilt_deg), ratio)
     hess = ca.Function("fov_hessian", [xs, ps], [ca.vec(ca.hessian(h_xs, xs)[0].T)])
-    state_names = ("x", "y", "z", "yaw", "ax", "ay", "az")
     S, n_p = lay.segments, lay.fov_points
     for k in range(1, n_p + 1):
         # t_k = k T / (n_p + 1) lies at the same place of the same segment whatever T is.
@@ -286,13 +291,14 @@ def _fov_rows(rows, scenario, lay, row_of, T, prev_d, prev_c, offset, pad_s, use
         cone = sum(grad[i] * Srows[i] for i in range(7))
         rhs = sum(grad[i] * xi0[i] for i in range(7)) - h0 + target
         on = use_fov > 0.5
-        rows.add(cone, ca.if_else(on, rhs, -big), big, f"fov[{k - 1}]:cone")
+        cone_spec, box_specs = fov_specs(k - 1)
+        rows.add(cone, ca.if_else(on, rhs, -big), big, cone_spec)
         for i in range(7):
             rows.add(
                 Srows[i],
                 ca.if_else(on, xi0[i] - half[i], -big),
                 ca.if_else(on, xi0[i] + half[i], big),
-                f"trust_region[{k - 1}]:{state_names[i]}",
+                box_specs[i],
             )
 
 

@@ -320,15 +320,17 @@ def _fov(result: PlanResult, traj: Trajectory, sc: Scenario) -> tuple[float, flo
     if not report.kept:
         return 0.0, 0.0
     data = result.qp.data
-    index = {lab: i for i, lab in enumerate(data.labels)}
+    by_point: dict[tuple[str, int | None], list[int]] = {}
+    for i, spec in enumerate(data.rows):  # rows in build order: the trust box as TRUST_STATES
+        by_point.setdefault((spec.group, spec.index), []).append(i)
     A = data.A.tocsr()
     n_p = sc.planner.fov_points
     rows, rep = 0.0, 0.0
     for k in report.kept:
         t_k = traj.t0 + traj.duration * (k + 1) / (n_p + 1)
         xi = np.concatenate([traj.evaluate(t_k, 0)[:4], traj.evaluate(t_k, 2)[:3]])
-        cone = index[f"fov[{k}]:cone"]
-        box = [index[f"trust_region[{k}]:{x}"] for x in ("x", "y", "z", "yaw", "ax", "ay", "az")]
+        (cone,) = by_point[("fov", k)]
+        box = by_point[("trust_region", k)]
         S = A[box].toarray()
         a = A[cone].toarray().ravel()
         g, *_ = np.linalg.lstsq(S.T, a, rcond=None)

@@ -57,6 +57,7 @@ from ...trajectory import Trajectory
 from ..fov import fov_times, view_cone
 from ..qp import build_perching_qp, window_times
 from ..reduce import eliminate_equalities
+from ..rows import RowSpec
 from ..scp import DEFAULT_SPACING, DEFAULT_WEIGHT, penalty_points
 from .problem import ConstraintRows, NLPProblem, exact_cone_margin_sx, reference_cost, thrust_row
 
@@ -77,18 +78,12 @@ class ElasticFov:
     view: str = "image"
 
 
-def _rhs_order(label: str) -> int:
-    """Time-derivative order of an equality row's right-hand side (how it scales with ``lam``)."""
-    group, detail = label.split(":", 1)
-    if group == "start":
-        return int(detail[1 : detail.index(".")])
-    if group == "touchdown":
-        return 2 if detail.startswith("acceleration") else 0
-    if group == "impact_velocity":
-        return 1
-    if group == "continuity":
-        return 0  # right-hand side 0: the order does not matter
-    raise ValueError(f"no derivative order known for equality row {label!r}")
+def _rhs_order(spec: RowSpec) -> int:
+    """Time-derivative order of an equality row's right-hand side (how it scales with ``lam``):
+    the row's own :attr:`~avp_opt.formulations.rows.RowSpec.order`."""
+    if spec.order is None:
+        raise ValueError(f"no derivative order known for equality row {spec.label!r}")
+    return spec.order
 
 
 def _row(n: int, degree: int, seg: int, axis: int, order: int, tau: float, dur: float):
@@ -138,7 +133,7 @@ def build_coefficient_nlp(
     n = data.n
     total0 = float(D.sum())
     eq = red.eq_rows
-    orders = np.array([_rhs_order(data.labels[i]) for i in eq], dtype=int)
+    orders = np.array([_rhs_order(data.rows[i]) for i in eq], dtype=int)
 
     if free_time:
         lo_T, hi_T = duration_bounds or (max(4.0 * scenario.perch.t_k, total0 / 3.0), 3 * total0)
@@ -175,7 +170,7 @@ def build_coefficient_nlp(
     if not free_time:
         for i in red.in_rows:
             row = ca.DM(data.A[i].toarray().ravel()).T
-            add(ca.mtimes(row, z), float(data.l[i]), float(data.u[i]), data.labels[i])
+            add(ca.mtimes(row, z), float(data.l[i]), float(data.u[i]), data.rows[i])
     else:
         w_last = D[-1]
         for j, t in enumerate(window_times(scenario, total0)):
@@ -183,7 +178,10 @@ def build_coefficient_nlp(
             tau = 1.0 - back / (lam * w_last)
             for axis in range(3):
                 expr = _symbolic_derivative(z, N, S - 1, axis, 2, tau) / (lam * w_last) ** 2
-                add(expr, lo_w[axis], hi_w[axis], f"attitude_window:{j}.{names[axis]}")
+                spec = RowSpec(
+                    "attitude_window", f"{j}.{names[axis]}", order=2, axis=axis, sample=j
+                )
+                add(expr, lo_w[axis], hi_w[axis], spec)
 
     # Exact FoV cone (eq. "fov nonlinear") at the QP's points.
     frac = fov_times(1.0, pl.fov_points)
@@ -196,7 +194,8 @@ def build_coefficient_nlp(
                 continue
             seg, tau = locate(D, phi * total0)
             pos, yaw, acc = _flat_at(z, n, N, seg, tau, D[seg], lam)
-            add(exact_cone_margin_sx(scenario, pos, yaw, acc), targets[k], np.inf, f"fov[{k}]:cone")
+            spec = RowSpec("fov", "cone", index=k, sample=k)
+            add(exact_cone_margin_sx(scenario, pos, yaw, acc), targets[k], np.inf, spec)
 
     # Elastic exact cone (the planning counterpart of the elastic analysis): one slack per dense
     # point, h_view(xi_k) - c + s_k >= 0, s_k >= 0, cost w dt sum s_k (as the SCP's penalty).
@@ -212,7 +211,7 @@ def build_coefficient_nlp(
             pos, yaw, acc = _flat_at(z, n, N, seg, tau, D[seg], lam)
             h = exact_cone_margin_sx(scenario, pos, yaw, acc, ratio)
             need.append(c - h)
-            add(h - c + slack[k], 0.0, np.inf, f"fov_elastic[{k}]:cone")
+            add(h - c + slack[k], 0.0, np.inf, RowSpec("fov_elastic", "cone", index=k, sample=k))
         # the points sit at fixed normalised times: at free time each stands for lam dt
         f = f + elastic.weight * dt * lam * ca.sum1(slack)
         ins = [w, lam] if free_time else [w]
@@ -222,7 +221,7 @@ def build_coefficient_nlp(
     for seg in range(S):
         for tau in np.linspace(0.0, 1.0, thrust_samples)[(1 if seg else 0) :]:
             _, _, acc = _flat_at(z, n, N, seg, float(tau), D[seg], lam)
-            add(*thrust_row(scenario, acc), f"thrust:{seg}.{tau:.4f}")
+            add(*thrust_row(scenario, acc), RowSpec("thrust", f"{seg}.{tau:.4f}", order=2))
 
     x = ca.vertcat(w, slack, lam) if free_time else ca.vertcat(w, slack)
     big = np.full(red.T.shape[1], np.inf)
@@ -289,7 +288,7 @@ def build_coefficient_nlp(
         ubx=ubx,
         lbg=np.array(rows.lo),
         ubg=np.array(rows.hi),
-        labels=tuple(rows.labels),
+        rows=tuple(rows.specs),
         guess=guess,
         free_time=free_time,
         fov_times=(
@@ -311,10 +310,9 @@ def build_coefficient_nlp(
 def _window_bounds(data) -> tuple[np.ndarray, np.ndarray]:
     lo = np.full(3, -np.inf)
     hi = np.full(3, np.inf)
-    for i, lab in enumerate(data.labels):
-        if lab.startswith("attitude_window:"):
-            axis = "xyz".index(lab[-1])
-            lo[axis], hi[axis] = data.l[i], data.u[i]
+    for i, spec in enumerate(data.rows):
+        if spec.group == "attitude_window" and spec.axis is not None:
+            lo[spec.axis], hi[spec.axis] = data.l[i], data.u[i]
     return lo, hi
 
 

@@ -49,6 +49,7 @@ from ...errors import ScenarioError
 from ...scenario import Scenario
 from ...trajectory import Trajectory
 from ..qp import attitude_window
+from ..rows import RowSpec
 from .problem import ConstraintRows, NLPProblem, exact_cone_margin_sx, reference_cost, thrust_row
 
 __all__ = ["build_discrete_nlp", "zoh_matrices", "STATES", "INPUTS"]
@@ -151,7 +152,7 @@ def build_discrete_nlp(
     for k in range(K):
         A, B = matrices[0 if k < K_a else 1]
         nxt = ca.mtimes(A, s_nodes[:, k]) + ca.mtimes(B, u_nodes[:, k])
-        add(s_nodes[:, k + 1] - nxt, 0.0, 0.0, f"dynamics:{k}")
+        add(s_nodes[:, k + 1] - nxt, 0.0, 0.0, RowSpec("dynamics", f"{k}", True, sample=k))
 
     # Variable bounds: start state and snap, touchdown position/acceleration/yaw, window box.
     big = np.inf
@@ -185,9 +186,11 @@ def build_discrete_nlp(
     pad = scenario.pad
     vel_f = s_nodes[[_idx(a, 1) for a in range(3)], K]
     if per.v_in is not None:
-        add(-ca.dot(ca.DM(pad.normal), vel_f), per.v_in, per.v_in, "impact_velocity:v_in")
+        spec = RowSpec("impact_velocity", "v_in", True, order=1)
+        add(-ca.dot(ca.DM(pad.normal), vel_f), per.v_in, per.v_in, spec)
     if per.v_slope is not None:
-        add(ca.dot(ca.DM(pad.upslope), vel_f), per.v_slope, per.v_slope, "impact_velocity:v_slope")
+        spec = RowSpec("impact_velocity", "v_slope", True, order=1)
+        add(ca.dot(ca.DM(pad.upslope), vel_f), per.v_slope, per.v_slope, spec)
 
     # Exact FoV cone (eq. "fov nonlinear") over the QP's span.
     n_p = pl.fov_points
@@ -217,12 +220,13 @@ def build_discrete_nlp(
 
     for j, (k, target) in enumerate(zip(fov_nodes, node_targets, strict=True)):
         pos, yaw, acc = pos_yaw_acc(k)
-        add(exact_cone_margin_sx(scenario, pos, yaw, acc), target, np.inf, f"fov[{j}]:node{k}")
+        spec = RowSpec("fov", f"node{k}", index=j, sample=k)
+        add(exact_cone_margin_sx(scenario, pos, yaw, acc), target, np.inf, spec)
 
     # Thrust (eq. "global constraint") at every node.
     for k in range(K + 1):
         _, _, acc = pos_yaw_acc(k)
-        add(*thrust_row(scenario, acc), f"thrust:{k}")
+        add(*thrust_row(scenario, acc), RowSpec("thrust", f"{k}", order=2, sample=k))
 
     weights = ca.DM([1.0, 1.0, 1.0, pl.yaw_weight])
     energy = ca.sum1(u_nodes**2 * weights)  # (1, K): weighted squared snap per step
@@ -295,7 +299,7 @@ def build_discrete_nlp(
         ubx=ubx,
         lbg=np.array(rows.lo),
         ubg=np.array(rows.hi),
-        labels=tuple(rows.labels),
+        rows=tuple(rows.specs),
         guess=guess,
         free_time=free_time,
         fov_times=node_t[fov_nodes] / duration,

@@ -20,6 +20,8 @@ the convention of :mod:`avp_opt.formulations.kkt` (positive on an active upper b
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -33,8 +35,9 @@ from ...scenario import G, Scenario
 from ...solvers import DEFAULT_SOLVER, solve_qp
 from ...trajectory import Trajectory
 from ..kkt import KKTResiduals, kkt_residuals
-from ..problem import QPData, group_of
+from ..problem import QPData
 from ..qp import build_perching_qp
+from ..rows import RowSpec
 
 __all__ = [
     "NLPProblem",
@@ -48,22 +51,27 @@ __all__ = [
 
 
 class ConstraintRows:
-    """Accumulates the labelled rows ``lo <= g <= hi`` of an NLP (a vector expression gets one
-    label per entry, ``label.i``)."""
+    """Accumulates the rows ``lo <= g <= hi`` of an NLP and their specifications (a vector
+    expression gets one per entry, its detail suffixed ``.i``)."""
 
     def __init__(self) -> None:
         self.g: list[ca.SX] = []
         self.lo: list[float] = []
         self.hi: list[float] = []
-        self.labels: list[str] = []
+        self.specs: list[RowSpec] = []
 
-    def add(self, expr: ca.SX, lo: float, hi: float, label: str) -> None:
+    def add(self, expr: ca.SX, lo: float, hi: float, spec: RowSpec) -> None:
         expr = ca.vec(expr)
         size = int(expr.numel())
         self.g.append(expr)
         self.lo.extend([float(lo)] * size)
         self.hi.extend([float(hi)] * size)
-        self.labels.extend([label] if size == 1 else [f"{label}.{i}" for i in range(size)])
+        if size == 1:
+            self.specs.append(spec)
+        else:
+            self.specs.extend(
+                dataclasses.replace(spec, detail=f"{spec.detail}.{i}") for i in range(size)
+            )
 
 
 def exact_cone_margin_sx(
@@ -112,7 +120,7 @@ class NLPProblem:
         (flat-state setpoints, :mod:`.discrete`).
     x, f, g : CasADi ``SX`` decision vector, objective and constraint vector.
     lbx, ubx, lbg, ubg : bounds (``+-inf`` where absent).
-    labels : one per row of ``g``.
+    rows : one :class:`~avp_opt.formulations.rows.RowSpec` per row of ``g``.
     guess : default initial point for the solvers.
     free_time : the duration is a decision variable (time-optimal variant).
     fov_times : times of the exact-cone constraints, as fractions of the duration.
@@ -134,7 +142,7 @@ class NLPProblem:
     ubx: np.ndarray
     lbg: np.ndarray
     ubg: np.ndarray
-    labels: tuple[str, ...]
+    rows: tuple[RowSpec, ...]
     guess: np.ndarray
     free_time: bool
     fov_times: np.ndarray
@@ -189,12 +197,17 @@ class NLPProblem:
         """``g(x)`` as a numpy vector."""
         return np.asarray(self.function("g")(xv), dtype=float).ravel()
 
+    @functools.cached_property
+    def labels(self) -> tuple[str, ...]:
+        """The rows' text labels (:attr:`~avp_opt.formulations.rows.RowSpec.label`)."""
+        return tuple(r.label for r in self.rows)
+
     def groups(self) -> dict[str, np.ndarray]:
-        """Row indices of ``g`` per group (:func:`~avp_opt.formulations.problem.group_of` of each
-        label, e.g. ``fov[3]``)."""
+        """Row indices of ``g`` per group (:attr:`~avp_opt.formulations.rows.RowSpec.key`, e.g.
+        ``fov[3]``)."""
         out: dict[str, list[int]] = {}
-        for i, lab in enumerate(self.labels):
-            out.setdefault(group_of(lab), []).append(i)
+        for i, r in enumerate(self.rows):
+            out.setdefault(r.key, []).append(i)
         return {k: np.array(v, dtype=int) for k, v in out.items()}
 
 
@@ -214,8 +227,8 @@ def linearised_qp(problem: NLPProblem, xv: np.ndarray, lam_g: np.ndarray) -> QPD
     A = sp.vstack([J, sp.identity(problem.n, format="csc")], format="csc")
     lower = np.concatenate([problem.lbg - gv, problem.lbx - xv])
     upper = np.concatenate([problem.ubg - gv, problem.ubx - xv])
-    labels = problem.labels + tuple(f"bound:x{i}" for i in range(problem.n))
-    return QPData(P=sp.csc_matrix(H), q=q, A=A, l=lower, u=upper, labels=labels)
+    rows = problem.rows + tuple(RowSpec("bound", f"x{i}") for i in range(problem.n))
+    return QPData(P=sp.csc_matrix(H), q=q, A=A, l=lower, u=upper, rows=rows)
 
 
 def nlp_kkt_residuals(
