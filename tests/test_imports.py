@@ -50,10 +50,11 @@ NEUTRAL = frozenset(
         "avp_opt.formulations.kkt",
         "avp_opt.formulations.lp",
         "avp_opt.formulations.reduce",
+        "avp_opt.formulations.rows",
     }
 )
-"""The neutral QP layer: problem, solution and status, KKT residuals and Farkas certificates, the
-LP of the elastic analysis, the equality reduction."""
+"""The neutral QP layer: problem and its row specifications, solution and status, KKT residuals
+and Farkas certificates, the LP of the elastic analysis, the equality reduction."""
 
 ALLOWED_FROM_NEUTRAL = NEUTRAL | {"avp_opt.errors", "avp_opt.formulations"}
 
