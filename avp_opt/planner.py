@@ -27,7 +27,13 @@ from typing import Any
 
 import numpy as np
 
-from .dynamic_bounds import DynamicCheck, DynamicLimits, check_limits, sample_dynamics
+from .dynamic_bounds import (
+    SAMPLE_STEP_S,
+    DynamicCheck,
+    DynamicLimits,
+    check_limits,
+    sample_dynamics,
+)
 from .errors import AvpError, InfeasibleError, SolverError
 from .formulations.elastic import conflicting_groups
 from .formulations.kkt import KKTResiduals
@@ -276,17 +282,51 @@ def solve_checked(
     return sol
 
 
-def _bounds_hold(traj: Trajectory, vehicle: Vehicle, limits: DynamicLimits, mode: str) -> bool:
+class _SampledChecks:
+    """:func:`~avp_opt.dynamic_bounds.sample_dynamics` that samples each distinct trajectory
+    once, for one planning call: the SCP's screen and acceptance test and the final check see
+    the same trajectories (3 distinct of 5 samplings in a step of the AVP loop). Keyed by the
+    trajectory's numbers; one per call, so nothing is shared between threads."""
+
+    def __init__(self) -> None:
+        self._seen: dict[tuple, list[DynamicCheck]] = {}
+
+    def __call__(
+        self,
+        traj: Trajectory,
+        vehicle: Vehicle,
+        limits: DynamicLimits,
+        step_s: float = SAMPLE_STEP_S,
+        exact_too: bool = True,
+    ) -> list[DynamicCheck]:
+        key = (traj.durations.tobytes(), traj.coeffs.tobytes(), float(traj.t0), step_s, exact_too)
+        hit = self._seen.get(key)
+        if hit is None:
+            hit = self._seen[key] = sample_dynamics(traj, vehicle, limits, step_s, exact_too)
+        return list(hit)
+
+
+def _bounds_hold(
+    traj: Trajectory,
+    vehicle: Vehicle,
+    limits: DynamicLimits,
+    mode: str,
+    sample: _SampledChecks,
+) -> bool:
     """The exact thrust check and the vehicle's dynamic limits (Algorithm "GBC") on ``traj``,
     the latter checked as ``planner.dynamic_check`` says."""
     if not all(c.satisfied for c in check_thrust(traj, vehicle)):
         return False
-    return not limits.any() or all(c.satisfied for c in check_limits(traj, vehicle, limits, mode))
+    if not limits.any():
+        return True
+    return all(c.satisfied for c in check_limits(traj, vehicle, limits, mode, sample))
 
 
-def _limits_sampled_hold(traj: Trajectory, vehicle: Vehicle, limits: DynamicLimits) -> bool:
+def _limits_sampled_hold(
+    traj: Trajectory, vehicle: Vehicle, limits: DynamicLimits, sample: _SampledChecks
+) -> bool:
     """The sampled check of every set dynamic limit: the SCP's acceptance test of an iterate."""
-    return all(c.satisfied for c in sample_dynamics(traj, vehicle, limits))
+    return all(c.satisfied for c in sample(traj, vehicle, limits))
 
 
 def _touchdown_defect(pqp: PerchingQP, traj: Trajectory) -> str | None:
@@ -431,6 +471,7 @@ def _plan(
     v = scenario.vehicle
     limits = DynamicLimits.of(v)
     mode = pl.dynamic_check
+    sample = _SampledChecks()
     dyn: tuple[DynamicCheck, ...] = ()
     for attempt in range(pl.max_extensions + 1):
         tic = time.perf_counter()
@@ -443,9 +484,9 @@ def _plan(
                 t0 if previous is not None else None,
                 diagnostics,
                 lambda q: solve_checked(q, chain, options, cache=cache),
-                screen=lambda tr: _bounds_hold(tr, scenario.vehicle, limits, mode),
+                screen=lambda tr: _bounds_hold(tr, scenario.vehicle, limits, mode, sample),
                 accept=(
-                    (lambda tr: _limits_sampled_hold(tr, scenario.vehicle, limits))
+                    (lambda tr: _limits_sampled_hold(tr, scenario.vehicle, limits, sample))
                     if limits.any()
                     else None
                 ),
@@ -482,7 +523,7 @@ def _plan(
         checks = tuple(check_thrust(traj, scenario.vehicle))
         dyn = ()
         if all(c.satisfied for c in checks) and limits.any():
-            dyn = tuple(check_limits(traj, scenario.vehicle, limits, mode))
+            dyn = tuple(check_limits(traj, scenario.vehicle, limits, mode, sample))
         if all(c.satisfied for c in checks) and all(c.satisfied for c in dyn):
             # the scenario goes with the trajectory: without diagnostics, its file's metrics
             # are computed from it when it is written (Trajectory.to_dict), not here

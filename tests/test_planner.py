@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
 import pytest
 
+import avp_opt.planner as planner_module
 from avp_opt import InfeasibleError
+from avp_opt.dynamic_bounds import DynamicLimits, sample_dynamics
 from avp_opt.errors import ScenarioError
 from avp_opt.formulations.qp import attitude_window, build_perching_qp, window_times
 from avp_opt.metrics import b3_along
@@ -310,3 +313,25 @@ def test_standoff_puts_the_centre_of_mass_in_front_of_the_pad() -> None:
     assert r.trajectory.meta["target"]["standoff"] == 0.05
     with pytest.raises(ScenarioError, match="standoff"):
         Scenario(perch=Perch(standoff=-0.01))
+
+
+def test_sampled_checks_sample_each_trajectory_once(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The planner's per-call memo of the sampled dynamic checks gives what sampling gives,
+    and samples a trajectory with the same numbers only once (another one afresh)."""
+    sc = scenario_from_flags(distance=3.5, incline_deg=90)
+    traj = plan(sc).trajectory
+    limits = DynamicLimits(body_rate_max=20.0, yaw_moment_max=0.5)
+    calls: list[int] = []
+
+    def counted(*args, **kwargs):
+        calls.append(1)
+        return sample_dynamics(*args, **kwargs)
+
+    monkeypatch.setattr(planner_module, "sample_dynamics", counted)
+    memo = planner_module._SampledChecks()
+    first = memo(traj, sc.vehicle, limits)
+    again = memo(dataclasses.replace(traj, meta={}), sc.vehicle, limits)  # same numbers
+    assert first == again == sample_dynamics(traj, sc.vehicle, limits) and len(calls) == 1
+    moved = dataclasses.replace(traj, coeffs=traj.coeffs * (1.0 + 1e-9))
+    assert memo(moved, sc.vehicle, limits) == sample_dynamics(moved, sc.vehicle, limits)
+    assert len(calls) == 2

@@ -13,6 +13,7 @@ The yaw moment, which has no exact bound here, is always sampled.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 
@@ -83,15 +84,20 @@ def sample_dynamics(
 
 
 def check_limits(
-    traj: Trajectory, vehicle: Vehicle, limits: DynamicLimits, mode: str = "exact"
+    traj: Trajectory,
+    vehicle: Vehicle,
+    limits: DynamicLimits,
+    mode: str = "exact",
+    sample: Callable[..., list[DynamicCheck]] = sample_dynamics,
 ) -> list[DynamicCheck]:
     """The checks of every set limit: ``mode="exact"`` proves those of
     :data:`~avp_opt.dynamic_bounds.QUANTITIES` (:func:`check_dynamics`) and samples the yaw
-    moment; ``"sampled"`` samples all (:func:`sample_dynamics`); see
+    moment; ``"sampled"`` samples all (``sample``, default :func:`sample_dynamics`, with its
+    signature: the planner passes one that remembers the trajectories it has sampled); see
     ``PlannerSettings.dynamic_check``."""
     if mode == "sampled":
-        return sample_dynamics(traj, vehicle, limits)
+        return sample(traj, vehicle, limits)
     if mode != "exact":
         raise ValueError(f"mode must be 'exact' or 'sampled', got {mode!r}")
     out = check_dynamics(traj, vehicle, limits) if limits.items() else []
-    return out + sample_dynamics(traj, vehicle, limits, exact_too=False)
+    return out + sample(traj, vehicle, limits, exact_too=False)
