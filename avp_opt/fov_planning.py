@@ -28,7 +28,7 @@ import numpy as np
 from .formulations.elastic import conflicting_groups
 from .formulations.fov import flat_state, fov_times, linearize_fov
 from .formulations.problem import QPData
-from .formulations.qp import PerchingQP, build_perching_qp
+from .formulations.qp import FOV_GROUPS, PerchingQP, build_perching_qp
 from .metrics import fov_margins
 from .scenario import Scenario
 from .solvers import Solution, SolveStatus
@@ -125,16 +125,12 @@ def exact_cone_margin(scenario: Scenario, traj: Trajectory, t: np.ndarray) -> np
     return np.minimum(front, cone)
 
 
-_FOV_FAMILIES = ("fov", "trust_region")
-"""The groups a FoV point adds to the QP (its cone row and its trust region)."""
-
-
 def _fov_points_of(data: QPData, groups: Iterable[str]) -> set[int]:
     """The FoV points whose cone or trust-region group is among ``groups``."""
     points = set()
     for g in groups:
         spec = data.group_specs[g]
-        if spec.group in _FOV_FAMILIES and spec.index is not None:
+        if spec.group in FOV_GROUPS and spec.index is not None:
             points.add(spec.index)
     return points
 
@@ -202,7 +198,7 @@ def plan_with_fov(
             trial_sol = pass_solve(trial)
             if trial_sol.status is SolveStatus.SOLVED:
                 break
-            hard = [g for g, r in trial.data.group_specs.items() if r.group not in _FOV_FAMILIES]
+            hard = [g for g, r in trial.data.group_specs.items() if r.group not in FOV_GROUPS]
             elastic = conflicting_groups(
                 trial.data, hard=hard, minimal=pl.fov_fallback == "drop-conflicting"
             )

@@ -88,7 +88,7 @@ from avp_opt.experiments.solver_timing import fov_rows_for_nlp  # noqa: E402
 from avp_opt.formulations.elastic import conflicting_groups  # noqa: E402
 from avp_opt.formulations.fov import fov_times, linearize_fov  # noqa: E402
 from avp_opt.formulations.nlp import build_discrete_nlp, make_nlp_solver  # noqa: E402
-from avp_opt.formulations.qp import build_perching_qp  # noqa: E402
+from avp_opt.formulations.qp import FOV_GROUPS, build_perching_qp  # noqa: E402
 from avp_opt.machine import machine  # noqa: E402
 from avp_opt.planner import plan  # noqa: E402
 from avp_opt.scenario import Scenario, scenario_from_flags  # noqa: E402
@@ -379,7 +379,7 @@ def breakdown(case: ReplanInputs, backend: str, cfg: Config) -> dict[str, float]
     }
     if len(res.fov.kept) < len(res.fov.times):  # the pass with every point failed
         full = build_perching_qp(req, d, lin).data
-        hard = [g for g, r in full.group_specs.items() if r.group not in ("fov", "trust_region")]
+        hard = [g for g, r in full.group_specs.items() if r.group not in FOV_GROUPS]
         parts["elastic LP (the FoV conflict)"] = lambda: conflicting_groups(
             full, hard=hard, minimal=pl.fov_fallback == "drop-conflicting"
         )

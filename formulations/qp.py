@@ -37,7 +37,7 @@ __all__ = [
     "build_perching_qp",
     "attitude_window",
     "window_times",
-    "var_slice",
+    "FOV_GROUPS",
     "TRUST_STATES",
     "continuity_spec",
     "fov_specs",
@@ -109,13 +109,6 @@ class PerchingQP:
         c = self.normalised_coeffs(z)
         secs = np.stack([to_seconds(c[i], T) for i, T in enumerate(self.durations)])
         return Trajectory(durations=self.durations.copy(), coeffs=secs, meta=dict(meta or {}))
-
-
-def var_slice(seg: int, axis: int, degree: int) -> slice:
-    """Slice of ``z`` holding the coefficients of segment ``seg`` and axis ``axis``
-    (:meth:`~avp_opt.spline_layout.CoefficientLayout.block`; the slice does not depend on the
-    number of segments)."""
-    return CoefficientLayout(seg + 1, degree).block(seg, axis)
 
 
 class _Rows:
@@ -268,6 +261,10 @@ def trust_specs(group: str, point: int) -> tuple[RowSpec, ...]:
         )
         for j, x in enumerate(TRUST_STATES)
     )
+
+
+FOV_GROUPS = ("fov", "trust_region")
+"""The groups a FoV point adds to the QP (:func:`fov_specs`): its cone row and its trust region."""
 
 
 @functools.lru_cache(maxsize=256)

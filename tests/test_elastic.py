@@ -14,36 +14,18 @@ import re
 import numpy as np
 import pytest
 import scipy.sparse as sp
+from test_kkt import toy  # the same QP (x3 = x2, x1 - x2 = 0.5, a and b conflict for b > 1)
 
 from avp_opt.formulations.elastic import conflicting_groups
 from avp_opt.formulations.kkt import check_farkas, infeasibility_certificate
 from avp_opt.formulations.problem import QPData, RowSpec
-from avp_opt.formulations.qp import build_perching_qp, var_slice
+from avp_opt.formulations.qp import build_perching_qp
 from avp_opt.scenario import scenario_from_flags
 from avp_opt.solvers import SolverOptions, SolveStatus, solve_qp
 from avp_opt.spline import derivative_row
+from avp_opt.spline_layout import CoefficientLayout
 
 INF = np.inf
-
-
-def toy(b_lower: float = 2.0) -> QPData:
-    """The QP of ``test_kkt.toy``: x3 = x2 and x1 - x2 = 0.5 ("link"), x1 + x3 <= 1 ("a"),
-    x1 + x2 >= b_lower ("b"), x3 <= 5 ("c"); a and b conflict for b_lower > 1."""
-    A = [[0.0, -1.0, 1.0], [1.0, 0.0, 1.0], [1.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, -1.0, 0.0]]
-    return QPData(
-        P=sp.csc_matrix(np.eye(3)),
-        q=np.array([1.0, 0.0, -1.0]),
-        A=sp.csc_matrix(np.array(A)),
-        l=np.array([0.0, -INF, b_lower, -INF, 0.5]),
-        u=np.array([0.0, 1.0, INF, 5.0, 0.5]),
-        rows=(
-            RowSpec("link", "0", True),
-            RowSpec("a", "0"),
-            RowSpec("b", "0"),
-            RowSpec("c", "0"),
-            RowSpec("link", "1", True),
-        ),
-    )
 
 
 def subset(qp: QPData, groups: set[str]) -> QPData:
@@ -149,7 +131,7 @@ def perching() -> QPData:
 
 def _row(seg: int, axis: int, order: int, tau: float) -> np.ndarray:
     r = np.zeros(perching().n)
-    r[var_slice(seg, axis, 9)] = derivative_row(9, order, tau, 0.9)
+    r[CoefficientLayout(2, 9).block(seg, axis)] = derivative_row(9, order, tau, 0.9)
     return r
 
 

@@ -16,7 +16,6 @@ from avp_opt.formulations.qp import (
     START_ORDERS,
     attitude_window,
     build_perching_qp,
-    var_slice,
     window_times,
 )
 from avp_opt.formulations.reduce import EqualityCache, eliminate_equalities
@@ -24,6 +23,7 @@ from avp_opt.models import evaluate_many, fov_linearization_function, rotation_f
 from avp_opt.planner import plan
 from avp_opt.scenario import Scenario, scenario_from_flags
 from avp_opt.spline import cost_matrix, derivative_row
+from avp_opt.spline_layout import CoefficientLayout
 
 
 def _reference_qp(sc: Scenario, d: np.ndarray, fov) -> tuple:  # noqa: ANN001
@@ -36,7 +36,7 @@ def _reference_qp(sc: Scenario, d: np.ndarray, fov) -> tuple:  # noqa: ANN001
 
     def row(seg: int, axis: int, order: int, tau: float) -> np.ndarray:
         r = np.zeros(n)
-        r[var_slice(seg, axis, N)] = derivative_row(N, order, tau, d[seg])
+        r[CoefficientLayout(S, N).block(seg, axis)] = derivative_row(N, order, tau, d[seg])
         return r
 
     def add(r: np.ndarray, low: float, high: float, label: str) -> None:

@@ -86,9 +86,9 @@ def _rhs_order(spec: RowSpec) -> int:
     return spec.order
 
 
-def _row(n: int, degree: int, seg: int, axis: int, order: int, tau: float, dur: float):
-    r = np.zeros(n)
-    r[CoefficientLayout(seg + 1, degree).block(seg, axis)] = derivative_row(degree, order, tau, dur)
+def _row(lay: CoefficientLayout, seg: int, axis: int, order: int, tau: float, dur: float):
+    r = np.zeros(lay.n)
+    r[lay.block(seg, axis)] = derivative_row(lay.degree, order, tau, dur)
     return r
 
 
@@ -130,7 +130,7 @@ def build_coefficient_nlp(
     data = base.data
     red = eliminate_equalities(data)
     N, S = pl.degree, pl.segments
-    n = data.n
+    lay = CoefficientLayout(S, N)
     total0 = float(D.sum())
     eq = red.eq_rows
     orders = np.array([_rhs_order(data.rows[i]) for i in eq], dtype=int)
@@ -177,7 +177,7 @@ def build_coefficient_nlp(
             back = total0 - float(t)  # s before touchdown
             tau = 1.0 - back / (lam * w_last)
             for axis in range(3):
-                expr = _symbolic_derivative(z, N, S - 1, axis, 2, tau) / (lam * w_last) ** 2
+                expr = _symbolic_derivative(z, lay, S - 1, axis, 2, tau) / (lam * w_last) ** 2
                 spec = RowSpec(
                     "attitude_window", f"{j}.{names[axis]}", order=2, axis=axis, sample=j
                 )
@@ -193,7 +193,7 @@ def build_coefficient_nlp(
             if not np.isfinite(targets[k]):
                 continue
             seg, tau = locate(D, phi * total0)
-            pos, yaw, acc = _flat_at(z, n, N, seg, tau, D[seg], lam)
+            pos, yaw, acc = _flat_at(z, lay, seg, tau, D[seg], lam)
             spec = RowSpec("fov", "cone", index=k, sample=k)
             add(exact_cone_margin_sx(scenario, pos, yaw, acc), targets[k], np.inf, spec)
 
@@ -208,7 +208,7 @@ def build_coefficient_nlp(
         need = []
         for k, t in enumerate(times):
             seg, tau = locate(D, float(t))
-            pos, yaw, acc = _flat_at(z, n, N, seg, tau, D[seg], lam)
+            pos, yaw, acc = _flat_at(z, lay, seg, tau, D[seg], lam)
             h = exact_cone_margin_sx(scenario, pos, yaw, acc, ratio)
             need.append(c - h)
             add(h - c + slack[k], 0.0, np.inf, RowSpec("fov_elastic", "cone", index=k, sample=k))
@@ -220,7 +220,7 @@ def build_coefficient_nlp(
     # Thrust (eq. "global constraint") on samples.
     for seg in range(S):
         for tau in np.linspace(0.0, 1.0, thrust_samples)[(1 if seg else 0) :]:
-            _, _, acc = _flat_at(z, n, N, seg, float(tau), D[seg], lam)
+            _, _, acc = _flat_at(z, lay, seg, float(tau), D[seg], lam)
             add(*thrust_row(scenario, acc), RowSpec("thrust", f"{seg}.{tau:.4f}", order=2))
 
     x = ca.vertcat(w, slack, lam) if free_time else ca.vertcat(w, slack)
@@ -245,7 +245,7 @@ def build_coefficient_nlp(
         return float(np.asarray(xv, float).ravel()[-1]) if free_time else 1.0
 
     def to_trajectory(xv: np.ndarray) -> Trajectory:
-        c = to_monomial(CoefficientLayout(S, N).blocks(coeffs_of(xv)))
+        c = to_monomial(lay.blocks(coeffs_of(xv)))
         d = D * scale_of(xv)
         secs = np.stack([to_seconds(c[i], d[i]) for i in range(S)])
         # the backend's name, status and time are the NLPResult's; the file's metrics, vehicle
@@ -316,18 +316,18 @@ def _window_bounds(data) -> tuple[np.ndarray, np.ndarray]:
     return lo, hi
 
 
-def _symbolic_derivative(z, degree: int, seg: int, axis: int, order: int, tau) -> ca.SX:
+def _symbolic_derivative(z, lay: CoefficientLayout, seg: int, axis: int, order: int, tau) -> ca.SX:
     """``d^r p / d tau^r`` of the Bernstein coefficients in ``z`` at a symbolic ``tau`` (no
     1/T^r factor; :func:`~avp_opt.spline.basis_derivative`)."""
-    start = CoefficientLayout(seg + 1, degree).start(seg, axis)
+    start = lay.start(seg, axis)
     out = ca.SX(0.0)
-    for k, weight in enumerate(basis_derivative(degree, order, tau)):
+    for k, weight in enumerate(basis_derivative(lay.degree, order, tau)):
         out = out + weight * z[start + k]
     return out
 
 
-def _flat_at(z, n: int, degree: int, seg: int, tau: float, dur: float, lam):
+def _flat_at(z, lay: CoefficientLayout, seg: int, tau: float, dur: float, lam):
     """Position (3), yaw and acceleration (3) at normalised time ``tau`` of segment ``seg``."""
-    pos = [ca.mtimes(ca.DM(_row(n, degree, seg, a, 0, tau, dur)).T, z) for a in range(4)]
-    acc = [ca.mtimes(ca.DM(_row(n, degree, seg, a, 2, tau, dur)).T, z) / lam**2 for a in range(3)]
+    pos = [ca.mtimes(ca.DM(_row(lay, seg, a, 0, tau, dur)).T, z) for a in range(4)]
+    acc = [ca.mtimes(ca.DM(_row(lay, seg, a, 2, tau, dur)).T, z) / lam**2 for a in range(3)]
     return ca.vertcat(*pos[:3]), pos[3], ca.vertcat(*acc)
