@@ -9,47 +9,58 @@ which says why not the paper's monomials) laid out segment-major by
 ``continuity``, ``touchdown``, ``impact_velocity``, ``attitude_window`` and, when the FoV
 constraint is on, ``fov[k]`` and ``trust_region[k]`` for each expansion point ``k``.
 
+The rows are not written here: they are the groups of :mod:`.program`, linear in ``z``. For each
+structure (layout, impact rows, the segments that hold the window samples and the FoV points, the
+program's groups) one CasADi function of the numbers that change between calls (start state,
+touchdown, durations, local sample times, linearisation data) gives ``A = d rows/d z`` and the
+bounds; it is built on the first call of that structure and evaluated by CasADi's virtual
+machine afterwards (about 0.5 ms for a paper-case QP with 8 FoV points).
+
 The paper's ``c^T Q c`` (eq. "op_problem") is ``1/2 z^T P z`` with ``P = 2 Q``.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import cast
 
+import casadi as ca
 import numpy as np
 import scipy.sparse as sp
 
 from ..errors import ScenarioError
 from ..scenario import Scenario
-from ..spline import cost_matrix, derivative_rows, locate_many, to_monomial, to_seconds
-from ..spline_layout import AXES, CoefficientLayout
+from ..spline import locate_many, to_monomial, to_seconds
+from ..spline_layout import CoefficientLayout
 from ..trajectory import Trajectory
+from . import program
 from .fov import FovLinearization, trust_half_widths
 from .problem import QPData
+from .program import (
+    LINEARISED_GROUPS,
+    START_ORDERS,
+    FovPoint,
+    PerchInputs,
+    Point,
+    SplineExpr,
+    cost_hessian,
+    program_rows,
+    window_box,
+)
 from .rows import RowSpec
 
 __all__ = [
-    "PerchingQP",
-    "build_perching_qp",
-    "attitude_window",
-    "window_times",
     "FOV_GROUPS",
-    "TRUST_STATES",
-    "continuity_spec",
-    "fov_specs",
-    "impact_spec",
-    "start_spec",
-    "touchdown_spec",
-    "trust_specs",
-    "window_spec",
+    "PerchingQP",
+    "attitude_window",
+    "build_perching_qp",
+    "scenario_inputs",
+    "window_times",
 ]
-
-START_ORDERS = 5
-"""Start state and continuity are imposed from position (0) up to snap (4)."""
 
 
 def window_times(scenario: Scenario, total: float) -> np.ndarray:
@@ -74,16 +85,9 @@ def attitude_window(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
     values), i.e. a lateral tilt of b3 of about ``atan(q/2)`` = 2.9 deg at most from that
     component alone.
     """
-    a = scenario.touchdown_acceleration
-    q = scenario.perch.q
-    lo = np.minimum(a, (1.0 + q) * a)
-    hi = np.maximum(a, (1.0 + q) * a)
-    width = q * scenario.perch.alpha
-    centre = 0.5 * (lo + hi)
-    narrow = hi - lo < width
-    lo = np.where(narrow, centre - 0.5 * width, lo)
-    hi = np.where(narrow, centre + 0.5 * width, hi)
-    return lo, hi
+    perch = scenario.perch
+    lo, hi = window_box(list(scenario.touchdown_acceleration), perch.q, perch.alpha)
+    return np.array([float(v) for v in lo]), np.array([float(v) for v in hi])
 
 
 @dataclass(frozen=True)
@@ -111,176 +115,118 @@ class PerchingQP:
         return Trajectory(durations=self.durations.copy(), coeffs=secs, meta=dict(meta or {}))
 
 
-class _Rows:
-    """Accumulates dense row blocks and their specifications."""
-
-    def __init__(self, n: int) -> None:
-        self.n = n
-        self.blocks: list[np.ndarray] = []
-        self.lo: list[float] = []
-        self.hi: list[float] = []
-        self.specs: list[RowSpec] = []
-
-    def add(self, row: np.ndarray, lo: float, hi: float, spec: RowSpec) -> None:
-        """One row ``(n,)``."""
-        self.blocks.append(row.reshape(1, -1))
-        self.lo.append(float(lo))
-        self.hi.append(float(hi))
-        self.specs.append(spec)
-
-    def add_many(
-        self, rows: np.ndarray, lo: np.ndarray, hi: np.ndarray, specs: Sequence[RowSpec]
-    ) -> None:
-        """Rows ``(K, n)`` with ``K`` bounds each and their specifications."""
-        self.blocks.append(rows)
-        self.lo.extend(np.asarray(lo, float).tolist())
-        self.hi.extend(np.asarray(hi, float).tolist())
-        self.specs.extend(specs)
-
-    def matrix(self) -> sp.csc_matrix:
-        if not self.blocks:
-            return sp.csc_matrix((0, self.n))
-        dense = np.vstack(self.blocks)
-        dense[np.abs(dense) < 1e-300] = 0.0
-        return sp.csc_matrix(dense)
-
-
 @functools.lru_cache(maxsize=32)
 def _cost_hessian(
     degree: int, order: int, yaw_weight: float, durations: tuple[float, ...]
 ) -> sp.csc_matrix:
-    """``P`` of eq. "cost integral", block diagonal over segments and axes (shared between the
-    QPs of one planning step, which have the same durations; never modified in place)."""
-    yaw_scale = (1.0, 1.0, 1.0, yaw_weight)
-    blocks = [
-        2.0 * cost_matrix(degree, order, T) * yaw_scale[axis]
-        for T in durations
-        for axis in range(4)
-    ]
-    return sp.csc_matrix(sp.block_diag(blocks))
+    """``P`` of eq. "cost integral" (:func:`.program.cost_hessian` at these durations; shared
+    between the QPs of one planning step, which have the same durations; never modified)."""
+    lay = CoefficientLayout(len(durations), degree)
+    return sp.csc_matrix(ca.evalf(cost_hessian(lay, order, yaw_weight, durations)).sparse())
 
 
-def start_spec(order: int, axis: int) -> RowSpec:
-    """The start row of derivative ``order`` on ``axis`` (eq. "op_problem", initial state)."""
-    return RowSpec("start", f"d{order}.{AXES[axis]}", True, order=order, axis=axis, sample=0)
+FOV_GROUPS = LINEARISED_GROUPS
+"""The groups a FoV point adds to the QP: its linearised cone row and its trust region."""
+
+_FOV_FIELDS = 17
+"""Parameters of one FoV point in the QP function: tau, xi0 (7), h0, grad (7), target."""
 
 
-def continuity_spec(brk: int, order: int, axis: int) -> RowSpec:
-    """The continuity row of derivative ``order`` on ``axis`` at inner break ``brk`` (1..S-1)."""
-    detail = f"{brk}.d{order}.{AXES[axis]}"
-    return RowSpec("continuity", detail, True, order=order, axis=axis, sample=brk)
+@dataclass(frozen=True)
+class _QPFunction:
+    """The program's rows for one structure (layout, impact rows, the segments of the window
+    samples and of the FoV points, the groups), as one CasADi function of the numbers that
+    change between calls: ``f(p) -> (nonzeros of A, l, u)``."""
+
+    function: ca.Function
+    shape: tuple[int, int]
+    indices: np.ndarray
+    indptr: np.ndarray
+    specs: tuple[RowSpec, ...]
+    fov_rows: np.ndarray  # positions of the rows indexed by a FoV point (their spec's index)
 
 
-def touchdown_spec(order: int, axis: int, segments: int) -> RowSpec:
-    """The touchdown row: position (order 0) or acceleration (order 2, eq. "acceleration
-    constraint") on x, y, z, or the yaw (axis 3, order 0), at the last break."""
-    detail = "yaw" if axis == 3 else f"{('position', '', 'acceleration')[order]}.{AXES[axis]}"
-    return RowSpec("touchdown", detail, True, order=order, axis=axis, sample=segments)
-
-
-def impact_spec(which: str, segments: int) -> RowSpec:
-    """The impact-velocity row ``v_in`` (into the pad) or ``v_slope`` (up its slope)."""
-    return RowSpec("impact_velocity", which, True, order=1, sample=segments)
-
-
-def window_spec(sample: int, axis: int) -> RowSpec:
-    """The attitude-window row (acceleration, eq. "acceleration discrete ineq constraint") of
-    ``sample`` on ``axis`` (x, y, z)."""
-    return RowSpec("attitude_window", f"{sample}.{AXES[axis]}", order=2, axis=axis, sample=sample)
-
-
-@functools.lru_cache(maxsize=32)
-def _fixed_rows(degree: int, segments: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple]:
-    """The start, continuity and touchdown rows of a layout for unit durations, the derivative
-    order of each row and the segment of each column (row ``r`` of the QP is
-    ``unit[r] / T[col_seg] ** orders[r]``), and their specifications. Read-only, shared."""
+@functools.lru_cache(maxsize=256)
+def _qp_function(
+    degree: int,
+    segments: int,
+    has_v_in: bool,
+    has_v_slope: bool,
+    window_segs: tuple[int, ...],
+    fov_segs: tuple[int, ...],
+    groups: tuple,
+) -> _QPFunction:
     lay = CoefficientLayout(segments, degree)
-    n = lay.n
-    rows: list[np.ndarray] = []
-    orders: list[int] = []
-    specs: list[RowSpec] = []
-
-    def put(seg: int, axis: int, order: int, tau: float, sign: float, row: np.ndarray) -> None:
-        row[lay.block(seg, axis)] = sign * _unit_row(degree, order, tau)
-
-    def keep(row: np.ndarray, spec: RowSpec) -> None:
-        rows.append(row)
-        orders.append(cast(int, spec.order))
-        specs.append(spec)
-
-    for order in range(START_ORDERS):
-        for axis in range(4):
-            r = np.zeros(n)
-            put(0, axis, order, 0.0, 1.0, r)
-            keep(r, start_spec(order, axis))
-    for i in range(segments - 1):
-        for order in range(START_ORDERS):
-            for axis in range(4):
-                r = np.zeros(n)
-                put(i, axis, order, 1.0, 1.0, r)
-                put(i + 1, axis, order, 0.0, -1.0, r)
-                keep(r, continuity_spec(i + 1, order, axis))
-    last = segments - 1
-    for order in (0, 2):
-        for axis in range(3):
-            r = np.zeros(n)
-            put(last, axis, order, 1.0, 1.0, r)
-            keep(r, touchdown_spec(order, axis, segments))
-    r = np.zeros(n)
-    put(last, 3, 0, 1.0, 1.0, r)
-    keep(r, touchdown_spec(0, 3, segments))
-    unit = np.vstack(rows)
-    order_arr = np.array(orders)
-    col_seg = np.repeat(np.arange(segments), len(AXES) * lay.width)
-    for arr in (unit, order_arr, col_seg):
-        arr.setflags(write=False)
-    return unit, order_arr, col_seg, tuple(specs)
-
-
-@functools.lru_cache(maxsize=64)
-def _window_specs(count: int) -> tuple[RowSpec, ...]:
-    """The rows of ``count`` attitude-window samples (acceleration), sample-major then axis."""
-    return tuple(window_spec(j, a) for j in range(count) for a in range(3))
-
-
-TRUST_STATES = ("x", "y", "z", "yaw", "ax", "ay", "az")
-"""The flat state of a FoV point, in the order of its trust-region rows (eq. "FoV linear")."""
-
-
-def trust_specs(group: str, point: int) -> tuple[RowSpec, ...]:
-    """The seven trust-region rows ``group[point]`` on the flat state of a FoV point
-    (:data:`TRUST_STATES`: position and yaw, order 0; acceleration, order 2)."""
-    return tuple(
-        RowSpec(
-            group,
-            x,
-            index=point,
-            order=0 if j < 4 else 2,
-            axis=j if j < 4 else j - 4,
-            sample=point,
-        )
-        for j, x in enumerate(TRUST_STATES)
+    z = ca.SX.sym("z", lay.n)
+    sizes = [20, 3, 3, 3, 1, 1, 1, 1, 1, segments, len(window_segs), _FOV_FIELDS * len(fov_segs)]
+    p = ca.SX.sym("p", sum(sizes))
+    start, s_td, normal, upslope, yaw, alpha, q, v_in, v_slope, d, tau_w, fov = ca.vertsplit(
+        p, list(np.cumsum([0, *sizes]))
     )
+    half = trust_half_widths().tolist()
+    points = []
+    for k, seg in enumerate(fov_segs):
+        f = fov[_FOV_FIELDS * k : _FOV_FIELDS * (k + 1)]
+        at = Point(seg=seg, tau=f[0])
+        points.append(FovPoint(k, at, ca.vertsplit(f[1:8]), f[8], ca.vertsplit(f[9:16]), f[16]))
+    inputs = PerchInputs(
+        start=[[start[4 * r + a] for a in range(4)] for r in range(START_ORDERS)],
+        touchdown_position=ca.vertsplit(s_td),
+        normal=ca.vertsplit(normal),
+        upslope=ca.vertsplit(upslope),
+        touchdown_yaw=yaw,
+        alpha=alpha,
+        q=q,
+        v_in=v_in if has_v_in else None,
+        v_slope=v_slope if has_v_slope else None,
+        window=[Point(seg=s, tau=tau_w[j]) for j, s in enumerate(window_segs)],
+        fov=points,
+        trust=half,
+    )
+    rows = program_rows(SplineExpr(lay, z, ca.vertsplit(d)), inputs, groups=groups)
+    g = ca.vertcat(*[ca.SX(r.expr) for r in rows])
+    A = ca.jacobian(g, z)
+    lo = ca.vertcat(*[ca.SX(r.lo) for r in rows])
+    hi = ca.vertcat(*[ca.SX(r.hi) for r in rows])
+    fn = ca.Function("perching_qp", [p], [ca.vertcat(*cast(list, A.nonzeros())), lo, hi])
+    sparsity = A.sparsity()
+    colind, row = sparsity.get_ccs()
+    specs = tuple(r.spec for r in rows)
+    indices, indptr = np.array(row, np.int32), np.array(colind, np.int32)
+    for arr in (indices, indptr):
+        arr.setflags(write=False)
+    fov_rows = np.array([i for i, s in enumerate(specs) if s.group in FOV_GROUPS], int)
+    return _QPFunction(fn, (len(rows), lay.n), indices, indptr, specs, fov_rows)
 
 
-FOV_GROUPS = ("fov", "trust_region")
-"""The groups a FoV point adds to the QP (:func:`fov_specs`): its cone row and its trust region."""
+@functools.lru_cache(maxsize=1024)
+def _reindexed(spec: RowSpec, index: int) -> RowSpec:
+    return dataclasses.replace(spec, index=index, sample=index)
 
 
-@functools.lru_cache(maxsize=256)
-def fov_specs(pid: int) -> tuple[RowSpec, tuple[RowSpec, ...]]:
-    """The rows of FoV point ``pid``: its cone row (eq. "FoV linear") and its seven
-    trust-region rows."""
-    return RowSpec("fov", "cone", index=pid, sample=pid), trust_specs("trust_region", pid)
-
-
-@functools.lru_cache(maxsize=256)
-def _unit_row(degree: int, order: int, tau: float) -> np.ndarray:
-    """:func:`~avp_opt.spline.derivative_row` for ``T = 1`` (read-only, shared): the start,
-    continuity and touchdown rows only need ``tau`` = 0 or 1."""
-    row = derivative_rows(degree, order, np.array([tau]), 1.0)[0]
-    row.setflags(write=False)
-    return row
+def scenario_inputs(scenario: Scenario, window: Sequence[Point]) -> PerchInputs:
+    """The program's inputs (:class:`~.program.PerchInputs`) of a scenario, as numbers: its start
+    state, touchdown (:attr:`~avp_opt.scenario.Scenario.touchdown_position`, ``_yaw``), pad axes,
+    perch settings, and the attitude-window samples ``window``; no FoV point."""
+    st, perch, pad = scenario.start, scenario.perch, scenario.pad
+    start = np.column_stack(
+        (
+            np.array([st.position, st.velocity, st.acceleration, st.jerk, st.snap], float),
+            np.radians([st.yaw_deg, st.yaw_rate_deg, st.yaw_accel_deg, 0.0, 0.0]),
+        )
+    )
+    return PerchInputs(
+        start=start,
+        touchdown_position=scenario.touchdown_position,
+        normal=pad.normal,
+        upslope=pad.upslope,
+        touchdown_yaw=scenario.touchdown_yaw,
+        alpha=perch.alpha,
+        q=perch.q,
+        v_in=perch.v_in,
+        v_slope=perch.v_slope,
+        window=tuple(window),
+    )
 
 
 def build_perching_qp(
@@ -303,94 +249,58 @@ def build_perching_qp(
             f"durations must be {pl.segments} positive numbers (one per segment), got {list(d)}"
         )
     N = pl.degree
-    S = pl.segments
-    lay = CoefficientLayout(S, N)
-    n = lay.n
-
-    P = _cost_hessian(N, pl.cost_derivative, pl.yaw_weight, tuple(d.tolist()))
-
-    rows = _Rows(n)
-
-    def place(vals: np.ndarray, seg: np.ndarray, axis: int) -> np.ndarray:
-        """Rows ``(K, n)`` holding ``vals[k]`` (``(K, N+1)``) in the block of ``(seg_k, axis)``."""
-        out = np.zeros((seg.size, n))
-        out[np.arange(seg.size)[:, None], lay.columns(seg, axis)] = vals
-        return out
-
-    def row_of(seg: int, axis: int, order: int, tau: float) -> np.ndarray:
-        out = np.zeros(n)
-        out[lay.block(seg, axis)] = _unit_row(N, order, tau) / d[seg] ** order
-        return out
-
-    st = scenario.start
-    start_state = np.array(
-        [st.position, st.velocity, st.acceleration, st.jerk, st.snap], dtype=float
-    )  # (orders, 3)
-    yaw0 = np.radians([st.yaw_deg, st.yaw_rate_deg, st.yaw_accel_deg, 0.0, 0.0])
-    # start (order-major, then axis), continuity, touchdown position, acceleration and yaw:
-    # the unit-duration rows of the layout divided by T_seg^order (:func:`_fixed_rows`)
-    unit, orders, col_seg, fixed_specs = _fixed_rows(N, S)
-    last = S - 1
-    s = scenario.touchdown_position
-    a_f = scenario.touchdown_acceleration
-    values = np.concatenate(
-        (
-            np.column_stack((start_state, yaw0)).ravel(),
-            np.zeros(START_ORDERS * 4 * (S - 1)),
-            s,
-            a_f,
-            [scenario.touchdown_yaw],
-        )
-    )
-    # T ** r by the same scalar power as row_of, so that both give the same bits
-    powers = np.array([[d[i] ** r for i in range(S)] for r in range(START_ORDERS)])
-    fixed = unit / powers[orders][:, col_seg]
-    rows.add_many(fixed, values, values, fixed_specs)
-
-    pad = scenario.pad
-    vel = [row_of(last, axis, 1, 1.0) for axis in range(3)]
-    if scenario.perch.v_in is not None:
-        r = cast(np.ndarray, -sum(pad.normal[a] * vel[a] for a in range(3)))
-        rows.add(r, scenario.perch.v_in, scenario.perch.v_in, impact_spec("v_in", S))
-    if scenario.perch.v_slope is not None:
-        r = cast(np.ndarray, sum(pad.upslope[a] * vel[a] for a in range(3)))
-        rows.add(r, scenario.perch.v_slope, scenario.perch.v_slope, impact_spec("v_slope", S))
-
-    lo, hi = attitude_window(scenario)
     t_win = window_times(scenario, float(d.sum()))
-    if t_win.size:
-        seg_w, tau_w = locate_many(d, t_win)
-        acc_w = derivative_rows(N, 2, tau_w, d[seg_w])
-        per_axis = [place(acc_w, seg_w, axis) for axis in range(3)]
-        # row order: sample-major, then axis (x, y, z), as the specifications say
-        win = np.stack(per_axis, axis=1).reshape(-1, n)
-        rows.add_many(
-            win, np.tile(lo, t_win.size), np.tile(hi, t_win.size), _window_specs(t_win.size)
-        )
-
+    seg_w, tau_w = locate_many(d, t_win)
     if fov is not None and len(fov.times):
-        half = trust_half_widths()
         seg_f, tau_f = locate_many(d, np.asarray(fov.times, float))
-        # xi = (x, y, z, psi, a_x, a_y, a_z): S[i] (K, n) maps z to xi_i at every point
-        pos_f = derivative_rows(N, 0, tau_f, d[seg_f])
-        acc_f = derivative_rows(N, 2, tau_f, d[seg_f])
-        sel = [place(pos_f, seg_f, axis) for axis in range(4)]
-        sel += [place(acc_f, seg_f, axis) for axis in range(3)]
-        Sx = np.stack(sel, axis=1)  # (K, 7, n)
-        g, xi0 = np.asarray(fov.grad, float), np.asarray(fov.xi0, float)
-        cone = np.einsum("ki,kin->kn", g, Sx)
-        rhs = np.array([g[k] @ xi0[k] for k in range(len(g))]) - fov.h0 + fov.targets
-        for k, pid in enumerate(np.asarray(fov.ids, int).tolist()):
-            cone_spec, box_specs = fov_specs(pid)
-            rows.add(cone[k], rhs[k], np.inf, cone_spec)
-            rows.add_many(Sx[k], xi0[k] - half, xi0[k] + half, box_specs)
-
-    data = QPData(
-        P=P,
-        q=np.zeros(n),
-        A=rows.matrix(),
-        l=np.array(rows.lo),
-        u=np.array(rows.hi),
-        rows=tuple(rows.specs),
+        ids = np.asarray(fov.ids, int).tolist()
+        fov_p = np.column_stack(
+            (tau_f, fov.xi0, fov.h0, fov.grad, np.asarray(fov.targets, float))
+        ).ravel()
+    else:
+        seg_f, ids, fov_p = np.zeros(0, int), [], np.zeros(0)
+    qf = _qp_function(
+        N,
+        pl.segments,
+        scenario.perch.v_in is not None,
+        scenario.perch.v_slope is not None,
+        tuple(seg_w.tolist()),
+        tuple(seg_f.tolist()),
+        program.GROUPS,  # read at each call: a group added to the program is in the next QP
     )
-    return PerchingQP(data=data, scenario=scenario, durations=d, degree=N)
+    inp = scenario_inputs(scenario, ())
+    p = np.concatenate(
+        (
+            np.ravel(inp.start),
+            inp.touchdown_position,
+            inp.normal,
+            inp.upslope,
+            [inp.touchdown_yaw, inp.alpha, inp.q, inp.v_in or 0.0, inp.v_slope or 0.0],
+            d,
+            tau_w,
+            fov_p,
+        )
+    )
+    values, lo, hi = qf.function(p)
+    data = np.asarray(values, float).ravel()
+    data[np.abs(data) < 1e-300] = 0.0
+    # the pattern's arrays are copied: eliminate_zeros works in place and the pattern is shared
+    A = sp.csc_matrix((data, qf.indices.copy(), qf.indptr.copy()), shape=qf.shape)
+    if not data.all():
+        A.eliminate_zeros()
+    specs = qf.specs
+    if ids:
+        listed = list(specs)
+        for i in qf.fov_rows.tolist():
+            listed[i] = _reindexed(specs[i], ids[cast(int, specs[i].index)])
+        specs = tuple(listed)
+    P = _cost_hessian(N, pl.cost_derivative, pl.yaw_weight, tuple(d.tolist()))
+    qp = QPData(
+        P=P,
+        q=np.zeros(qf.shape[1]),
+        A=A,
+        l=np.asarray(lo, float).ravel(),
+        u=np.asarray(hi, float).ravel(),
+        rows=specs,
+    )
+    return PerchingQP(data=qp, scenario=scenario, durations=d, degree=N)

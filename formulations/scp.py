@@ -158,7 +158,8 @@ from ..spline_layout import CoefficientLayout
 from ..trajectory import Trajectory
 from .fov import margin_and_gradient, margin_curvature
 from .problem import QPData
-from .qp import PerchingQP, build_perching_qp, trust_specs
+from .program import trust_specs
+from .qp import PerchingQP, build_perching_qp
 from .reduce import EqualityCache
 from .rows import RowSpec
 

@@ -12,12 +12,8 @@ from numpy.polynomial import polynomial as npoly
 
 from avp_opt.codegen.binding import replan_request
 from avp_opt.formulations.fov import fov_times, linearize_fov, trust_half_widths
-from avp_opt.formulations.qp import (
-    START_ORDERS,
-    attitude_window,
-    build_perching_qp,
-    window_times,
-)
+from avp_opt.formulations.program import START_ORDERS
+from avp_opt.formulations.qp import attitude_window, build_perching_qp, window_times
 from avp_opt.formulations.reduce import EqualityCache, eliminate_equalities
 from avp_opt.models import evaluate_many, fov_linearization_function, rotation_function
 from avp_opt.planner import plan

@@ -43,19 +43,12 @@ import numpy as np
 
 from ...errors import ScenarioError
 from ...scenario import Scenario
-from ...spline import (
-    basis_derivative,
-    derivative_row,
-    from_monomial,
-    from_seconds,
-    locate,
-    to_monomial,
-    to_seconds,
-)
+from ...spline import from_monomial, from_seconds, locate, locate_many, to_monomial, to_seconds
 from ...spline_layout import CoefficientLayout
 from ...trajectory import Trajectory
 from ..fov import fov_times, view_cone
-from ..qp import build_perching_qp, window_times
+from ..program import LINEARISED_GROUPS, Point, SplineExpr, exact_fov_rows, program_rows
+from ..qp import build_perching_qp, scenario_inputs, window_times
 from ..reduce import eliminate_equalities
 from ..rows import RowSpec
 from ..scp import DEFAULT_SPACING, DEFAULT_WEIGHT, penalty_points
@@ -84,12 +77,6 @@ def _rhs_order(spec: RowSpec) -> int:
     if spec.order is None:
         raise ValueError(f"no derivative order known for equality row {spec.label!r}")
     return spec.order
-
-
-def _row(lay: CoefficientLayout, seg: int, axis: int, order: int, tau: float, dur: float):
-    r = np.zeros(lay.n)
-    r[lay.block(seg, axis)] = derivative_row(lay.degree, order, tau, dur)
-    return r
 
 
 def build_coefficient_nlp(
@@ -163,25 +150,23 @@ def build_coefficient_nlp(
 
     rows = ConstraintRows()
     add = rows.add
-    names = ("x", "y", "z")
-    # Attitude window (eq. "acceleration discrete ineq constraint"): the QP's own rows when the
-    # time is fixed; at free time the samples t_f - t_k + j dt move in normalised time.
-    lo_w, hi_w = _window_bounds(data)
-    if not free_time:
-        for i in red.in_rows:
-            row = ca.DM(data.A[i].toarray().ravel()).T
-            add(ca.mtimes(row, z), float(data.l[i]), float(data.u[i]), data.rows[i])
+    # The program's inequality groups (the attitude window, eq. "acceleration discrete ineq
+    # constraint", and any other) at z(w, lam), on durations lam D; the linearised cone and its
+    # trust region give way to the exact cone below. The window samples sit at fixed times
+    # before touchdown: at free time they move in normalised time (rows nonlinear in lam).
+    spl = SplineExpr(lay, z, [lam * float(T) for T in D])
+    t_win = window_times(scenario, total0)
+    if free_time:
+        window = [Point(seg=S - 1, tau=1.0 - (total0 - float(t)) / (lam * D[-1])) for t in t_win]
     else:
-        w_last = D[-1]
-        for j, t in enumerate(window_times(scenario, total0)):
-            back = total0 - float(t)  # s before touchdown
-            tau = 1.0 - back / (lam * w_last)
-            for axis in range(3):
-                expr = _symbolic_derivative(z, lay, S - 1, axis, 2, tau) / (lam * w_last) ** 2
-                spec = RowSpec(
-                    "attitude_window", f"{j}.{names[axis]}", order=2, axis=axis, sample=j
-                )
-                add(expr, lo_w[axis], hi_w[axis], spec)
+        seg_w, tau_w = locate_many(D, t_win)
+        window = [Point(seg=int(s_), tau=float(t_)) for s_, t_ in zip(seg_w, tau_w, strict=True)]
+    for r in program_rows(spl, scenario_inputs(scenario, window), skip=LINEARISED_GROUPS):
+        if not r.spec.equality:
+            add(r.expr, float(r.lo), float(r.hi), r.spec)
+
+    def margin(pos: ca.SX, yaw: ca.SX, acc: ca.SX) -> ca.SX:
+        return exact_cone_margin_sx(scenario, pos, yaw, acc)
 
     # Exact FoV cone (eq. "fov nonlinear") at the QP's points.
     frac = fov_times(1.0, pl.fov_points)
@@ -189,13 +174,13 @@ def build_coefficient_nlp(
     if targets.shape != frac.shape:
         raise ScenarioError(f"fov_targets needs {frac.size} entries, got {targets.size}")
     if fov and elastic is None:
+        points = []
         for k, phi in enumerate(frac):
-            if not np.isfinite(targets[k]):
-                continue
-            seg, tau = locate(D, phi * total0)
-            pos, yaw, acc = _flat_at(z, lay, seg, tau, D[seg], lam)
-            spec = RowSpec("fov", "cone", index=k, sample=k)
-            add(exact_cone_margin_sx(scenario, pos, yaw, acc), targets[k], np.inf, spec)
+            if np.isfinite(targets[k]):
+                seg, tau = locate(D, phi * total0)
+                points.append((k, Point(seg=seg, tau=tau), float(targets[k])))
+        for r in exact_fov_rows(spl, points, margin):
+            add(r.expr, r.lo, r.hi, r.spec)
 
     # Elastic exact cone (the planning counterpart of the elastic analysis): one slack per dense
     # point, h_view(xi_k) - c + s_k >= 0, s_k >= 0, cost w dt sum s_k (as the SCP's penalty).
@@ -206,12 +191,15 @@ def build_coefficient_nlp(
         ratio, c = view_cone(scenario, elastic.view)
         slack = ca.SX.sym("s", times.size)
         need = []
-        for k, t in enumerate(times):
-            seg, tau = locate(D, float(t))
-            pos, yaw, acc = _flat_at(z, lay, seg, tau, D[seg], lam)
-            h = exact_cone_margin_sx(scenario, pos, yaw, acc, ratio)
-            need.append(c - h)
-            add(h - c + slack[k], 0.0, np.inf, RowSpec("fov_elastic", "cone", index=k, sample=k))
+        points = [(k, Point(*locate(D, float(t))), 0.0) for k, t in enumerate(times)]
+
+        def view_margin(pos: ca.SX, yaw: ca.SX, acc: ca.SX) -> ca.SX:
+            return exact_cone_margin_sx(scenario, pos, yaw, acc, ratio)
+
+        cone = exact_fov_rows(spl, points, view_margin, "fov_elastic")
+        for k, r in enumerate(cone):
+            need.append(c - r.expr)
+            add(r.expr - c + slack[k], 0.0, np.inf, r.spec)
         # the points sit at fixed normalised times: at free time each stands for lam dt
         f = f + elastic.weight * dt * lam * ca.sum1(slack)
         ins = [w, lam] if free_time else [w]
@@ -220,7 +208,8 @@ def build_coefficient_nlp(
     # Thrust (eq. "global constraint") on samples.
     for seg in range(S):
         for tau in np.linspace(0.0, 1.0, thrust_samples)[(1 if seg else 0) :]:
-            _, _, acc = _flat_at(z, lay, seg, float(tau), D[seg], lam)
+            pt = Point(seg=seg, tau=float(tau))
+            acc = ca.vertcat(*[spl.derivative(pt, axis, 2) for axis in range(3)])
             add(*thrust_row(scenario, acc), RowSpec("thrust", f"{seg}.{tau:.4f}", order=2))
 
     x = ca.vertcat(w, slack, lam) if free_time else ca.vertcat(w, slack)
@@ -305,29 +294,3 @@ def build_coefficient_nlp(
         cost_scale=scale,
         info={"time_weight": float(time_weight), "variables": float(len(guess))},
     )
-
-
-def _window_bounds(data) -> tuple[np.ndarray, np.ndarray]:
-    lo = np.full(3, -np.inf)
-    hi = np.full(3, np.inf)
-    for i, spec in enumerate(data.rows):
-        if spec.group == "attitude_window" and spec.axis is not None:
-            lo[spec.axis], hi[spec.axis] = data.l[i], data.u[i]
-    return lo, hi
-
-
-def _symbolic_derivative(z, lay: CoefficientLayout, seg: int, axis: int, order: int, tau) -> ca.SX:
-    """``d^r p / d tau^r`` of the Bernstein coefficients in ``z`` at a symbolic ``tau`` (no
-    1/T^r factor; :func:`~avp_opt.spline.basis_derivative`)."""
-    start = lay.start(seg, axis)
-    out = ca.SX(0.0)
-    for k, weight in enumerate(basis_derivative(lay.degree, order, tau)):
-        out = out + weight * z[start + k]
-    return out
-
-
-def _flat_at(z, lay: CoefficientLayout, seg: int, tau: float, dur: float, lam):
-    """Position (3), yaw and acceleration (3) at normalised time ``tau`` of segment ``seg``."""
-    pos = [ca.mtimes(ca.DM(_row(lay, seg, a, 0, tau, dur)).T, z) for a in range(4)]
-    acc = [ca.mtimes(ca.DM(_row(lay, seg, a, 2, tau, dur)).T, z) / lam**2 for a in range(3)]
-    return ca.vertcat(*pos[:3]), pos[3], ca.vertcat(*acc)
