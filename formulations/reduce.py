@@ -71,6 +71,12 @@ class Reduction:
     def recover(self, w: np.ndarray, y_reduced: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
         """Full primal ``z`` and full duals (OSQP sign convention, one per row of ``full.A``)."""
         z = self.z0 + self.T @ w
+        if self.eq_rows.size and np.all(np.isfinite(z)):
+            # N is orthonormal to E only to round-off, and E N v leaks eps |E| |v|: on short
+            # segments of high degree (|E| ~ 1e7) that reaches the row tolerance. One step of
+            # the least-squares projection onto E z = b removes it.
+            resid = (self.full.A @ z)[self.eq_rows] - self.full.l[self.eq_rows]
+            z = z - self.eq_pinv_t.T @ resid
         y = np.zeros(self.full.m)
         if y_reduced is not None and self.in_rows.size:
             y[self.in_rows] = self.dual_scale * y_reduced
