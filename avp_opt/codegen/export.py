@@ -43,7 +43,7 @@ from ..spline_layout import AXES
 from . import interface
 from .layout import ReplanLayout, layout_of, reference_scenario
 from .qp_workspace import layout_header, workspace_doubles
-from .symbolic_qp import qp_data_function
+from .symbolic_qp import pad_normal_function, qp_data_function
 
 __all__ = [
     "ExampleBench",
@@ -134,6 +134,8 @@ def export_c(
         raise CodegenError("internal: the equality rows are not the first rows of the QP")
     gen = ca.CodeGenerator("avp_qp_data.c", {"with_header": True, "casadi_int": "int"})
     gen.add(fn)
+    normal_fn = pad_normal_function()
+    gen.add(normal_fn)
     try:
         gen.generate(str(directory) + "/")
     except RuntimeError as e:
@@ -200,6 +202,7 @@ def _config(
         f"#define AVP_ALPHA {p.alpha!r}          /* touchdown thrust per mass, m/s^2 */",
         f"#define AVP_A_REF {A_REF!r}          /* duration guess acceleration, m/s^2 */",
         f"#define AVP_G {G!r}",
+        f"#define AVP_PAD_NORMAL_W {pad_normal_function().sz_w() + 1}          /* its work */",
         f"#define AVP_QP_WORK {workspace_doubles(lay.coeffs, meq, m - meq)}",
         f"#define AVP_CASADI_W {fn.sz_w()}",
         f"#define AVP_CASADI_IW {fn.sz_iw()}",

@@ -54,7 +54,7 @@ from ..scenario import Scenario
 from .interface import PARAMETERS, parameter_sizes
 from .layout import ReplanLayout, layout_of
 
-__all__ = ["QP_INPUTS", "qp_data_function", "qp_parameter_vector"]
+__all__ = ["QP_INPUTS", "pad_normal_function", "qp_data_function", "qp_parameter_vector"]
 
 QP_INPUTS = tuple(name for name, _ in PARAMETERS)
 """The run-time inputs the QP depends on, concatenated in this order into its parameter ``p``."""
@@ -188,6 +188,17 @@ def _fov_points(scenario, lay, T, prev_d, prev_c, offset, pad_s, use_fov, sqp) -
             FovPoint(k - 1, point, ca.vertsplit(xi0), h0, ca.vertsplit(grad), target, use_fov)
         )
     return points
+
+
+def pad_normal_function() -> ca.Function:
+    """``avp_pad_normal(inclination, azimuth) -> n`` (rad -> unit vector): the program's pad
+    normal (:func:`~avp_opt.formulations.program.pad_axes`), which the C library's input check
+    (start in front of the pad) evaluates."""
+    incl, azim = ca.SX.sym("inclination"), ca.SX.sym("azimuth")
+    normal, _ = pad_axes(incl, azim)
+    return ca.Function(
+        "avp_pad_normal", [incl, azim], [ca.vertcat(*normal)], ["inclination", "azimuth"], ["n"]
+    )
 
 
 def qp_parameter_vector(values: dict[str, np.ndarray | float]) -> np.ndarray:

@@ -164,7 +164,7 @@ double avp_i_cost(const avp_workspace *ws, const double *z) {
 }
 
 static int validate(const avp_replan_input *in, avp_replan_output *out) {
-    double n[3], clearance = 0.0, ci, si;
+    double n[3], clearance = 0.0;
     int i;
     const double *groups[7];
     groups[0] = in->position;
@@ -191,11 +191,14 @@ static int validate(const avp_replan_input *in, avp_replan_output *out) {
     if (in->has_previous)
         for (i = 0; i < AVP_SEGMENTS; ++i)
             if (!(in->previous_durations[i] > 0.0)) return fail(out, AVP_BAD_INPUT, AVP_REASON_RANGE);
-    ci = cos(in->pad_inclination);
-    si = sin(in->pad_inclination);
-    n[0] = -si * cos(in->pad_azimuth);
-    n[1] = -si * sin(in->pad_azimuth);
-    n[2] = ci;
+    { /* the program's pad normal (formulations.program.pad_axes, generated) */
+        const double *arg[2];
+        double *res[1], w[AVP_PAD_NORMAL_W];
+        arg[0] = &in->pad_inclination;
+        arg[1] = &in->pad_azimuth;
+        res[0] = n;
+        if (avp_pad_normal(arg, res, 0, w, 0)) return fail(out, AVP_BAD_INPUT, AVP_REASON_RANGE);
+    }
     for (i = 0; i < 3; ++i) clearance += (in->position[i] - in->pad_position[i]) * n[i];
     if (clearance <= 0.05) return fail(out, AVP_BAD_INPUT, AVP_REASON_START_BEHIND_PAD);
     if (in->thrust_max <= in->mass * AVP_G) return fail(out, AVP_INFEASIBLE, AVP_REASON_MOTORS_TOO_WEAK);
