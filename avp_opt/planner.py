@@ -22,8 +22,9 @@ import dataclasses
 import logging
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Generic, TypeVar
 
 import numpy as np
 
@@ -53,11 +54,13 @@ from .trajectory import Trajectory, scenario_blocks
 __all__ = [
     "A_REF",
     "COMPLEMENTARITY_TOL",
+    "Extended",
     "KKT_TOL",
     "PlanResult",
     "ROW_TOL",
     "TOUCHDOWN_TOL",
     "check_hover_and_touchdown",
+    "extension_loop",
     "initial_duration",
     "plan",
     "solve_checked",
@@ -451,87 +454,62 @@ def plan(
         return _plan(scenario, solver, options, previous, t0, diagnostics)
 
 
-def _plan(
+R = TypeVar("R")
+
+
+@dataclass(frozen=True)
+class Extended(Generic[R]):
+    """The answer of :func:`extension_loop`: the accepted pass's own ``outcome`` and
+    ``trajectory``, the exact thrust checks and the dynamic checks that accepted it, the number
+    of time extensions it took (``attempt``) and the accepted pass's wall time, s."""
+
+    outcome: R
+    trajectory: Trajectory
+    thrust: tuple[ThrustCheck, ...]
+    dynamic: tuple[DynamicCheck, ...]
+    attempt: int
+    elapsed_s: float
+
+
+def extension_loop(
     scenario: Scenario,
-    solver: str | None,
-    options: SolverOptions | None,
-    previous: Trajectory | None,
-    t0: float,
-    diagnostics: bool,
-) -> PlanResult:
+    run_pass: Callable[[np.ndarray], tuple[R, Trajectory]],
+    sample: _SampledChecks | None = None,
+) -> Extended[R]:
+    """The planning loop of Algorithm "GBC", around one planning pass.
+
+    After the hover and touchdown thrust checks, ``run_pass(durations)`` plans on the equal
+    allocation of :func:`initial_duration` (the planner's pass: the FoV method's QPs with the
+    fallback chain; the SQP reference's: one QP pass and the coefficient NLP) and returns its
+    outcome and trajectory. The exact thrust check (eq. "global constraint") and, when the
+    vehicle sets them, the dynamic limits (``planner.dynamic_check``; ``sample`` memoises the
+    sampled ones) decide: the answer is accepted, or every segment is extended by
+    ``planner.extension_s`` and the pass runs again, ``planner.max_extensions`` times at most.
+
+    Raises
+    ------
+    InfeasibleError
+        Motors too weak or touchdown thrust out of range (before any pass), or a bound still
+        violated after the last extension (``details``: thrust extremes and duration).
+    """
     check_hover_and_touchdown(scenario)
-    name = solver or scenario.planner.solver
-    pl = scenario.planner
-    chain = (name, *(b for b in pl.fallback if b != name))
-    for backend in chain:  # an unknown or missing backend fails now, not when first needed
-        get_backend(backend)
-    total = initial_duration(scenario)
-    durations = np.full(pl.segments, total / pl.segments)
-    cache = EqualityCache()  # the QPs of this call share their equality rows and cost
-    v = scenario.vehicle
+    pl, v = scenario.planner, scenario.vehicle
+    durations = np.full(pl.segments, initial_duration(scenario) / pl.segments)
     limits = DynamicLimits.of(v)
-    mode = pl.dynamic_check
-    sample = _SampledChecks()
+    sample = _SampledChecks() if sample is None else sample
+    checks: tuple[ThrustCheck, ...] = ()
     dyn: tuple[DynamicCheck, ...] = ()
+    traj: Trajectory | None = None
     for attempt in range(pl.max_extensions + 1):
         tic = time.perf_counter()
-        if pl.fov and pl.fov_method == "scp":
-            pqp, sol, report = plan_with_scp(
-                scenario,
-                durations,
-                lambda q: solve_checked(q, chain, options, cache=cache),
-                previous,
-                t0 if previous is not None else None,
-                diagnostics,
-                lambda q: solve_checked(q, chain, options, cache=cache),
-                screen=lambda tr: _bounds_hold(tr, scenario.vehicle, limits, mode, sample),
-                accept=(
-                    (lambda tr: _limits_sampled_hold(tr, scenario.vehicle, limits, sample))
-                    if limits.any()
-                    else None
-                ),
-            )
-        elif pl.fov and pl.fov_method == "look-at":
-            pqp, sol, report = plan_with_look_at(
-                scenario,
-                durations,
-                lambda q: solve_checked(q, chain, options, cache=cache),
-                previous,
-                t0 if previous is not None else None,
-                diagnostics,
-            )
-        else:
-            pqp, sol, report = plan_with_fov(
-                scenario,
-                durations,
-                lambda q: solve_checked(q, chain, options, cache=cache),
-                previous,
-                t_start=t0 if previous is not None else None,
-                diagnostics=diagnostics,
-                solve_pass=lambda q: solve_checked(q, chain, options, False, cache),
-            )
+        outcome, traj = run_pass(durations)
         elapsed = time.perf_counter() - tic
-        if not sol.status.ok:
-            raise unsolved_error(pqp, chain, sol)
-        traj = pqp.trajectory(sol.x)
-        miss = _touchdown_defect(pqp, traj)
-        if miss is not None:
-            raise SolverError(
-                f"the trajectory of {sol.solver}'s answer misses a touchdown condition: {miss} "
-                f"(tolerance {TOUCHDOWN_TOL:g} relative); refusing to return it"
-            )
-        checks = tuple(check_thrust(traj, scenario.vehicle))
+        checks = tuple(check_thrust(traj, v))
         dyn = ()
         if all(c.satisfied for c in checks) and limits.any():
-            dyn = tuple(check_limits(traj, scenario.vehicle, limits, mode, sample))
+            dyn = tuple(check_limits(traj, v, limits, pl.dynamic_check, sample))
         if all(c.satisfied for c in checks) and all(c.satisfied for c in dyn):
-            # the scenario goes with the trajectory: without diagnostics, its file's metrics
-            # are computed from it when it is written (Trajectory.to_dict), not here
-            traj = dataclasses.replace(traj, t0=float(t0), scenario=scenario)
-            metrics = compute_metrics(traj, scenario) if diagnostics else None
-            build = max(elapsed - sol.solve_time_s - sol.setup_time_s, 0.0)
-            traj.meta.update(_meta(scenario, sol, build, metrics, attempt, report))
-            return PlanResult(traj, sol, pqp, checks, dyn, attempt, build, report, metrics)
+            return Extended(outcome, traj, checks, dyn, attempt, elapsed)
         log.info(
             "attempt %d: bounds violated (%s); adding %.3f s per segment",
             attempt,
@@ -542,7 +520,92 @@ def _plan(
             pl.extension_s,
         )
         durations = durations + pl.extension_s
-    raise _bound_failure(scenario, checks, dyn, pl.max_extensions, float(pqp.durations.sum()))
+    assert traj is not None  # max_extensions >= 0: at least one pass ran
+    raise _bound_failure(scenario, checks, dyn, pl.max_extensions, traj.duration)
+
+
+def _plan(
+    scenario: Scenario,
+    solver: str | None,
+    options: SolverOptions | None,
+    previous: Trajectory | None,
+    t0: float,
+    diagnostics: bool,
+) -> PlanResult:
+    name = solver or scenario.planner.solver
+    pl = scenario.planner
+    chain = (name, *(b for b in pl.fallback if b != name))
+    cache = EqualityCache()  # the QPs of this call share their equality rows and cost
+    limits = DynamicLimits.of(scenario.vehicle)
+    sample = _SampledChecks()
+    t_start = t0 if previous is not None else None
+    checked = False
+
+    def solve(q: QPData) -> Solution:
+        return solve_checked(q, chain, options, cache=cache)
+
+    def run_pass(
+        durations: np.ndarray,
+    ) -> tuple[tuple[PerchingQP, Solution, FovReport], Trajectory]:
+        nonlocal checked
+        if not checked:  # an unknown or missing backend fails before the first solve
+            for backend in chain:
+                get_backend(backend)
+            checked = True
+        if pl.fov and pl.fov_method == "scp":
+            pqp, sol, report = plan_with_scp(
+                scenario,
+                durations,
+                solve,
+                previous,
+                t_start,
+                diagnostics,
+                solve,
+                screen=lambda tr: _bounds_hold(
+                    tr, scenario.vehicle, limits, pl.dynamic_check, sample
+                ),
+                accept=(
+                    (lambda tr: _limits_sampled_hold(tr, scenario.vehicle, limits, sample))
+                    if limits.any()
+                    else None
+                ),
+            )
+        elif pl.fov and pl.fov_method == "look-at":
+            pqp, sol, report = plan_with_look_at(
+                scenario, durations, solve, previous, t_start, diagnostics
+            )
+        else:
+            pqp, sol, report = plan_with_fov(
+                scenario,
+                durations,
+                solve,
+                previous,
+                t_start=t_start,
+                diagnostics=diagnostics,
+                solve_pass=lambda q: solve_checked(q, chain, options, False, cache),
+            )
+        if not sol.status.ok:
+            raise unsolved_error(pqp, chain, sol)
+        traj = pqp.trajectory(sol.x)
+        miss = _touchdown_defect(pqp, traj)
+        if miss is not None:
+            raise SolverError(
+                f"the trajectory of {sol.solver}'s answer misses a touchdown condition: {miss} "
+                f"(tolerance {TOUCHDOWN_TOL:g} relative); refusing to return it"
+            )
+        return (pqp, sol, report), traj
+
+    done = extension_loop(scenario, run_pass, sample)
+    pqp, sol, report = done.outcome
+    # the scenario goes with the trajectory: without diagnostics, its file's metrics are
+    # computed from it when it is written (Trajectory.to_dict), not here
+    traj = dataclasses.replace(done.trajectory, t0=float(t0), scenario=scenario)
+    metrics = compute_metrics(traj, scenario) if diagnostics else None
+    build = max(done.elapsed_s - sol.solve_time_s - sol.setup_time_s, 0.0)
+    traj.meta.update(_meta(scenario, sol, build, metrics, done.attempt, report))
+    return PlanResult(
+        traj, sol, pqp, done.thrust, done.dynamic, done.attempt, build, report, metrics
+    )
 
 
 def _bound_failure(

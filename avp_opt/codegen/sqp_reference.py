@@ -12,7 +12,8 @@ For each time allocation of Algorithm "GBC" (the planner's initial duration, the
    (an interior-point method, independent of the C library's active-set SQP) from the pass's
    answer;
 3. the exact Sturm thrust check (:func:`avp_opt.thrust_bounds.check_thrust`); a violated bound
-   extends the duration.
+   extends the duration: steps 1 and 2 are the pass of the planner's own loop
+   (:func:`avp_opt.planner.extension_loop`).
 
 The C library and this path must agree on the status, the extensions, whether the FoV rows were
 imposed, and the coefficients (``tests/test_codegen.py``).
@@ -25,14 +26,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import AvpError, InfeasibleError, SolverError
+from ..errors import AvpError, SolverError
 from ..formulations.nlp import FEAS_TOL, NLPProblem, NLPResult, build_coefficient_nlp, solve_nlp
 from ..formulations.reduce import EqualityCache
 from ..fov_planning import plan_with_fov
-from ..planner import check_hover_and_touchdown, initial_duration, solve_checked, unsolved_error
+from ..planner import extension_loop, solve_checked, unsolved_error
 from ..scenario import Scenario
 from ..solvers import SolveStatus
-from ..thrust_bounds import check_thrust
 from ..trajectory import Trajectory
 from .binding import REFERENCE_OPTIONS, status_of
 from .layout import REFERENCE_SOLVER, reference_scenario
@@ -132,27 +132,20 @@ def reference_nlp(
 
 
 def _plan(sc: Scenario, previous: Trajectory | None, t0: float, tol: float) -> SqpReference:
-    check_hover_and_touchdown(sc)
-    pl = sc.planner
-    durations = np.full(pl.segments, initial_duration(sc) / pl.segments)
-    for attempt in range(pl.max_extensions + 1):
+    def run_pass(
+        durations: np.ndarray,
+    ) -> tuple[tuple[np.ndarray | None, NLPResult | None], Trajectory]:
         traj, nlp, targets = _pass(sc, durations, previous, t0)
-        nlp_result = None
-        if nlp is not None:
-            nlp_result = solve_nlp(
-                nlp, "ipopt", x0=nlp.x_from_trajectory(traj), tol=tol, max_iter=500
-            )
-            if not _solved(nlp_result):
-                raise SolverError(
-                    f"ipopt did not solve the coefficient NLP: {nlp_result.native_status}"
-                )
-            traj = nlp_result.trajectory
-        if all(c.satisfied for c in check_thrust(traj, sc.vehicle)):
-            if t0:
-                traj = dataclasses.replace(traj, t0=float(t0))
-            return SqpReference(0, traj, attempt, nlp is not None, targets, nlp_result, None)
-        durations = durations + pl.extension_s
-    raise InfeasibleError(
-        f"thrust bounds still violated after {pl.max_extensions} time extensions",
-        {"extensions": pl.max_extensions},
-    )
+        if nlp is None:
+            return (None, None), traj
+        res = solve_nlp(nlp, "ipopt", x0=nlp.x_from_trajectory(traj), tol=tol, max_iter=500)
+        if not _solved(res) or res.trajectory is None:
+            raise SolverError(f"ipopt did not solve the coefficient NLP: {res.native_status}")
+        return (targets, res), res.trajectory
+
+    # the planner's loop (time extensions until the exact thrust check holds; the reference
+    # scenario sets no dynamic limit), around this formulation's pass
+    done = extension_loop(sc, run_pass)
+    targets, nlp_result = done.outcome
+    traj = dataclasses.replace(done.trajectory, t0=float(t0)) if t0 else done.trajectory
+    return SqpReference(0, traj, done.attempt, nlp_result is not None, targets, nlp_result, None)
