@@ -39,7 +39,7 @@ from .errors import AvpError, InfeasibleError, SolverError
 from .formulations.elastic import conflicting_groups
 from .formulations.kkt import KKTResiduals
 from .formulations.problem import QPData
-from .formulations.qp import PerchingQP
+from .formulations.qp import FUNCTIONS, SHARED_FUNCTIONS, PerchingQP, ProgramFunctions
 from .formulations.reduce import EqualityCache
 from .fov_elastic import plan_with_scp
 from .fov_lookat import plan_with_look_at
@@ -56,6 +56,7 @@ __all__ = [
     "COMPLEMENTARITY_TOL",
     "Extended",
     "KKT_TOL",
+    "PlanContext",
     "PlanResult",
     "ROW_TOL",
     "TOUCHDOWN_TOL",
@@ -309,6 +310,20 @@ class _SampledChecks:
         return list(hit)
 
 
+@dataclass
+class PlanContext:
+    """What one planning call computes its numbers with, held by the caller instead of a
+    module's cache: the program's QP functions (shared code, safe for every thread; compiled
+    with ``ProgramFunctions(compiled=True)``), the equality cache of the call's QPs (their
+    rows and cost are shared by the FoV passes and SCP iterations of one allocation) and the
+    memo of its sampled dynamic checks. :func:`plan` makes a fresh one per call unless given
+    one; a context is not meant to serve two threads at once."""
+
+    functions: ProgramFunctions = field(default_factory=lambda: SHARED_FUNCTIONS)
+    equalities: EqualityCache = field(default_factory=EqualityCache)
+    samples: _SampledChecks = field(default_factory=lambda: _SampledChecks())
+
+
 def _bounds_hold(
     traj: Trajectory,
     vehicle: Vehicle,
@@ -384,6 +399,7 @@ def plan(
     previous: Trajectory | None = None,
     t0: float = 0.0,
     diagnostics: bool = True,
+    context: PlanContext | None = None,
 ) -> PlanResult:
     """Plan a perching trajectory for ``scenario`` (see the module docstring).
 
@@ -406,6 +422,8 @@ def plan(
         computed on first use. Either way the trajectory carries ``scenario``, so that its
         file (:meth:`~avp_opt.trajectory.Trajectory.save`) always has the ``metrics`` block:
         computed when written, if not here.
+    context : the functions and caches the call works with (:class:`PlanContext`); default
+        a fresh one.
 
     Fallback chain and re-checks
     ----------------------------
@@ -450,8 +468,13 @@ def plan(
     Runs with BLAS limited to one thread (:func:`avp_opt.threads.one_blas_thread`), as the
     episode does: the matrices are small.
     """
-    with one_blas_thread():
-        return _plan(scenario, solver, options, previous, t0, diagnostics)
+    ctx = PlanContext() if context is None else context
+    token = FUNCTIONS.set(ctx.functions)
+    try:
+        with one_blas_thread():
+            return _plan(scenario, solver, options, previous, t0, diagnostics, ctx)
+    finally:
+        FUNCTIONS.reset(token)
 
 
 R = TypeVar("R")
@@ -531,13 +554,14 @@ def _plan(
     previous: Trajectory | None,
     t0: float,
     diagnostics: bool,
+    ctx: PlanContext,
 ) -> PlanResult:
     name = solver or scenario.planner.solver
     pl = scenario.planner
     chain = (name, *(b for b in pl.fallback if b != name))
-    cache = EqualityCache()  # the QPs of this call share their equality rows and cost
+    cache = ctx.equalities  # the QPs of this call share their equality rows and cost
     limits = DynamicLimits.of(scenario.vehicle)
-    sample = _SampledChecks()
+    sample = ctx.samples
     t_start = t0 if previous is not None else None
     checked = False
 

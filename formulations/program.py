@@ -89,11 +89,24 @@ class SplineExpr:
         self.durations = list(durations)
         if len(self.durations) != layout.segments:
             raise ValueError(f"{layout.segments} durations needed, got {len(self.durations)}")
+        self._weights: dict[tuple[int, int], tuple[Any, list[Any]]] = {}
+
+    def _basis(self, tau: Num, order: int) -> list[Any]:
+        """:func:`~avp_opt.spline.basis_derivative` at ``tau``, kept per expression: the axes
+        and rows that evaluate one point share its weights (building the CasADi graph of a
+        symbolic ``tau`` is what takes the time)."""
+        if isinstance(tau, (int, float)):
+            return basis_derivative(self.layout.degree, order, float(tau))
+        key = (id(tau), order)
+        hit = self._weights.get(key)
+        if hit is None:  # the expression is kept with its weights, so that its id stays its own
+            hit = self._weights[key] = (tau, basis_derivative(self.layout.degree, order, tau))
+        return hit[1]
 
     def _local(self, seg: int, tau: Num, axis: int, order: int) -> Any:
         start = self.layout.start(seg, axis)
         out: Any = 0.0
-        for k, w in enumerate(basis_derivative(self.layout.degree, order, tau)):
+        for k, w in enumerate(self._basis(tau, order)):
             if isinstance(w, float) and w == 0.0:
                 continue
             out = out + w * self.z[start + k]

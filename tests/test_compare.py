@@ -67,9 +67,9 @@ def test_qp_rows_agree_with_the_planner(rows: list[dict[str, str]]) -> None:
         assert float(r["cone_violation_m"]) == pytest.approx(
             max(0.0, -float(margin.min())), abs=1e-5
         )
-        # CVXPY's answer, 1e-7 away, may move one sample of the visibility grid across the cone
-        tol = 1e-3 if backend == "cvxpy" else 1e-6
-        assert float(r["visibility"]) == pytest.approx(res.metrics.visibility_time, abs=tol)
+        # an answer 1e-9 to 1e-7 away (the backends' tolerances, the round-off of another
+        # machine) may move one 0.5 ms sample of the visibility grid across the cone
+        assert float(r["visibility"]) == pytest.approx(res.metrics.visibility_time, abs=1e-3)
         assert r["thrust_exact_ok"] == "True" and r["touchdown_ok"] == "True"
 
 

@@ -128,7 +128,9 @@ def test_elastic_objective_matches_independent_primal(case: str) -> None:
     viol = violations(qp, r.z)
     hard_rows = np.concatenate([groups[g] for g in hard])
     scale = 1.0 + np.abs(np.where(np.isfinite(qp.l), qp.l, np.where(np.isfinite(qp.u), qp.u, 0.0)))
-    assert np.all(viol[hard_rows] <= 1e-7 * scale[hard_rows])
+    # (HiGHS holds its 1e-7 feasibility tolerance on the equilibrated rows; mapped back, a snap
+    # row with entries near 1e6 keeps up to 2e-7: the analysis' own row tolerance is 1e-6)
+    assert np.all(viol[hard_rows] <= 1e-6 * scale[hard_rows])
     # a violation within the analysis' row tolerance (1e-6 (1 + |bound|)) is not a slack
     bound = np.maximum(*(np.where(np.isfinite(b), np.abs(b), 0.0) for b in (qp.l, qp.u)))
     viol[viol <= 1e-6 * (1.0 + bound)] = 0.0

@@ -77,8 +77,12 @@ def test_lateral_offsets_of_opposite_sign_mirror_each_other():
     left, right = (
         plan_cell(Cell((), scenario_from_flags(distance=3.5, lateral=y))) for y in (0.5, -0.5)
     )
-    for key in ("time_pct", "path_pct", "duration_s", "path_m", "start_off_axis_deg"):
+    for key in ("duration_s", "path_m", "start_off_axis_deg"):
         assert left[key] == pytest.approx(right[key], abs=1e-6)
+    # the mirrored plans differ by round-off, which may move one sample (0.05 pp) of the
+    # visibility grid across the cone
+    for key in ("time_pct", "path_pct"):
+        assert left[key] == pytest.approx(right[key], abs=0.11)
     # issue 17's target: a lateral offset costs at most 5 pp against the aligned start
     aligned = plan_cell(Cell((), scenario_from_flags(distance=3.5)))["time_pct"]
     assert left["time_pct"] >= aligned - 5.0

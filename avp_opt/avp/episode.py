@@ -62,8 +62,9 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from ..errors import AvpError, ScenarioError
+from ..models import rotation_function
 from ..planner import PlanResult
-from ..scenario import G, Scenario
+from ..scenario import Scenario
 from ..sim.controller import (
     FlatReference,
     Gains,
@@ -87,7 +88,6 @@ __all__ = ["MAX_DURATION_FACTOR", "run_episode", "initial_state"]
 
 log = logging.getLogger(__name__)
 
-_E3 = np.array([0.0, 0.0, 1.0])
 
 MAX_DURATION_FACTOR = 5.0
 """Hard bound of an episode: it ends as ``TIMEOUT`` at the latest at this many times the first
@@ -113,12 +113,8 @@ def initial_state(scenario: Scenario) -> QuadState:
     """The true state at ``t = 0``: the scenario's start position and velocity, attitude from its
     acceleration and yaw by the Z-Y-X construction (hover: level), zero body rate."""
     st = scenario.start
-    f = np.asarray(st.acceleration, float) + G * _E3
-    psi = math.radians(st.yaw_deg)
-    b3 = f / np.linalg.norm(f)
-    b1 = np.cross([-math.sin(psi), math.cos(psi), 0.0], b3)
-    b1 /= np.linalg.norm(b1)
-    R = np.column_stack((b1, np.cross(b3, b1), b3))
+    acc = np.asarray(st.acceleration, float)
+    R = np.asarray(rotation_function()(acc, math.radians(st.yaw_deg)), float)  # eq. "R_des"
     return QuadState(np.asarray(st.position, float), np.asarray(st.velocity, float), R)
 
 
