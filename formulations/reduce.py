@@ -202,8 +202,13 @@ def _null_space_part(qp: QPData, E: np.ndarray, b: np.ndarray, eq: np.ndarray) -
         used = np.flatnonzero(np.any(E != 0.0, axis=0))
         free_cols = np.setdiff1d(np.arange(qp.n), used)
         E1 = E[:, used]
+        # one SVD gives the null space, the pseudo-inverse and the minimum-norm particular
+        # solution (three factorisations of E1 before; rank as scipy.linalg.null_space's)
+        U, sv, Vt = sla.svd(E1, full_matrices=True)
+        rank = int(np.sum(sv > 1e-12 * sv.max())) if sv.size else 0
+        E1_pinv = (Vt[:rank].T / sv[:rank]) @ U[:, :rank].T  # (used, eq)
         z0 = np.zeros(qp.n)
-        z0[used] = np.linalg.lstsq(E1, b, rcond=None)[0]
+        z0[used] = E1_pinv @ b
         resid = float(np.max(np.abs(E @ z0 - b)))
         scale = 1.0 + float(np.max(np.abs(b)))
         if resid > 1e-8 * scale:
@@ -217,12 +222,12 @@ def _null_space_part(qp: QPData, E: np.ndarray, b: np.ndarray, eq: np.ndarray) -
                 "raise planner.degree or planner.segments",
                 {"residual": resid, "row": worst, "certificate": cert},
             )
-        N1 = sla.null_space(E1, rcond=1e-12)
+        N1 = Vt[rank:].T
         N = np.zeros((qp.n, N1.shape[1] + free_cols.size))
         N[used, : N1.shape[1]] = N1
         N[free_cols, N1.shape[1] + np.arange(free_cols.size)] = 1.0
         pinv_t = np.zeros((eq.size, qp.n))
-        pinv_t[:, used] = np.linalg.pinv(E1.T)
+        pinv_t[:, used] = E1_pinv.T  # pinv(E1') = pinv(E1)
     else:
         z0 = np.zeros(qp.n)
         N = np.eye(qp.n)
