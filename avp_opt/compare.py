@@ -103,17 +103,19 @@ class CompareSettings:
     repeats: int = 15
     steps: tuple[float, ...] = (0.02,)
     fine_step: float | None = 0.001
-    fine_solvers: tuple[str, ...] = ("sqp-qrqp", "ipopt")
+    fine_solvers: tuple[str, ...] = ("sqp-qrqp", "ipopt", "fatrop", "sqp-hpipm")
     fine_repeats: int = 1
     qp_backends: tuple[str, ...] = tuple(BACKENDS)
     """QP backends that re-solve the final QP (``qp`` rows) and run the whole planning step
     (``planner`` rows): every registered one by default (:data:`avp_opt.solvers.BACKENDS`)."""
     coef_solvers: tuple[str, ...] = ("sqp-qrqp", "sqp-osqp", "ipopt")
-    discrete_solvers: tuple[str, ...] = ("sqp-qrqp", "ipopt")
+    discrete_solvers: tuple[str, ...] = ("sqp-qrqp", "ipopt", "fatrop", "sqp-hpipm")
     """No ``sqp-osqp``: OSQP rejects the indefinite Hessian of the Lagrangian that the exact
-    cone gives the discretised program (CasADi then prints the whole QP to stderr)."""
+    cone gives the discretised program (CasADi then prints the whole QP to stderr). ``fatrop``
+    and ``sqp-hpipm`` exploit its stage structure (:data:`~avp_opt.formulations.nlp.OCP_SOLVERS`;
+    no free-time row: a free final time couples the stages)."""
     strict_solvers: tuple[str, ...] = ("sqp-osqp", "ipopt")
-    discrete_strict_solvers: tuple[str, ...] = ("sqp-qrqp", "ipopt")
+    discrete_strict_solvers: tuple[str, ...] = ("sqp-qrqp", "ipopt", "fatrop")
     free_time_solvers: tuple[str, ...] = ("ipopt",)
     scp: bool = True
     """Add the ``scp`` row: sequential convex programming on the exact cone made elastic
@@ -129,7 +131,8 @@ class CompareSettings:
     """Iteration limit of the SQP solvers (the solved cases take far fewer; a diverging SQP on
     the 1.5 m case spends long iterations until the limit)."""
     max_iter_ipopt: int = 200
-    """Iteration limit of ipopt (the solved cases take up to 70)."""
+    """Iteration limit of the interior-point solvers, ipopt and fatrop (the solved cases take up
+    to 70 and 120)."""
 
     @classmethod
     def quick(cls) -> CompareSettings:
@@ -139,7 +142,7 @@ class CompareSettings:
             steps=(0.05,),
             fine_step=None,
             coef_solvers=("sqp-osqp", "ipopt"),
-            discrete_solvers=("sqp-qrqp", "ipopt"),
+            discrete_solvers=("sqp-qrqp", "ipopt", "fatrop"),
             strict_solvers=("ipopt",),
             discrete_strict_solvers=("ipopt",),
             elastic_free_time=False,
@@ -434,7 +437,7 @@ def run_compare(
     ) -> None:
         repeats = st.fine_repeats if name.endswith(f"-{fine_tag}") else st.repeats
         for solver_name in solvers:
-            limit = st.max_iter_ipopt if solver_name == "ipopt" else st.max_iter
+            limit = st.max_iter_ipopt if solver_name in ("ipopt", "fatrop") else st.max_iter
             _nlp_rows(report, name, problem, (solver_name,), traj, repeats, note, draw, limit)
 
     fine_tag = "none" if st.fine_step is None else f"{1e3 * st.fine_step:g}ms"

@@ -254,9 +254,11 @@ def test_discrete_trajectory_is_exact_between_nodes(case: Case) -> None:
     nlp = build_discrete_nlp(case.sc, case.T, 0.05, fov=False)
     x = nlp.x_from_trajectory(case.traj)
     K = int(nlp.info["nodes"]) - 1
-    n_s = 16 * (K + 1)
-    states = x[:n_s].reshape(K + 1, 16).copy()
-    inputs = x[n_s:].reshape(K, 4)
+    # stage order: s_0, u_0, s_1, u_1, ..., s_K (20 numbers per stage)
+    s_at = np.arange(K + 1)[:, None] * 20 + np.arange(16)[None, :]
+    u_at = np.arange(K)[:, None] * 20 + 16 + np.arange(4)[None, :]
+    states = x[s_at].copy()
+    inputs = x[u_at]
     traj_nodes = nlp.to_trajectory(x)
     steps = traj_nodes.durations
     for k in range(K):  # re-propagate exactly from node 0 with the held snap
@@ -264,7 +266,8 @@ def test_discrete_trajectory_is_exact_between_nodes(case: Case) -> None:
         for axis in range(4):
             s = states[k, axis * 4 : axis * 4 + 4]
             states[k + 1, axis * 4 : axis * 4 + 4] = Phi @ s + Gamma.ravel() * inputs[k, axis]
-    x_prop = np.concatenate([states.ravel(), inputs.ravel()])
+    x_prop = x.copy()
+    x_prop[s_at] = states
     g = nlp.constraints(x_prop)
     dyn = nlp.groups()["dynamics"]
     assert np.max(np.abs(g[dyn])) < 1e-9
@@ -287,14 +290,15 @@ def test_discrete_nlp_constraints_at_the_qp_solution(case: Case) -> None:
         t = case.traj.t0 + np.concatenate([[0.0], np.cumsum(nlp.to_trajectory(x).durations)])
         acc = case.traj.evaluate(t, 2)[:, :3]
         np.testing.assert_allclose(g[groups["thrust"]], np.sum((acc + [0, 0, G]) ** 2, axis=1))
-        fov = [i for i, lab in enumerate(nlp.labels) if lab.startswith("fov[")]
-        nodes = [int(nlp.labels[i].split("node")[1]) for i in fov]
+        fov = [i for i, spec in enumerate(nlp.rows) if spec.group == "fov"]
+        nodes = [int(nlp.rows[i].sample) for i in fov]
         np.testing.assert_allclose(g[fov], _margin(case.sc, case.traj, t[nodes]), atol=1e-9)
         v_in = g[groups["impact_velocity"]]
         np.testing.assert_allclose(v_in, [case.sc.perch.v_in, case.sc.perch.v_slope], atol=1e-9)
-        n_s = 16 * (int(nlp.info["nodes"]))
-        states = x[:n_s]  # start, touchdown and window bounds hold on the QP's solution
-        assert np.all(states >= nlp.lbx[:n_s] - 1e-7) and np.all(states <= nlp.ubx[:n_s] + 1e-7)
+        nodes_n = int(nlp.info["nodes"])  # stage order: 16 states then 4 inputs per stage
+        at = (np.arange(nodes_n)[:, None] * 20 + np.arange(16)[None, :]).ravel()
+        states = x[at]  # start, touchdown and window bounds hold on the QP's solution
+        assert np.all(states >= nlp.lbx[at] - 1e-7) and np.all(states <= nlp.ubx[at] + 1e-7)
         assert constraint_violation(nlp, x)["impact_velocity"] < 1e-9
         defects.append(float(np.max(np.abs(g[groups["dynamics"]]))))
     # Sampling the spline with the mid-step snap leaves defects that vanish at second order or

@@ -19,7 +19,15 @@ from .certificate import LocalMinimumCheck, check_local_minimum
 from .coefficients import THRUST_SAMPLES, build_coefficient_nlp
 from .discrete import build_discrete_nlp, zoh_matrices
 from .problem import NLPProblem, constraint_violation, linearised_qp, nlp_kkt_residuals
-from .solve import FEAS_TOL, NLP_SOLVERS, NLPResult, NLPSolver, make_nlp_solver, solve_nlp
+from .solve import (
+    FEAS_TOL,
+    NLP_SOLVERS,
+    OCP_SOLVERS,
+    NLPResult,
+    NLPSolver,
+    make_nlp_solver,
+    solve_nlp,
+)
 
 __all__ = [
     "THRUST_SAMPLES",
@@ -34,6 +42,7 @@ __all__ = [
     "nlp_kkt_residuals",
     "FEAS_TOL",
     "NLP_SOLVERS",
+    "OCP_SOLVERS",
     "NLPResult",
     "NLPSolver",
     "make_nlp_solver",

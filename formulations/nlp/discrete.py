@@ -33,6 +33,10 @@ Constraints, written with the CasADi models of :mod:`avp_opt.models` (not re-der
 * thrust (eq. "global constraint") ``(tau_min/m)^2 <= |a_k + g e3|^2 <= (tau_max/m)^2`` at every
   node.
 
+Order: the program is written in stages, ``x = (s_0, u_0, s_1, u_1, ..., s_K)`` and each stage's
+rows after its dynamics (:attr:`NLPProblem.stage_rows`), the optimal-control structure that
+fatrop and HPIPM exploit (:mod:`.solve`); a free final time couples every stage and has none.
+
 Free final time: ``T`` is a variable in ``[T_min, T_max]``, ``h_a = (T - t_k)/K_a``; the cost adds
 ``w_T T`` (``time_weight``). The FoV nodes keep their indices (chosen for the initial duration).
 """
@@ -141,18 +145,25 @@ def build_discrete_nlp(
     s_nodes = ca.SX.sym("s", STATES, K + 1)
     u_nodes = ca.SX.sym("u", INPUTS, K)
 
-    rows = ConstraintRows()
-    add = rows.add
+    # Rows in stage order (what fatrop's structure detection needs): stage k holds the
+    # dynamics from node k to k + 1, then the rows of node k; the last node's rows close it.
+    node_rows: list[list[tuple]] = [[] for _ in range(K + 1)]
+
+    def at_node(k: int, expr: ca.SX, lo: float, hi: float, spec: RowSpec) -> None:
+        node_rows[k].append((expr, lo, hi, spec))
 
     # Dynamics: exact zero-order hold per axis.
     matrices = []
     for hk in (h_a, ca.SX(h_w)):
         Phi, Gamma = zoh_matrices(hk)
         matrices.append((ca.diagcat(Phi, Phi, Phi, Phi), ca.diagcat(Gamma, Gamma, Gamma, Gamma)))
+    dynamics = []
     for k in range(K):
         A, B = matrices[0 if k < K_a else 1]
         nxt = ca.mtimes(A, s_nodes[:, k]) + ca.mtimes(B, u_nodes[:, k])
-        add(s_nodes[:, k + 1] - nxt, 0.0, 0.0, RowSpec("dynamics", f"{k}", True, sample=k))
+        dynamics.append(
+            (s_nodes[:, k + 1] - nxt, 0.0, 0.0, RowSpec("dynamics", f"{k}", True, sample=k))
+        )
 
     # Variable bounds: start state and snap, touchdown position/acceleration/yaw, window box.
     big = np.inf
@@ -186,11 +197,11 @@ def build_discrete_nlp(
     pad = scenario.pad
     vel_f = s_nodes[[_idx(a, 1) for a in range(3)], K]
     if per.v_in is not None:
-        spec = RowSpec("impact_velocity", "v_in", True, order=1)
-        add(-ca.dot(ca.DM(pad.normal), vel_f), per.v_in, per.v_in, spec)
+        spec = RowSpec("impact_velocity", "v_in", True, order=1, sample=K)
+        at_node(K, -ca.dot(ca.DM(pad.normal), vel_f), per.v_in, per.v_in, spec)
     if per.v_slope is not None:
-        spec = RowSpec("impact_velocity", "v_slope", True, order=1)
-        add(ca.dot(ca.DM(pad.upslope), vel_f), per.v_slope, per.v_slope, spec)
+        spec = RowSpec("impact_velocity", "v_slope", True, order=1, sample=K)
+        at_node(K, ca.dot(ca.DM(pad.upslope), vel_f), per.v_slope, per.v_slope, spec)
 
     # Exact FoV cone (eq. "fov nonlinear") over the QP's span.
     n_p = pl.fov_points
@@ -221,12 +232,17 @@ def build_discrete_nlp(
     for j, (k, target) in enumerate(zip(fov_nodes, node_targets, strict=True)):
         pos, yaw, acc = pos_yaw_acc(k)
         spec = RowSpec("fov", f"node{k}", index=j, sample=k)
-        add(exact_cone_margin_sx(scenario, pos, yaw, acc), target, np.inf, spec)
+        at_node(k, exact_cone_margin_sx(scenario, pos, yaw, acc), target, np.inf, spec)
 
     # Thrust (eq. "global constraint") at every node.
     for k in range(K + 1):
         _, _, acc = pos_yaw_acc(k)
-        add(*thrust_row(scenario, acc), RowSpec("thrust", f"{k}", order=2, sample=k))
+        at_node(k, *thrust_row(scenario, acc), RowSpec("thrust", f"{k}", order=2, sample=k))
+
+    rows = ConstraintRows()
+    for k in range(K + 1):
+        for row in ([dynamics[k]] if k < K else []) + node_rows[k]:
+            rows.add(*row)
 
     weights = ca.DM([1.0, 1.0, 1.0, pl.yaw_weight])
     energy = ca.sum1(u_nodes**2 * weights)  # (1, K): weighted squared snap per step
@@ -235,20 +251,29 @@ def build_discrete_nlp(
         cost_scale = reference_cost(scenario, np.full(pl.segments, duration / pl.segments))
     f = (snap + (time_weight * T if free_time else 0.0)) / cost_scale
 
-    x = ca.vertcat(ca.vec(s_nodes), ca.vec(u_nodes))
-    lbx = np.concatenate([lbs.ravel(order="F"), lbu.ravel(order="F")])
-    ubx = np.concatenate([ubs.ravel(order="F"), ubu.ravel(order="F")])
+    # x in stage order: s_0, u_0, s_1, u_1, ..., s_K (then T at free time)
+    stride = STATES + INPUTS
+    state_at = np.arange(K + 1)[None, :] * stride + np.arange(STATES)[:, None]  # (16, K+1)
+    input_at = np.arange(K)[None, :] * stride + STATES + np.arange(INPUTS)[:, None]  # (4, K)
+    parts = []
+    for k in range(K + 1):
+        parts.append(s_nodes[:, k])
+        if k < K:
+            parts.append(u_nodes[:, k])
+    x = ca.vertcat(*parts)
+    n_x = STATES * (K + 1) + INPUTS * K
+    lbx, ubx = np.empty(n_x), np.empty(n_x)
+    for vec, ls, lu in ((lbx, lbs, lbu), (ubx, ubs, ubu)):
+        vec[state_at] = ls
+        vec[input_at] = lu
     if free_time:
         x = ca.vertcat(x, T)
         lbx = np.append(lbx, lo_T)
         ubx = np.append(ubx, hi_T)
-    n_s = STATES * (K + 1)
 
     def split(xv: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
         xv = np.asarray(xv, float).ravel()
-        states = xv[:n_s].reshape(K + 1, STATES).T
-        inputs = xv[n_s : n_s + INPUTS * K].reshape(K, INPUTS).T
-        return states, inputs, float(xv[-1]) if free_time else float(duration)
+        return xv[state_at], xv[input_at], float(xv[-1]) if free_time else float(duration)
 
     def to_trajectory(xv: np.ndarray) -> Trajectory:
         states, inputs, total = split(xv)
@@ -281,7 +306,9 @@ def build_discrete_nlp(
                 states[_idx(axis, order)] = val[:, axis]
         mid = 0.5 * (t[1:] + t[:-1])
         inputs = traj.evaluate(mid, 4).T  # (4, K)
-        xv = np.concatenate([states.T.ravel(), inputs.T.ravel()])
+        xv = np.empty(n_x)
+        xv[state_at] = states
+        xv[input_at] = inputs
         return np.append(xv, total) if free_time else xv
 
     snap_fn = ca.Function("snap", [x], [snap])
@@ -308,6 +335,7 @@ def build_discrete_nlp(
         snap_cost_of=lambda xv: float(snap_fn(xv)),
         x_from_trajectory=x_from_trajectory,
         cost_scale=float(cost_scale),
+        stage_rows=None if free_time else tuple(len(r) for r in node_rows),
         info={
             "nodes": float(K + 1),
             "step_s": float((duration - per.t_k) / K_a),

@@ -5,7 +5,14 @@ Names (:data:`NLP_SOLVERS`):
 * ``sqp-qrqp``: CasADi ``sqpmethod`` (exact Hessian, regularised when indefinite, line search)
   with CasADi's own active-set QP solver ``qrqp`` inside (the one that code-generates);
 * ``sqp-osqp``: the same SQP with OSQP inside (the Hessian convexified, OSQP needs a convex QP);
-* ``ipopt``: interior point (MUMPS), exact Hessian.
+* ``ipopt``: interior point (MUMPS), exact Hessian;
+* ``fatrop``: the structure-exploiting interior-point OCP solver shipped with CasADi (its
+  structure detected from the stage order of :attr:`NLPProblem.stage_rows`), exact Hessian;
+* ``sqp-hpipm``: ``sqpmethod`` with HPIPM inside (the QP solver of ACADOS, Riccati-based, given
+  the stage sizes), the Hessian convexified block by block (HPIPM needs a convex QP).
+
+The last two solve the discretised NLP only (an optimal-control program in stage order,
+:data:`OCP_SOLVERS`); the coefficient NLP and a free final time have no such structure.
 
 :func:`make_nlp_solver` builds the solver once (CasADi's construction costs far more than a solve)
 and returns a callable; :func:`solve_nlp` is the one-call form. Warm starts: the primal point and,
@@ -34,6 +41,7 @@ from .problem import NLPProblem, constraint_violation, nlp_kkt_residuals
 
 __all__ = [
     "NLP_SOLVERS",
+    "OCP_SOLVERS",
     "FEAS_TOL",
     "STATIONARITY_TOL",
     "NLPResult",
@@ -42,10 +50,13 @@ __all__ = [
     "solve_nlp",
 ]
 
-NLP_SOLVERS = ("sqp-qrqp", "sqp-osqp", "ipopt")
+NLP_SOLVERS = ("sqp-qrqp", "sqp-osqp", "ipopt", "fatrop", "sqp-hpipm")
 """Solver names accepted by :func:`make_nlp_solver`. CasADi's ProxQP plugin is deliberately not
 offered: valgrind shows it reading out of bounds inside ``ProxqpInterface::solve``
 (casadi/casadi#3205, open)."""
+
+OCP_SOLVERS = ("fatrop", "sqp-hpipm")
+"""The solvers that need a stage-ordered program (:attr:`NLPProblem.stage_rows`)."""
 
 FEAS_TOL = 1e-6
 """Largest constraint violation (in the rows' units) of an answer reported as solved."""
@@ -96,9 +107,38 @@ class NLPResult:
         return max(self.violation.values(), default=0.0)
 
 
+def _hpipm_structure(problem: NLPProblem) -> dict:
+    """HPIPM's stage sizes of a stage-ordered program: ``N`` stages, 16 states per node, 4
+    inputs per step, and each node's rows besides the dynamics."""
+    rows = problem.stage_rows
+    assert rows is not None
+    K = len(rows) - 1
+    n_s = (problem.n - K * _INPUTS) // (K + 1)
+    return {"N": K, "nx": [n_s] * (K + 1), "nu": [_INPUTS] * K + [0], "ng": list(rows)}
+
+
+_INPUTS = 4
+"""Inputs per step of the discretised NLP (:data:`.discrete.INPUTS`)."""
+
+
 def _options(
-    name: str, max_iter: int, tol: float, warm: bool, convexify: str | None = None
+    name: str,
+    max_iter: int,
+    tol: float,
+    warm: bool,
+    convexify: str | None = None,
+    problem: NLPProblem | None = None,
 ) -> tuple[str, dict]:
+    if name == "fatrop":
+        assert problem is not None
+        equality = [bool(lo == hi) for lo, hi in zip(problem.lbg, problem.ubg, strict=True)]
+        return "fatrop", {
+            "structure_detection": "auto",
+            "equality": equality,
+            "expand": True,
+            "print_time": False,
+            "fatrop": {"print_level": 0, "tol": tol, "max_iter": max_iter},
+        }
     if name == "ipopt":
         opts = {
             "print_time": False,
@@ -125,8 +165,14 @@ def _options(
             )
         return "ipopt", opts
     inner = name.removeprefix("sqp-")
-    if inner == "qrqp":
-        qp_opts: dict = {
+    qp_opts: dict
+    if inner == "hpipm":
+        assert problem is not None
+        res = {f"res_{k}_max": tol * 1e-2 for k in "gbdm"}
+        qp_opts = {**_hpipm_structure(problem), "hpipm": {"iter_max": 200, **res}}
+        convexify = convexify or "eigen-clip"
+    elif inner == "qrqp":
+        qp_opts = {
             "print_iter": False,
             "print_header": False,
             "print_info": False,
@@ -185,14 +231,22 @@ class NLPSolver:
             raise SolverNotFound(
                 f"unknown NLP solver '{name}'; choose one of: " + ", ".join(NLP_SOLVERS)
             )
+        if name in OCP_SOLVERS and problem.stage_rows is None:
+            raise SolverNotFound(
+                f"{name} solves the discretised NLP at a fixed final time only (an "
+                f"optimal-control program in stage order); this {problem.kind} NLP"
+                f"{' with a free final time' if problem.free_time else ''} has no such "
+                "structure: use ipopt or sqp-qrqp"
+            )
         if convexify == "auto":
-            convexify = "eigen-clip" if name == "sqp-osqp" else None
-        plugin, opts = _options(name, max_iter, tol, warm=False, convexify=convexify)
+            convexify = "eigen-clip" if name in ("sqp-osqp", "sqp-hpipm") else None
+        plugin, opts = _options(name, max_iter, tol, False, convexify, problem)
         conic = opts.get("qpsol")
         if conic is not None and not ca.has_conic(conic):
             raise SolverNotFound(f"this CasADi build has no '{conic}' QP plugin for {name}")
         self.problem = problem
         self.name = name
+        self.max_iter = max_iter
         nlp = {"x": problem.x, "f": problem.f, "g": problem.g}
         self._cold = ca.nlpsol(f"avp_{name.replace('-', '_')}", plugin, nlp, opts)
         self._warm = self._cold
@@ -222,8 +276,19 @@ class NLPSolver:
         except RuntimeError as e:  # CasADi 3.8's sqpmethod over OSQP, after some failed solves
             return self._failed(str(e).strip().splitlines()[-1], elapsed)
         native = str(stats.get("return_status", "unknown"))
-        table = _IPOPT_STATUS if self.name == "ipopt" else _SQP_STATUS
-        status = table.get(native, SolveStatus.ERROR)
+        if self.name == "fatrop":  # its return status is fatrop's integer code (0: converged)
+            native = f"fatrop {native}"
+            iters = int(stats.get("iter_count", -1))
+            status = (
+                SolveStatus.SOLVED
+                if stats.get("success")
+                else SolveStatus.MAX_ITER
+                if iters >= self.max_iter
+                else SolveStatus.ERROR
+            )
+        else:
+            table = _IPOPT_STATUS if self.name == "ipopt" else _SQP_STATUS
+            status = table.get(native, SolveStatus.ERROR)
         xv = np.asarray(out["x"], float).ravel()
         lam_g = np.asarray(out["lam_g"], float).ravel()
         lam_x = np.asarray(out["lam_x"], float).ravel()
