@@ -126,7 +126,9 @@ def test_timing_rows_name_every_backend(timing_quick):
     rows = timing_quick.rows
     for kind in ("qp", "planner"):
         assert {r["solver"] for r in rows if r["kind"] == kind} == set(BACKENDS)
-    assert any(r["kind"].startswith("discrete-sqp") for r in rows)
+    nlp = [r for r in rows if r["kind"].startswith("discrete-nlp")]
+    assert {r["solver"] for r in nlp} == {"sqp-qrqp", "fatrop"}  # the quick mode's solvers
+    assert all(r["status"] == "solved" for r in nlp)
     for r in rows:
         assert 0.0 < r["median_ms"] <= r["p99_ms"], r
         assert r["repeats"] >= 1

@@ -11,10 +11,13 @@ We time, on the paper's setting (90-degree pad 3.5 m ahead, :func:`scenario_from
   (:func:`~avp_opt.solvers.solve_qp`, the call timed as ``avp-opt compare`` times it);
 * ``planner``: the whole planning step :func:`avp_opt.planner.plan` with each backend
   (FoV-free solve, FoV pass, Sturm checks, metrics);
-* ``discrete-sqp``: the discretised NLP of :func:`~avp_opt.formulations.nlp.build_discrete_nlp`
+* ``discrete-nlp``: the discretised NLP of :func:`~avp_opt.formulations.nlp.build_discrete_nlp`
   (flat-state setpoints, held snap, the QP's FoV rows at the nearest nodes: ``compare``'s
-  ``discrete-nlp`` row) solved by CasADi ``sqpmethod`` with ``qrqp`` inside, from the QP's answer,
-  at several steps down to the paper's 1 ms (full mode, one solve);
+  ``discrete-nlp`` row) solved from the QP's answer by each solver of
+  :attr:`TimingSpec.nlp_solvers` (CasADi ``sqpmethod`` with ``qrqp``, ipopt, and the
+  structure-exploiting fatrop and ``sqpmethod`` with HPIPM) at steps from 50 ms down to the
+  paper's 1 ms; the figure's second panel is solve time against step with the QP and the
+  planning step as reference lines;
 * ``c-qp`` (and ``c-sqp`` in full mode): the generated C library (:mod:`avp_opt.codegen`, built
   with ``-O2``) timed inside C by ``avp_example --bench N``, when a C compiler is present.
 
@@ -41,7 +44,7 @@ from scipy import stats
 from ..codegen import CReplanner, build_c, export_c, reference_scenario
 from ..codegen.export import bench_example
 from ..compare import PAPER_SOLVING_TIME_MS
-from ..formulations.nlp import build_discrete_nlp, make_nlp_solver
+from ..formulations.nlp import OCP_SOLVERS, build_discrete_nlp, make_nlp_solver
 from ..machine import machine
 from ..planner import PlanResult, plan
 from ..scenario import PlannerSettings, Scenario, scenario_from_flags
@@ -70,15 +73,29 @@ class TimingSpec:
     inclination_deg: float = 90.0
     qp_repeats: int = 200
     plan_repeats: int = 40
-    sqp_steps: tuple[tuple[float, int], ...] = ((0.02, 40), (0.01, 15), (0.005, 5), (0.001, 1))
+    sqp_steps: tuple[tuple[float, int], ...] = (
+        (0.05, 10),
+        (0.02, 10),
+        (0.01, 5),
+        (0.005, 3),
+        (0.002, 1),
+        (0.001, 1),
+    )
+    nlp_solvers: tuple[str, ...] = ("sqp-qrqp", "ipopt", "fatrop", "sqp-hpipm")
     c_runs: int = 2000
     c_formulations: tuple[str, ...] = ("qp", "sqp")
 
     @classmethod
     def quick(cls) -> TimingSpec:
-        """Seconds' worth: a few repeats, the 20 ms step only, the C ``qp`` library."""
+        """Seconds' worth: a few repeats, the 20 ms step only (qrqp and fatrop), the C ``qp``
+        library."""
         return cls(
-            qp_repeats=5, plan_repeats=2, sqp_steps=((0.02, 3),), c_runs=100, c_formulations=("qp",)
+            qp_repeats=5,
+            plan_repeats=2,
+            sqp_steps=((0.02, 3),),
+            nlp_solvers=("sqp-qrqp", "fatrop"),
+            c_runs=100,
+            c_formulations=("qp",),
         )
 
     def scenario(self) -> Scenario:
@@ -224,17 +241,22 @@ def time_solvers(spec: TimingSpec) -> TimingResult:
     for step, repeats in spec.sqp_steps:
         tic = time.perf_counter()
         problem = build_discrete_nlp(sc, total, step, fov_points=frac, fov_targets=targets)
-        solver = make_nlp_solver(problem, "sqp-qrqp", max_iter=50)
-        build = 1e3 * (time.perf_counter() - tic)
+        built = time.perf_counter() - tic
         x0 = problem.x_from_trajectory(ref.trajectory)
-        results = [solver(x0) for _ in range(repeats)]
-        last = results[-1]
-        rows.append(
-            _row(f"discrete-sqp-{1e3 * step:g}ms", "sqp-qrqp", last.status.value,
-                 [1e3 * r.solve_time_s for r in results], iterations=last.iterations,
-                 cost=last.snap_cost, variables=problem.n, build_ms=build,
-                 note=f"setpoints every {1e3 * step:g} ms, QP's FoV rows, from the QP's answer")
-        )  # fmt: skip
+        for name in spec.nlp_solvers:
+            tic = time.perf_counter()
+            limit = 200 if name in ("ipopt", "fatrop") else 50  # compare's limits
+            solver = make_nlp_solver(problem, name, max_iter=limit)
+            build = 1e3 * (built + time.perf_counter() - tic)
+            results = [solver(x0) for _ in range(repeats)]
+            last = results[-1]
+            rows.append(
+                _row(f"discrete-nlp-{1e3 * step:g}ms", name, last.status.value,
+                     [1e3 * r.solve_time_s for r in results], iterations=last.iterations,
+                     cost=last.snap_cost, variables=problem.n, build_ms=build,
+                     note=f"setpoints every {1e3 * step:g} ms, QP's FoV rows, from the QP's "
+                     f"answer ({last.native_status})")
+            )  # fmt: skip
     if spec.c_formulations and shutil.which("cc") and shutil.which("make"):
         rows += _c_rows(sc, spec)
     after = machine()
@@ -266,8 +288,13 @@ def _table(rows: list[TimedRow]) -> list[dict[str, Any]]:
 
 
 def _step(row: dict[str, Any]) -> str:
-    """``"20 ms"`` from the kind ``"discrete-sqp-20ms"``."""
+    """``"20 ms"`` from the kind ``"discrete-nlp-20ms"``."""
     return row["kind"].rsplit("-", 1)[-1].replace("ms", " ms")
+
+
+def _step_s(row: dict[str, Any]) -> float:
+    """The step (s) of a ``discrete-nlp-20ms`` row."""
+    return float(row["kind"].rsplit("-", 1)[-1].removesuffix("ms")) / 1e3
 
 
 def _comparisons(rows: list[dict[str, Any]]) -> list[Comparison]:
@@ -292,11 +319,11 @@ def _comparisons(rows: list[dict[str, Any]]) -> list[Comparison]:
         if r["kind"] in ("qp", "planner"):
             what = "QP solve" if r["kind"] == "qp" else "planning step"
             out.append(comp(r, f"{what}, {r['solver']}", qp_i5, "paper: OOQP, Intel i5-9300H"))
-    sqp = [r for r in rows if r["kind"].startswith("discrete-sqp")]
-    for r in sqp:
+    nlp = [r for r in rows if r["kind"].startswith("discrete-nlp")]
+    for r in nlp:
         out.append(
-            comp(r, f"SQP, {_step(r)} setpoints", sqp_i5,
-                 "paper: ACADOS (1 ms setpoints), Intel i5-9300H")
+            comp(r, f"discrete NLP, {_step(r)} setpoints, {r['solver']} ({r['status']})",
+                 sqp_i5, "paper: ACADOS (1 ms setpoints), Intel i5-9300H")
         )  # fmt: skip
     for r in rows:
         if r["kind"].startswith("c-"):
@@ -310,8 +337,25 @@ def _comparisons(rows: list[dict[str, Any]]) -> list[Comparison]:
                      f"paper: {what}; ours on this x86 machine")
             )  # fmt: skip
     qp = next(r for r in rows if r["kind"] == "qp" and r["solver"] == DEFAULT_SOLVER)
+    step_row = next(r for r in rows if r["kind"] == "planner" and r["solver"] == DEFAULT_SOLVER)
+    sqp = [r for r in nlp if r["solver"] == "sqp-qrqp"]
+    for name in OCP_SOLVERS:
+        solved = [r for r in nlp if r["solver"] == name and r["status"] == "solved"]
+        if solved:
+            fine = min(solved, key=lambda r: _step_s(r))
+            out.append(
+                Comparison(
+                    f"{name} ({_step(fine)}, its finest solved step) over the planning step "
+                    f"({DEFAULT_SOLVER}) median",
+                    fine["median_ms"] / step_row["median_ms"],
+                    sqp_i5 / qp_i5,
+                    "x",
+                    trials=fine["repeats"],
+                    note="ratio of medians; paper: ACADOS over OOQP",
+                )
+            )
     if sqp:
-        fine = sqp[-1]
+        fine = min(sqp, key=lambda r: _step_s(r))
         out.append(
             Comparison(
                 f"SQP ({_step(fine)}) over QP ({DEFAULT_SOLVER}) median",
@@ -339,8 +383,10 @@ def _figure(rows: list[TimedRow]) -> Any:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(9, 4.5))
-    labels = [f"{r.kind.replace('discrete-sqp-', 'sqp ')}\n{r.solver.split(' ')[0]}" for r in rows]
+    nlp = [r for r in rows if r.kind.startswith("discrete-nlp")]
+    rows = [r for r in rows if not r.kind.startswith("discrete-nlp")]
+    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(13, 4.5), width_ratios=(3, 2))
+    labels = [f"{r.kind}\n{r.solver.split(' ')[0]}" for r in rows]
     pos = np.arange(len(rows))
     many = [i for i, r in enumerate(rows) if len(r.times_ms) >= 5]
     if many:
@@ -353,6 +399,25 @@ def _figure(rows: list[TimedRow]) -> Any:
     ax.set(yscale="log", ylabel="wall time (ms)", title='Table "solving time": this machine')
     ax.legend(fontsize=7)
     ax.grid(True, axis="y", which="both", alpha=0.3)
+    # solve time against the step of the discretised NLP, every solver; a failed solve is an x
+    for name in dict.fromkeys(r.solver for r in nlp):
+        mine = sorted((r for r in nlp if r.solver == name), key=lambda r: r.kind)
+        steps = [float(r.kind.rsplit("-", 1)[-1].removesuffix("ms")) for r in mine]
+        order = np.argsort(steps)
+        xs = np.array(steps)[order]
+        ys = np.array([mine[i].median_ms for i in order])
+        ok = np.array([mine[i].status == "solved" for i in order])
+        (line,) = ax2.plot(xs, ys, "-o", ms=4, label=name)
+        ax2.scatter(xs[~ok], ys[~ok], marker="x", s=60, color=line.get_color(), zorder=3)
+    for r, style in ((r, ls) for r in rows for ls in ("--",) if r.solver == DEFAULT_SOLVER):
+        if r.kind in ("qp", "planner"):
+            ax2.axhline(r.median_ms, color="k" if r.kind == "qp" else "grey", ls=style, lw=1,
+                        label=f"{r.kind} ({DEFAULT_SOLVER})")  # fmt: skip
+    title = "discretised NLP: solve time against step (x: failed)"
+    ax2.set(xscale="log", yscale="log", xlabel="step of the setpoints (ms)",
+            ylabel="solve time (ms)", title=title)  # fmt: skip
+    ax2.legend(fontsize=7)
+    ax2.grid(True, which="both", alpha=0.3)
     fig.tight_layout()
     return fig
 
@@ -374,8 +439,9 @@ def _summary(rows: list[dict[str, Any]], mach: dict[str, Any]) -> str:
         f"{r['median_ms']:.1f} ms by {r['solver']} ({r['iterations']} iterations)" for r in qps
     )
     slowest = max(qps, key=lambda r: r["median_ms"])
-    sqp = [r for r in rows if r["kind"].startswith("discrete-sqp")]
-    fine = sqp[-1] if sqp else None
+    nlp = [r for r in rows if r["kind"].startswith("discrete-nlp")]
+    sqp = [r for r in nlp if r["solver"] == "sqp-qrqp"]
+    fine = min(sqp, key=_step_s) if sqp else None
     c = by.get(("c-qp", "generated C (dual active set)"))
     c_sqp = by.get(("c-sqp", "generated C (dual active set)"))
     parts = [
@@ -404,6 +470,24 @@ def _summary(rows: list[dict[str, Any]], mach: dict[str, Any]) -> str:
             "not transfer to a generic SQP. The discretised answer's snap cost is "
             f"{fine['snap_cost'] / px['snap_cost']:.2f} times the QP's."
         )
+    for name in OCP_SOLVERS:
+        mine = sorted((r for r in nlp if r["solver"] == name), key=_step_s)
+        if not mine:
+            continue
+        solved = [r for r in mine if r["status"] == "solved"]
+        finest = mine[0]
+        text = (
+            f" {name} (structure-exploiting) on {_step(finest)} setpoints: "
+            f"{finest['status']} in {finest['median_ms']:.0f} ms, {finest['iterations']} "
+            f"iterations ({finest['median_ms'] / step['median_ms']:.3g} times the planning step)"
+        )
+        if solved and solved[0] is not finest:
+            best = solved[0]
+            text += (
+                f"; its finest solved step is {_step(best)}: {best['median_ms']:.0f} ms, "
+                f"{best['median_ms'] / step['median_ms']:.3g} times the planning step"
+            )
+        parts.append(text + ".")
     if c is not None:
         parts.append(
             f" The generated C library runs the whole replanning step in {c['median_ms']:.1f} ms "
@@ -442,7 +526,8 @@ def run(config: RunConfig) -> ExperimentOutput:
             "load (1 min) before/after": f"{mach['load_1min']:.2f}/{mach['load_1min_after']:.2f}",
             "scenario": f"{spec.inclination_deg:g} deg pad {spec.distance:g} m ahead",
             "repeats": f"QP {spec.qp_repeats}, planner {spec.plan_repeats}, "
-            + ", ".join(f"SQP {1e3 * s:g} ms {n}" for s, n in spec.sqp_steps)
+            + ", ".join(f"NLP {1e3 * s:g} ms {n}" for s, n in spec.sqp_steps)
+            + f" ({', '.join(spec.nlp_solvers)})"
             + (f", C {spec.c_runs}" if spec.c_formulations else ""),
             "timing": "all loops in one executor task, one after the other; medians",
             "executor": config.executor.name,
@@ -452,7 +537,7 @@ def run(config: RunConfig) -> ExperimentOutput:
 
 EXPERIMENT = Experiment(
     name="solver-timing",
-    title="Solving time: QP backends against the SQP discretisation (this machine)",
+    title="Solving time: QP backends against the discretised NLP (this machine)",
     paper_ref='table "solving time" (tab:solving_time)',
     run=run,
 )
