@@ -134,6 +134,11 @@ class CompareSettings:
     """Iteration limit of the interior-point solvers, ipopt and fatrop (the solved cases take up
     to 70 and 120)."""
 
+    def iteration_limit(self, solver: str) -> int:
+        """The iteration limit of NLP ``solver``: :attr:`max_iter_ipopt` for the interior-point
+        solvers, :attr:`max_iter` for the SQPs."""
+        return self.max_iter_ipopt if solver in ("ipopt", "fatrop") else self.max_iter
+
     @classmethod
     def quick(cls) -> CompareSettings:
         """Seconds' worth: 2 repeats, a 50 ms step, no 1 ms discretisation, fewer solvers."""
@@ -437,7 +442,7 @@ def run_compare(
     ) -> None:
         repeats = st.fine_repeats if name.endswith(f"-{fine_tag}") else st.repeats
         for solver_name in solvers:
-            limit = st.max_iter_ipopt if solver_name in ("ipopt", "fatrop") else st.max_iter
+            limit = st.iteration_limit(solver_name)
             _nlp_rows(report, name, problem, (solver_name,), traj, repeats, note, draw, limit)
 
     fine_tag = "none" if st.fine_step is None else f"{1e3 * st.fine_step:g}ms"

@@ -319,9 +319,9 @@ class PlanContext:
     memo of its sampled dynamic checks. :func:`plan` makes a fresh one per call unless given
     one; a context is not meant to serve two threads at once."""
 
-    functions: ProgramFunctions = field(default_factory=lambda: SHARED_FUNCTIONS)
+    functions: ProgramFunctions = SHARED_FUNCTIONS
     equalities: EqualityCache = field(default_factory=EqualityCache)
-    samples: _SampledChecks = field(default_factory=lambda: _SampledChecks())
+    samples: _SampledChecks = field(default_factory=_SampledChecks)
 
 
 def _bounds_hold(

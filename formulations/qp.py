@@ -27,10 +27,10 @@ import math
 import shutil
 import threading
 from collections import OrderedDict
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from contextvars import ContextVar
 from dataclasses import dataclass
-from typing import cast
+from typing import Any, cast
 
 import casadi as ca
 import numpy as np
@@ -208,7 +208,7 @@ class ProgramFunctions:
     per-call memory, so one instance may serve every thread (the lock guards the table only).
     By default the functions run in CasADi's virtual machine; ``compiled=True`` JIT-compiles
     each with the system C compiler (``cc``; without one the virtual machine is used). Measured
-    on the paper case (`tests` do not time it): 59 us per evaluation in the virtual machine, 42 us
+    on the paper case (no test times it): 59 us per evaluation in the virtual machine, 42 us
     compiled, after 1.4 s of compilation per structure; the evaluation is bound by the call's
     conversions, not by the arithmetic.
     """
@@ -221,19 +221,8 @@ class ProgramFunctions:
         self._lock = threading.Lock()
 
     def qp_function(self, key: tuple) -> _QPFunction:
-        """The function of a structure (the arguments of the builder, see
-        :func:`build_perching_qp`)."""
-        with self._lock:
-            hit = self._functions.get(key)
-            if hit is not None:
-                self._functions.move_to_end(key)
-                return hit
-        built = _qp_function(key, self.compiled)  # outside the lock: it takes ~0.2 s
-        with self._lock:
-            hit = self._functions.setdefault(key, built)
-            while len(self._functions) > self.size:
-                self._functions.popitem(last=False)
-        return hit
+        """The function of a structure ``key`` (see :func:`_qp_function`)."""
+        return self._kept(self._functions, key, lambda: _qp_function(key, self.compiled), self.size)
 
     def cost_hessian(
         self, degree: int, order: int, yaw_weight: float, durations: tuple[float, ...]
@@ -241,16 +230,26 @@ class ProgramFunctions:
         """``P`` of eq. "cost integral" (:func:`.program.cost_hessian` at these durations;
         shared between the QPs of one planning step, which have the same durations; never
         modified)."""
-        key = (degree, order, yaw_weight, durations)
-        with self._lock:
-            hit = self._costs.get(key)
-        if hit is None:
+
+        def build() -> sp.csc_matrix:
             lay = CoefficientLayout(len(durations), degree)
-            hit = sp.csc_matrix(ca.evalf(cost_hessian(lay, order, yaw_weight, durations)).sparse())
-            with self._lock:
-                self._costs[key] = hit
-                while len(self._costs) > 32:
-                    self._costs.popitem(last=False)
+            return sp.csc_matrix(ca.evalf(cost_hessian(lay, order, yaw_weight, durations)).sparse())
+
+        return self._kept(self._costs, (degree, order, yaw_weight, durations), build, 32)
+
+    def _kept(self, table: OrderedDict, key: tuple, build: Callable[[], Any], size: int) -> Any:
+        """``table[key]``, built (outside the lock: a QP function takes ~0.2 s) and kept when
+        absent; the least recently used entries beyond ``size`` go."""
+        with self._lock:
+            hit = table.get(key)
+            if hit is not None:
+                table.move_to_end(key)
+                return hit
+        built = build()
+        with self._lock:
+            hit = table.setdefault(key, built)
+            while len(table) > size:
+                table.popitem(last=False)
         return hit
 
 

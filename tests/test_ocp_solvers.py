@@ -37,7 +37,8 @@ def test_the_discrete_nlp_is_written_in_stages(case):
     sc, traj, nlp = case
     K = nlp.stages
     assert K is not None and nlp.n == STATES * (K + 1) + INPUTS * K
-    assert len(nlp.stage_rows) == K + 1
+    lay = nlp.stage_layout
+    assert (lay.states, lay.inputs, len(lay.rows)) == (STATES, INPUTS, K + 1)
     stride = STATES + INPUTS
     stage_of = np.minimum(np.arange(nlp.n) // stride, K)
     J = ca.jacobian(nlp.g, nlp.x).sparsity()
@@ -48,7 +49,7 @@ def test_the_discrete_nlp_is_written_in_stages(case):
             cols_of_row[row[e]].append(c)
     expected_order = []
     for k in range(K + 1):
-        expected_order += ["dynamics"] * (STATES if k < K else 0) + ["node"] * nlp.stage_rows[k]
+        expected_order += ["dynamics"] * (STATES if k < K else 0) + ["node"] * lay.rows[k]
     got_order = ["dynamics" if s.group == "dynamics" else "node" for s in nlp.rows]
     assert got_order == expected_order
     for i, spec in enumerate(nlp.rows):

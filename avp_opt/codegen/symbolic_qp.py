@@ -32,6 +32,7 @@ With ``fixed_targets = 0`` the rows are those of ``build_perching_qp``.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import casadi as ca
@@ -190,6 +191,7 @@ def _fov_points(scenario, lay, T, prev_d, prev_c, offset, pad_s, use_fov, sqp) -
     return points
 
 
+@functools.lru_cache(maxsize=1)
 def pad_normal_function() -> ca.Function:
     """``avp_pad_normal(inclination, azimuth) -> n`` (rad -> unit vector): the program's pad
     normal (:func:`~avp_opt.formulations.program.pad_axes`), which the C library's input check

@@ -43,7 +43,7 @@ from scipy import stats
 
 from ..codegen import CReplanner, build_c, export_c, reference_scenario
 from ..codegen.export import bench_example
-from ..compare import PAPER_SOLVING_TIME_MS
+from ..compare import PAPER_SOLVING_TIME_MS, CompareSettings
 from ..formulations.nlp import OCP_SOLVERS, build_discrete_nlp, make_nlp_solver
 from ..machine import machine
 from ..planner import PlanResult, plan
@@ -245,7 +245,7 @@ def time_solvers(spec: TimingSpec) -> TimingResult:
         x0 = problem.x_from_trajectory(ref.trajectory)
         for name in spec.nlp_solvers:
             tic = time.perf_counter()
-            limit = 200 if name in ("ipopt", "fatrop") else 50  # compare's limits
+            limit = CompareSettings().iteration_limit(name)
             solver = make_nlp_solver(problem, name, max_iter=limit)
             build = 1e3 * (built + time.perf_counter() - tic)
             results = [solver(x0) for _ in range(repeats)]
@@ -339,33 +339,23 @@ def _comparisons(rows: list[dict[str, Any]]) -> list[Comparison]:
     qp = next(r for r in rows if r["kind"] == "qp" and r["solver"] == DEFAULT_SOLVER)
     step_row = next(r for r in rows if r["kind"] == "planner" and r["solver"] == DEFAULT_SOLVER)
     sqp = [r for r in nlp if r["solver"] == "sqp-qrqp"]
+
+    def ratio(quantity: str, r: dict[str, Any], over: dict[str, Any], note: str) -> Comparison:
+        """``r``'s median over ``over``'s, beside the paper's ACADOS over OOQP."""
+        value = r["median_ms"] / over["median_ms"]
+        return Comparison(quantity, value, sqp_i5 / qp_i5, "x", trials=r["repeats"], note=note)
+
     for name in OCP_SOLVERS:
         solved = [r for r in nlp if r["solver"] == name and r["status"] == "solved"]
         if solved:
-            fine = min(solved, key=lambda r: _step_s(r))
-            out.append(
-                Comparison(
-                    f"{name} ({_step(fine)}, its finest solved step) over the planning step "
-                    f"({DEFAULT_SOLVER}) median",
-                    fine["median_ms"] / step_row["median_ms"],
-                    sqp_i5 / qp_i5,
-                    "x",
-                    trials=fine["repeats"],
-                    note="ratio of medians; paper: ACADOS over OOQP",
-                )
-            )
+            fine = min(solved, key=_step_s)
+            label = f"{name} ({_step(fine)}, its finest solved step) over the planning step "
+            note = "ratio of medians; paper: ACADOS over OOQP"
+            out.append(ratio(f"{label}({DEFAULT_SOLVER}) median", fine, step_row, note))
     if sqp:
-        fine = min(sqp, key=lambda r: _step_s(r))
-        out.append(
-            Comparison(
-                f"SQP ({_step(fine)}) over QP ({DEFAULT_SOLVER}) median",
-                fine["median_ms"] / qp["median_ms"],
-                sqp_i5 / qp_i5,
-                "x",
-                trials=fine["repeats"],
-                note="ratio of medians",
-            )
-        )
+        fine = min(sqp, key=_step_s)
+        label = f"SQP ({_step(fine)}) over QP ({DEFAULT_SOLVER}) median"
+        out.append(ratio(label, fine, qp, "ratio of medians"))
         out.append(
             Comparison(
                 f"snap cost, SQP ({_step(fine)}) over QP",

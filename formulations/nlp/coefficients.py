@@ -34,6 +34,7 @@ before touchdown move in normalised time, so their rows are nonlinear in ``lam``
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -165,8 +166,7 @@ def build_coefficient_nlp(
         if not r.spec.equality:
             add(r.expr, float(r.lo), float(r.hi), r.spec)
 
-    def margin(pos: ca.SX, yaw: ca.SX, acc: ca.SX) -> ca.SX:
-        return exact_cone_margin_sx(scenario, pos, yaw, acc)
+    margin = functools.partial(exact_cone_margin_sx, scenario)
 
     # Exact FoV cone (eq. "fov nonlinear") at the QP's points.
     frac = fov_times(1.0, pl.fov_points)
@@ -192,10 +192,7 @@ def build_coefficient_nlp(
         slack = ca.SX.sym("s", times.size)
         need = []
         points = [(k, Point(*locate(D, float(t))), 0.0) for k, t in enumerate(times)]
-
-        def view_margin(pos: ca.SX, yaw: ca.SX, acc: ca.SX) -> ca.SX:
-            return exact_cone_margin_sx(scenario, pos, yaw, acc, ratio)
-
+        view_margin = functools.partial(exact_cone_margin_sx, scenario, ratio=ratio)
         cone = exact_fov_rows(spl, points, view_margin, "fov_elastic")
         for k, r in enumerate(cone):
             need.append(c - r.expr)

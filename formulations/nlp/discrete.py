@@ -34,7 +34,7 @@ Constraints, written with the CasADi models of :mod:`avp_opt.models` (not re-der
   node.
 
 Order: the program is written in stages, ``x = (s_0, u_0, s_1, u_1, ..., s_K)`` and each stage's
-rows after its dynamics (:attr:`NLPProblem.stage_rows`), the optimal-control structure that
+rows after its dynamics (:class:`~.problem.StageLayout`), the optimal-control structure that
 fatrop and HPIPM exploit (:mod:`.solve`); a free final time couples every stage and has none.
 
 Free final time: ``T`` is a variable in ``[T_min, T_max]``, ``h_a = (T - t_k)/K_a``; the cost adds
@@ -54,7 +54,14 @@ from ...scenario import Scenario
 from ...trajectory import Trajectory
 from ..qp import attitude_window
 from ..rows import RowSpec
-from .problem import ConstraintRows, NLPProblem, exact_cone_margin_sx, reference_cost, thrust_row
+from .problem import (
+    ConstraintRows,
+    NLPProblem,
+    StageLayout,
+    exact_cone_margin_sx,
+    reference_cost,
+    thrust_row,
+)
 
 __all__ = ["build_discrete_nlp", "zoh_matrices", "STATES", "INPUTS"]
 
@@ -335,7 +342,9 @@ def build_discrete_nlp(
         snap_cost_of=lambda xv: float(snap_fn(xv)),
         x_from_trajectory=x_from_trajectory,
         cost_scale=float(cost_scale),
-        stage_rows=None if free_time else tuple(len(r) for r in node_rows),
+        stage_layout=(
+            None if free_time else StageLayout(STATES, INPUTS, tuple(len(r) for r in node_rows))
+        ),
         info={
             "nodes": float(K + 1),
             "step_s": float((duration - per.t_k) / K_a),

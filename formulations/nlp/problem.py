@@ -41,6 +41,7 @@ from ..rows import RowSpec
 
 __all__ = [
     "NLPProblem",
+    "StageLayout",
     "ConstraintRows",
     "exact_cone_margin_sx",
     "thrust_row",
@@ -111,6 +112,17 @@ def reference_cost(scenario: Scenario, durations: np.ndarray) -> float:
 
 
 @dataclass(frozen=True)
+class StageLayout:
+    """An optimal-control program in stage order: ``x = (s_0, u_0, s_1, u_1, ..., s_K)`` with
+    ``states`` numbers per node and ``inputs`` per step; ``g`` begins each stage with its
+    dynamics (``states`` rows), then the ``rows[k]`` other rows of node ``k`` (``k = 0..K``)."""
+
+    states: int
+    inputs: int
+    rows: tuple[int, ...]
+
+
+@dataclass(frozen=True)
 class NLPProblem:
     """A nonlinear perching program, ready for :func:`avp_opt.formulations.nlp.solve_nlp`.
 
@@ -131,11 +143,9 @@ class NLPProblem:
     x_from_trajectory : trajectory -> decision vector.
     cost_scale : divisor of the cost in ``f`` (the KKT residuals are those of the scaled ``f``).
     info : sizes and settings, for reports.
-    stage_rows : for an optimal-control program written in stage order (``x`` is ``s_0, u_0,
-        s_1, u_1, ..., s_K``; ``g`` begins each stage with its dynamics, then the rows of its
-        node), the number of rows of each node ``0..K`` besides the dynamics: what the
-        structure-exploiting solvers need. ``None`` for a program without that structure (the
-        coefficient NLP, a free final time).
+    stage_layout : the :class:`StageLayout` of an optimal-control program written in stage
+        order, what the structure-exploiting solvers need; ``None`` for a program without that
+        structure (the coefficient NLP, a free final time).
     """
 
     kind: str
@@ -160,15 +170,15 @@ class NLPProblem:
     """``f`` is the cost divided by this (the FoV-free QP's optimal snap cost by default), so
     that the solvers' absolute tolerances mean the same on every scenario."""
     info: dict[str, float] = field(default_factory=dict)
-    stage_rows: tuple[int, ...] | None = None
+    stage_layout: StageLayout | None = None
     _functions: dict[str, ca.Function] = field(
         default_factory=dict, init=False, repr=False, compare=False
     )
 
     @property
     def stages(self) -> int | None:
-        """The horizon ``K`` of a stage-ordered program (:attr:`stage_rows`), else ``None``."""
-        return None if self.stage_rows is None else len(self.stage_rows) - 1
+        """The horizon ``K`` of a stage-ordered program (:attr:`stage_layout`), else ``None``."""
+        return None if self.stage_layout is None else len(self.stage_layout.rows) - 1
 
     @property
     def n(self) -> int:

@@ -7,7 +7,7 @@ Names (:data:`NLP_SOLVERS`):
 * ``sqp-osqp``: the same SQP with OSQP inside (the Hessian convexified, OSQP needs a convex QP);
 * ``ipopt``: interior point (MUMPS), exact Hessian;
 * ``fatrop``: the structure-exploiting interior-point OCP solver shipped with CasADi (its
-  structure detected from the stage order of :attr:`NLPProblem.stage_rows`), exact Hessian;
+  structure detected from the stage order of :attr:`NLPProblem.stage_layout`), exact Hessian;
 * ``sqp-hpipm``: ``sqpmethod`` with HPIPM inside (the QP solver of ACADOS, Riccati-based, given
   the stage sizes), the Hessian convexified block by block (HPIPM needs a convex QP).
 
@@ -56,7 +56,7 @@ offered: valgrind shows it reading out of bounds inside ``ProxqpInterface::solve
 (casadi/casadi#3205, open)."""
 
 OCP_SOLVERS = ("fatrop", "sqp-hpipm")
-"""The solvers that need a stage-ordered program (:attr:`NLPProblem.stage_rows`)."""
+"""The solvers that need a stage-ordered program (:attr:`NLPProblem.stage_layout`)."""
 
 FEAS_TOL = 1e-6
 """Largest constraint violation (in the rows' units) of an answer reported as solved."""
@@ -108,17 +108,18 @@ class NLPResult:
 
 
 def _hpipm_structure(problem: NLPProblem) -> dict:
-    """HPIPM's stage sizes of a stage-ordered program: ``N`` stages, 16 states per node, 4
-    inputs per step, and each node's rows besides the dynamics."""
-    rows = problem.stage_rows
-    assert rows is not None
-    K = len(rows) - 1
-    n_s = (problem.n - K * _INPUTS) // (K + 1)
-    return {"N": K, "nx": [n_s] * (K + 1), "nu": [_INPUTS] * K + [0], "ng": list(rows)}
-
-
-_INPUTS = 4
-"""Inputs per step of the discretised NLP (:data:`.discrete.INPUTS`)."""
+    """HPIPM's stage sizes of a stage-ordered program (its :class:`~.problem.StageLayout`):
+    ``N`` stages, the states per node, the inputs per step (none after the last node), and
+    each node's rows besides the dynamics."""
+    lay = problem.stage_layout
+    assert lay is not None
+    K = len(lay.rows) - 1
+    return {
+        "N": K,
+        "nx": [lay.states] * (K + 1),
+        "nu": [lay.inputs] * K + [0],
+        "ng": list(lay.rows),
+    }
 
 
 def _options(
@@ -231,7 +232,7 @@ class NLPSolver:
             raise SolverNotFound(
                 f"unknown NLP solver '{name}'; choose one of: " + ", ".join(NLP_SOLVERS)
             )
-        if name in OCP_SOLVERS and problem.stage_rows is None:
+        if name in OCP_SOLVERS and problem.stage_layout is None:
             raise SolverNotFound(
                 f"{name} solves the discretised NLP at a fixed final time only (an "
                 f"optimal-control program in stage order); this {problem.kind} NLP"
