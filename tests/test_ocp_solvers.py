@@ -85,3 +85,35 @@ def test_structured_solvers_refuse_a_program_without_stages(case):
             with pytest.raises(SolverNotFound, match="stage order"):
                 solve_nlp(problem, solver)
         assert what
+
+
+class _NoStatus:
+    """A CasADi solver stand-in that answers ``x`` with multipliers but, like CasADi 3.8's
+    sqpmethod after its QP solver failed, has no statistics."""
+
+    def __init__(self, answer) -> None:
+        self.answer = answer
+
+    def __call__(self, **_kw):
+        return self.answer
+
+    def stats(self):
+        raise RuntimeError("Error in Function::stats\nbasic_string: construction from null")
+
+
+def test_an_answer_without_status_is_judged_by_its_kkt_residuals(case):
+    """No status from CasADi: the recomputed KKT residuals decide (solved at a KKT point,
+    an error elsewhere), whatever the solver would have said."""
+    from avp_opt.formulations.nlp import make_nlp_solver
+
+    sc, traj, nlp = case
+    solver = make_nlp_solver(nlp, "fatrop")
+    good = solver(nlp.x_from_trajectory(traj))
+    assert good.status is SolveStatus.SOLVED
+    out = {"x": good.x, "lam_g": good.lam_g, "lam_x": good.lam_x, "f": good.objective}
+    solver._cold = _NoStatus(out)
+    judged = solver(good.x)
+    assert judged.status is SolveStatus.SOLVED and judged.native_status.startswith("no status")
+    shifted = dict(out, x=good.x + 1e-3)
+    solver._cold = _NoStatus(shifted)
+    assert solver(good.x).status is SolveStatus.ERROR

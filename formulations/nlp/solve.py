@@ -255,6 +255,12 @@ class NLPSolver:
             _, warm_opts = _options(name, max_iter, tol, warm=True)
             self._warm = ca.nlpsol("avp_ipopt_warm", plugin, nlp, warm_opts)
 
+    @property
+    def function(self) -> ca.Function:
+        """The CasADi solver of a cold start (what :mod:`avp_opt.codegen.ocp_export` generates
+        as C): ``nlpsol``'s inputs ``x0, p, lbx, ubx, lbg, ubg, lam_x0, lam_g0``."""
+        return self._cold
+
     def __call__(self, x0: np.ndarray | None = None, warm: NLPResult | None = None) -> NLPResult:
         """Solve from ``x0`` (default: the problem's guess), or warm from a previous result."""
         p = self.problem
@@ -274,10 +280,17 @@ class NLPSolver:
         elapsed = time.perf_counter() - tic
         try:
             stats = solver.stats()
-        except RuntimeError as e:  # CasADi 3.8's sqpmethod over OSQP, after some failed solves
-            return self._failed(str(e).strip().splitlines()[-1], elapsed)
-        native = str(stats.get("return_status", "unknown"))
-        if self.name == "fatrop":  # its return status is fatrop's integer code (0: converged)
+            native = str(stats.get("return_status", "unknown"))
+            unreported = False
+        except RuntimeError as e:
+            # CasADi 3.8's sqpmethod has no status after its QP solver failed (over OSQP after
+            # some failed solves; over HPIPM near the optimum of the 50 ms discretisation, where
+            # HPIPM cannot reach its residual tolerances): its last iterate is still returned,
+            # and the independent KKT check below decides.
+            stats = {}
+            native = "no status (" + str(e).strip().splitlines()[-1] + ")"
+            unreported = True
+        if self.name == "fatrop" and not unreported:  # fatrop's integer code (0: converged)
             native = f"fatrop {native}"
             iters = int(stats.get("iter_count", -1))
             status = (
@@ -314,6 +327,11 @@ class NLPSolver:
             # sqpmethod stops on a vanishing step before its own dual test when the multipliers
             # carry round-off; the independent KKT check decides.
             status = SolveStatus.SOLVED
+        elif unreported and finite:
+            # no status from CasADi: a KKT point within the tolerances of every residual
+            # (stationarity, feasibility, signs, complementarity) is solved, anything else not
+            ok = worst <= FEAS_TOL and kkt.max() <= STATIONARITY_TOL
+            status = SolveStatus.SOLVED if ok else SolveStatus.ERROR
         traj = p.to_trajectory(xv) if finite else None
         if traj is not None:  # the file's solver block (avp_opt.trajectory/1)
             traj.meta["solver"] = {
