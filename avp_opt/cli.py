@@ -24,6 +24,7 @@ from .avp import AvpSettings, run_episode
 from .avp.plots import plot_episode
 from .avp.settings import NOISE_MODELS
 from .codegen.export import build_c, export_c
+from .codegen.ocp_export import bench_ocp, build_ocp, check_ocp_export, export_ocp
 from .compare import CompareSettings, run_compare, write_report
 from .errors import EXIT_CODES, AvpError, ScenarioError
 from .experiments import (
@@ -199,6 +200,35 @@ def build_parser() -> argparse.ArgumentParser:
         help="also build it with make and run the example on the scenario",
     )
     p.set_defaults(func=_cmd_export)
+
+    p = sub.add_parser(
+        "export-ocp",
+        help="write the structured SQP of the discretised NLP as C (links CasADi's fatrop or "
+        "HPIPM, and BLASFEO)",
+        description="Generate, with CasADi's code generation, the solver of the scenario's "
+        "discretised NLP (the one avp-opt compare solves, from the QP plan's setpoints): fatrop, "
+        "or sqpmethod over HPIPM. A separate target from `export`: it links the solver "
+        "libraries of the CasADi package. Writes the solver, an example program with a --bench "
+        "mode, the scenario's request and a Makefile.",
+    )
+    _add_scenario_flags(p, backend_flag=False)
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument(
+        "--solver",
+        dest="ocp_solver",
+        default="fatrop",
+        help="structured solver: fatrop (default) or sqp-hpipm",
+    )
+    p.add_argument(
+        "--step", type=float, default=0.02, help="step of the discretised NLP, s (default 0.02)"
+    )
+    p.add_argument(
+        "--build",
+        action="store_true",
+        help="also build it, solve the request in C, check the answer against the Python "
+        "solver and time it inside C",
+    )
+    p.set_defaults(func=_cmd_export_ocp)
 
     p = sub.add_parser(
         "experiment",
@@ -461,6 +491,32 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     print(files["md"].read_text(encoding="utf-8").split("\n## FoV points")[0].rstrip())
     for path in files.values():
         print(f"wrote {path}")
+    return 0
+
+
+def _cmd_export_ocp(args: argparse.Namespace) -> int:
+    scenario = _scenario_from_args(args)
+    ex = export_ocp(scenario, args.out, solver=args.ocp_solver, step=args.step)
+    print(
+        f"avp-opt export-ocp ({ex.solver}): {ex.stages} stages of {1e3 * ex.step_s:g} ms over "
+        f"{ex.duration_s:.3f} s, {ex.variables} variables, {ex.rows} rows"
+    )
+    for name in ex.files:
+        print(f"  wrote              {ex.directory / name}")
+    if args.build:
+        build_ocp(ex.directory)
+        check = check_ocp_export(ex)
+        print(f"  built              {ex.directory / 'libavp_ocp.so'}")
+        print(
+            f"  C answer           return code {check.answer.status}, violation "
+            f"{check.violation:.1e}, KKT {check.kkt:.1e}, "
+            f"|x_C - x_Python| {check.difference:.1e}, cost {check.cost:.6g}"
+        )
+        bench = bench_ocp(ex.directory, 10)
+        print(
+            f"  C solve            median {bench.median_ms:.2f} ms, p99 {bench.p99_ms:.2f} ms "
+            f"(10 runs); Python {1e3 * check.python_time_s:.2f} ms"
+        )
     return 0
 
 

@@ -428,8 +428,7 @@ def run_compare(
         np.asarray(fov.targets, float) if fov.targets.size == n_p else np.full(n_p, np.nan)
     )
     report.qp_active = _active_fov_rows(result, n_p)
-    frac = report.fov_times / total if n_p else np.zeros(0)
-    targets = np.where(np.isfinite(report.qp_targets), report.qp_targets, -np.inf)
+    _, frac, targets = result.nlp_fov_rows()
 
     say("QP backends")
     _qp_rows(report, result, st)

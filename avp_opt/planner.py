@@ -111,6 +111,17 @@ class PlanResult:
         """KKT residuals of the final QP answer, from the QP data alone."""
         return self.solution.kkt_residuals(self.qp.data)
 
+    def nlp_fov_rows(self) -> tuple[float, np.ndarray, np.ndarray]:
+        """What the discretised NLP takes of this plan's FoV rows, as ``avp-opt compare``
+        passes them: the total duration (s), the FoV points as fractions of it, and their
+        targets (m; ``-inf`` where a point has none)."""
+        total = float(self.qp.durations.sum())
+        frac = np.asarray(self.fov.times, float) / total
+        raw = np.asarray(self.fov.targets, float)
+        if raw.size != frac.size:
+            raw = np.full(frac.size, np.nan)
+        return total, frac, np.where(np.isfinite(raw), raw, -np.inf)
+
 
 def initial_duration(scenario: Scenario) -> float:
     """Initial time allocation, s.

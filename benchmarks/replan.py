@@ -84,7 +84,6 @@ from avp_opt.avp.step import (  # noqa: E402
     peak_body_rate,
 )
 from avp_opt.errors import AvpError  # noqa: E402
-from avp_opt.experiments.solver_timing import fov_rows_for_nlp  # noqa: E402
 from avp_opt.formulations.elastic import conflicting_groups  # noqa: E402
 from avp_opt.formulations.fov import fov_times, linearize_fov  # noqa: E402
 from avp_opt.formulations.nlp import build_discrete_nlp, make_nlp_solver  # noqa: E402
@@ -294,7 +293,7 @@ def time_sqp(step: ReplanStep, cfg: Config, h: float = 0.02) -> dict[str, Any]:
     res = step.attempt.result
     assert res is not None
     sc = res.qp.scenario
-    total, frac, targets = fov_rows_for_nlp(res)
+    total, frac, targets = res.nlp_fov_rows()
     tic = time.perf_counter()
     problem = build_discrete_nlp(sc, total, h, fov_points=frac, fov_targets=targets)
     solver = make_nlp_solver(problem, "sqp-qrqp", max_iter=50)

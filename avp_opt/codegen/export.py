@@ -396,9 +396,12 @@ class ExampleBench:
     p99_ms: float
 
 
-def bench_example(directory: str | Path, request: str | Path, runs: int) -> ExampleBench:
+def bench_example(
+    directory: str | Path, request: str | Path, runs: int, program: str = "./avp_example"
+) -> ExampleBench:
     """Time the built export in ``directory`` on the request file ``request`` (relative to it,
-    or absolute) over ``runs`` calls.
+    or absolute) over ``runs`` calls of ``program`` (the QP library's example, or the structured
+    SQP's ``./ocp_example`` of :mod:`.ocp_export`).
 
     Raises
     ------
@@ -408,13 +411,13 @@ def bench_example(directory: str | Path, request: str | Path, runs: int) -> Exam
     directory = Path(directory)
     try:
         proc = subprocess.run(
-            ["./avp_example", str(request), "--bench", str(int(runs))],
+            [program, str(request), "--bench", str(int(runs))],
             cwd=directory,
             capture_output=True,
             text=True,
         )
     except OSError as e:
-        raise CodegenError(f"cannot run {directory / 'avp_example'}: {e}") from e
+        raise CodegenError(f"cannot run {directory / program}: {e}") from e
     out = proc.stdout.split()
     fields = dict(zip(out[::2], out[1::2], strict=False))
     try:
@@ -426,6 +429,6 @@ def bench_example(directory: str | Path, request: str | Path, runs: int) -> Exam
         )
     except (KeyError, ValueError) as e:
         raise CodegenError(
-            f"avp_example --bench failed (exit {proc.returncode}): "
+            f"{program} --bench failed (exit {proc.returncode}): "
             f"{(proc.stderr or proc.stdout).strip()[-300:]}"
         ) from e

@@ -19,7 +19,10 @@ We time, on the paper's setting (90-degree pad 3.5 m ahead, :func:`scenario_from
   paper's 1 ms; the figure's second panel is solve time against step with the QP and the
   planning step as reference lines;
 * ``c-qp`` (and ``c-sqp`` in full mode): the generated C library (:mod:`avp_opt.codegen`, built
-  with ``-O2``) timed inside C by ``avp_example --bench N``, when a C compiler is present.
+  with ``-O2``) timed inside C by ``avp_example --bench N``, when a C compiler is present;
+* ``c-ocp-<step>`` (full mode): fatrop's generated C on the same discretised NLP
+  (:mod:`avp_opt.codegen.ocp_export`, ``-O2``), timed inside C by ``ocp_example --bench N``, its
+  answer checked against the problem and the Python solver's.
 
 All timed loops run one after the other in ONE executor task, so that no two timings share the
 CPU with each other (the experiment's other cells would otherwise compete for the cores). The
@@ -43,8 +46,16 @@ from scipy import stats
 
 from ..codegen import CReplanner, build_c, export_c, reference_scenario
 from ..codegen.export import bench_example
+from ..codegen.ocp_export import (
+    bench_ocp,
+    blasfeo_target,
+    build_ocp,
+    check_ocp_export,
+    export_ocp,
+)
 from ..compare import PAPER_SOLVING_TIME_MS, CompareSettings
 from ..formulations.nlp import OCP_SOLVERS, build_discrete_nlp, make_nlp_solver
+from ..formulations.nlp.solve import FEAS_TOL, STATIONARITY_TOL
 from ..machine import machine
 from ..planner import PlanResult, plan
 from ..scenario import PlannerSettings, Scenario, scenario_from_flags
@@ -84,6 +95,8 @@ class TimingSpec:
     nlp_solvers: tuple[str, ...] = ("sqp-qrqp", "ipopt", "fatrop", "sqp-hpipm")
     c_runs: int = 2000
     c_formulations: tuple[str, ...] = ("qp", "sqp")
+    c_ocp_steps: tuple[float, ...] = (0.05, 0.02)
+    c_ocp_runs: int = 20
 
     @classmethod
     def quick(cls) -> TimingSpec:
@@ -96,6 +109,7 @@ class TimingSpec:
             nlp_solvers=("sqp-qrqp", "fatrop"),
             c_runs=100,
             c_formulations=("qp",),
+            c_ocp_steps=(),
         )
 
     def scenario(self) -> Scenario:
@@ -195,16 +209,36 @@ def _c_rows(sc: Scenario, spec: TimingSpec) -> list[TimedRow]:
     return rows
 
 
-def fov_rows_for_nlp(result: PlanResult) -> tuple[float, np.ndarray, np.ndarray]:
-    """What the discretised NLP takes of a plan's FoV rows: the plan's total duration (s), its
-    FoV points as fractions of it, and their targets (m; ``-inf`` where a point has none), as
-    ``avp-opt compare`` passes them."""
-    total = float(result.qp.durations.sum())
-    frac = np.asarray(result.fov.times, float) / total
-    raw = np.asarray(result.fov.targets, float)
-    if raw.size != frac.size:
-        raw = np.full(frac.size, np.nan)
-    return total, frac, np.where(np.isfinite(raw), raw, -np.inf)
+def _c_ocp_rows(sc: Scenario, ref: PlanResult, spec: TimingSpec) -> list[TimedRow]:
+    """fatrop's generated C on the discretised NLP of each step of ``spec.c_ocp_steps``."""
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for step in spec.c_ocp_steps:
+            tic = time.perf_counter()
+            ex = export_ocp(sc, Path(tmp) / f"{step:g}", solver="fatrop", step=step, result=ref)
+            build_ocp(ex.directory)
+            build = 1e3 * (time.perf_counter() - tic)
+            check = check_ocp_export(ex)
+            bench = bench_ocp(ex.directory, spec.c_ocp_runs)
+            ok = check.answer.status == 0 and check.violation <= FEAS_TOL
+            ok = ok and check.kkt <= STATIONARITY_TOL
+            rows.append(
+                TimedRow(
+                    kind=f"c-ocp-{1e3 * step:g}ms",
+                    solver="generated C (fatrop)",
+                    status="solved" if ok else f"failed (return code {check.answer.status})",
+                    repeats=bench.runs,
+                    median_ms=bench.median_ms,
+                    p99_ms=bench.p99_ms,
+                    iterations=-1,
+                    cost=check.cost,
+                    variables=ex.variables,
+                    build_ms=build,
+                    note=f"ocp_example timed inside C; -O2; KKT {check.kkt:.1e}, "
+                    f"|x_C - x_Python| {check.difference:.1e}; BLASFEO {blasfeo_target()}",
+                )
+            )
+    return rows
 
 
 def time_solvers(spec: TimingSpec) -> TimingResult:
@@ -237,7 +271,7 @@ def time_solvers(spec: TimingSpec) -> TimingResult:
                  cost=res.solution.objective, variables=res.qp.data.n,
                  note=f"whole planning step, {res.extensions} extensions{fallback}")
         )  # fmt: skip
-    total, frac, targets = fov_rows_for_nlp(ref)
+    total, frac, targets = ref.nlp_fov_rows()
     for step, repeats in spec.sqp_steps:
         tic = time.perf_counter()
         problem = build_discrete_nlp(sc, total, step, fov_points=frac, fov_targets=targets)
@@ -259,6 +293,8 @@ def time_solvers(spec: TimingSpec) -> TimingResult:
             )  # fmt: skip
     if spec.c_formulations and shutil.which("cc") and shutil.which("make"):
         rows += _c_rows(sc, spec)
+    if spec.c_ocp_steps and shutil.which("cc") and shutil.which("make"):
+        rows += _c_ocp_rows(sc, ref, spec)
     after = machine()
     return TimingResult(rows, {**before, "load_1min_after": after["load_1min"]})
 
@@ -330,6 +366,8 @@ def _comparisons(rows: list[dict[str, Any]]) -> list[Comparison]:
             board, what = (
                 (paper["OOQP, Snapdragon (on board)"], "OOQP on board (Snapdragon)")
                 if r["kind"] == "c-qp"
+                else (sqp_i5, "ACADOS (1 ms setpoints), Intel i5-9300H")
+                if r["kind"].startswith("c-ocp")
                 else (paper["ACADOS SQP, Xavier NX"], "ACADOS on a Xavier NX")
             )
             out.append(
@@ -399,6 +437,12 @@ def _figure(rows: list[TimedRow]) -> Any:
         ok = np.array([mine[i].status == "solved" for i in order])
         (line,) = ax2.plot(xs, ys, "-o", ms=4, label=name)
         ax2.scatter(xs[~ok], ys[~ok], marker="x", s=60, color=line.get_color(), zorder=3)
+    c_ocp = sorted(
+        (r for r in rows if r.kind.startswith("c-ocp")), key=lambda r: _step_s({"kind": r.kind})
+    )
+    if c_ocp:
+        xs = np.array([1e3 * _step_s({"kind": r.kind}) for r in c_ocp])
+        ax2.plot(xs, [r.median_ms for r in c_ocp], "-s", ms=5, color="k", label="fatrop, C")
     for r, style in ((r, ls) for r in rows for ls in ("--",) if r.solver == DEFAULT_SOLVER):
         if r.kind in ("qp", "planner"):
             ax2.axhline(r.median_ms, color="k" if r.kind == "qp" else "grey", ls=style, lw=1,
@@ -478,6 +522,22 @@ def _summary(rows: list[dict[str, Any]], mach: dict[str, Any]) -> str:
                 f"{best['median_ms'] / step['median_ms']:.3g} times the planning step"
             )
         parts.append(text + ".")
+    c_ocp = sorted((r for r in rows if r["kind"].startswith("c-ocp")), key=_step_s)
+    if any(r["solver"] == "fatrop" for r in nlp):
+        target = blasfeo_target()
+        kernels = " (plain C kernels, no AVX2)" if target == "GENERIC" else ""
+        parts.append(
+            f" CasADi's BLASFEO, on which fatrop's and HPIPM's factorisations run, is built for "
+            f"its {target} target here{kernels}."
+        )
+    for r in c_ocp:
+        py = by.get((f"discrete-nlp-{_step(r).replace(' ', '')}", "fatrop"))
+        versus = f" (from Python {py['median_ms']:.1f} ms)" if py is not None else ""
+        parts.append(
+            f" fatrop's generated C on {_step(r)} setpoints: {r['status']} in "
+            f"{r['median_ms']:.1f} ms inside C{versus}, "
+            f"{r['median_ms'] / step['median_ms']:.3g} times the planning step."
+        )
     if c is not None:
         parts.append(
             f" The generated C library runs the whole replanning step in {c['median_ms']:.1f} ms "
@@ -518,7 +578,14 @@ def run(config: RunConfig) -> ExperimentOutput:
             "repeats": f"QP {spec.qp_repeats}, planner {spec.plan_repeats}, "
             + ", ".join(f"NLP {1e3 * s:g} ms {n}" for s, n in spec.sqp_steps)
             + f" ({', '.join(spec.nlp_solvers)})"
-            + (f", C {spec.c_runs}" if spec.c_formulations else ""),
+            + (f", C {spec.c_runs}" if spec.c_formulations else "")
+            + (
+                ", C fatrop "
+                + ", ".join(f"{1e3 * s:g} ms" for s in spec.c_ocp_steps)
+                + f" {spec.c_ocp_runs}"
+                if spec.c_ocp_steps
+                else ""
+            ),
             "timing": "all loops in one executor task, one after the other; medians",
             "executor": config.executor.name,
         },
