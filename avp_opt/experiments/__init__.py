@@ -17,6 +17,7 @@ lateral-error      table "lateral error": AVP's interception error from off-axis
 noise              figure "Sensor noise": tracking RMSE against estimate noise
 localization       figure "target localization": tag localisation error against distance
 solver-timing      table "solving time": QP backends against the SQP discretisation
+rigid-body         none (ours): the rigid-body NLP beside the flatness QP, on the real inputs
 robustness         none (ours only): randomised campaign, every plan re-checked densely
 =================  ===========================================================================
 """
@@ -55,6 +56,7 @@ EXPERIMENT_NAMES = (
     "noise",
     "localization",
     "solver-timing",
+    "rigid-body",
     "robustness",
 )
 """The experiments, by CLI name; each lives in the module of the same name (dashes as

@@ -19,6 +19,8 @@ from .fov import (
     fov_hessian_function,
     fov_linearization_function,
     fov_margin_function,
+    fov_margin_of_rotation,
+    fov_rotation_function,
 )
 
 __all__ = [
@@ -29,6 +31,8 @@ __all__ = [
     "thrust_function",
     "fov_function",
     "fov_margin_function",
+    "fov_margin_of_rotation",
+    "fov_rotation_function",
     "fov_hessian_function",
     "fov_linearization_function",
 ]

@@ -29,6 +29,8 @@ from .flatness import rotation_sx
 __all__ = [
     "FOV_EPS",
     "fov_function",
+    "fov_margin_of_rotation",
+    "fov_rotation_function",
     "fov_hessian_function",
     "fov_margin_function",
     "fov_linearization_function",
@@ -38,12 +40,51 @@ FOV_EPS = 1e-3
 """Smoothing length of the FoV margin, m."""
 
 
-def _camera(x: ca.SX, psi: ca.SX, a: ca.SX, s: ca.SX, offset: ca.SX, tilt: ca.SX):
-    R = rotation_sx(a, psi)
+def _camera_of_rotation(x, R, s, offset, tilt):
+    """``n_d``, ``e_c`` and ``front = n_d . e_c`` of a body at ``x`` with attitude ``R``."""
     e_c = R @ ca.vertcat(ca.cos(tilt), 0, -ca.sin(tilt))
     n_d = s - (x + R @ offset)
     front = ca.dot(n_d, e_c)
     return n_d, e_c, front
+
+
+def _camera(x: ca.SX, psi: ca.SX, a: ca.SX, s: ca.SX, offset: ca.SX, tilt: ca.SX):
+    return _camera_of_rotation(x, rotation_sx(a, psi), s, offset, tilt)
+
+
+def _cone_of(n_d, e_c, front, ratio):
+    n_proj = front * e_c
+    return ratio * ca.norm_2(n_proj) - ca.norm_2(n_d - n_proj)
+
+
+def _smooth_margin_of(n_d, e_c, front, ratio):
+    lateral = n_d - front * e_c
+    return ratio * front - ca.sqrt(ca.dot(lateral, lateral) + FOV_EPS**2)
+
+
+def fov_margin_of_rotation(x, R, s, offset, tilt, ratio):
+    """The smooth margin ``h`` (m) of the module docstring for a body at ``x`` (m) with the
+    attitude ``R`` (body to world) itself rather than the flatness rotation of ``(a, psi)``:
+    the rigid-body NLP's cone (:mod:`avp_opt.formulations.nlp.rigid_body`). Any mix of CasADi
+    expressions and numbers."""
+    return _smooth_margin_of(*_camera_of_rotation(x, R, s, offset, tilt), ratio)
+
+
+@functools.lru_cache(maxsize=1)
+def fov_rotation_function() -> ca.Function:
+    """The exact test of eq. "fov nonlinear" for a position ``x`` and an attitude given as
+    ``r = vec(R)`` (9 entries, column-major): outputs ``front`` and ``cone`` (m) as
+    :func:`fov_function`."""
+    x, r, s, offset = (ca.SX.sym(n, k) for n, k in (("x", 3), ("r", 9), ("s", 3), ("offset", 3)))
+    tilt, ratio = ca.SX.sym("tilt"), ca.SX.sym("ratio")
+    n_d, e_c, front = _camera_of_rotation(x, ca.reshape(r, 3, 3), s, offset, tilt)
+    return ca.Function(
+        "fov_rotation",
+        [x, r, s, offset, tilt, ratio],
+        [front, _cone_of(n_d, e_c, front, ratio)],
+        ["x", "r", "s", "offset", "tilt", "ratio"],
+        ["front", "cone"],
+    )
 
 
 def _symbols():
@@ -67,15 +108,12 @@ def fov_function() -> ca.Function:
     ``cone = (r/h)|n_proj| - |n_d - n_proj|`` (m); visible when both are >= 0 and front > 0."""
     x, psi, a, s, offset, tilt, ratio = syms = _symbols()
     n_d, e_c, front = _camera(x, psi, a, s, offset, tilt)
-    n_proj = front * e_c
-    cone = ratio * ca.norm_2(n_proj) - ca.norm_2(n_d - n_proj)
+    cone = _cone_of(n_d, e_c, front, ratio)
     return ca.Function("fov", list(syms), [front, cone], _NAMES, ["front", "cone"])
 
 
 def _margin_sx(x, psi, a, s, offset, tilt, ratio):
-    n_d, e_c, front = _camera(x, psi, a, s, offset, tilt)
-    lateral = n_d - front * e_c
-    return ratio * front - ca.sqrt(ca.dot(lateral, lateral) + FOV_EPS**2)
+    return _smooth_margin_of(*_camera(x, psi, a, s, offset, tilt), ratio)
 
 
 @functools.lru_cache(maxsize=1)

@@ -128,8 +128,9 @@ class NLPProblem:
 
     Attributes
     ----------
-    kind : ``"coefficients"`` (spline coefficients, :mod:`.coefficients`) or ``"discrete"``
-        (flat-state setpoints, :mod:`.discrete`).
+    kind : ``"coefficients"`` (spline coefficients, :mod:`.coefficients`), ``"discrete"``
+        (flat-state setpoints, :mod:`.discrete`) or ``"rigid_body"`` (rigid-body states and
+        inputs, :mod:`.rigid_body`).
     x, f, g : CasADi ``SX`` decision vector, objective and constraint vector.
     lbx, ubx, lbg, ubg : bounds (``+-inf`` where absent).
     rows : one :class:`~avp_opt.formulations.rows.RowSpec` per row of ``g``.
@@ -139,7 +140,8 @@ class NLPProblem:
     to_trajectory : decision vector -> trajectory (monomial basis in seconds).
     duration_of : decision vector -> duration, s.
     snap_cost_of : decision vector -> ``int |d^4 (x,y,z)/dt^4|^2 + w_psi (d^4 psi/dt^4)^2 dt``,
-        the QP's objective (eq. "cost integral"), whatever ``f`` adds (the time weight).
+        the QP's objective (eq. "cost integral"), whatever ``f`` adds (the time weight); NaN
+        for ``rigid_body``, whose held thrust makes the flown snap impulsive.
     x_from_trajectory : trajectory -> decision vector.
     cost_scale : divisor of the cost in ``f`` (the KKT residuals are those of the scaled ``f``).
     info : sizes and settings, for reports.

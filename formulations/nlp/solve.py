@@ -250,10 +250,16 @@ class NLPSolver:
         self.max_iter = max_iter
         nlp = {"x": problem.x, "f": problem.f, "g": problem.g}
         self._cold = ca.nlpsol(f"avp_{name.replace('-', '_')}", plugin, nlp, opts)
-        self._warm = self._cold
-        if name == "ipopt":
-            _, warm_opts = _options(name, max_iter, tol, warm=True)
-            self._warm = ca.nlpsol("avp_ipopt_warm", plugin, nlp, warm_opts)
+        self._warm: ca.Function | None = None if name == "ipopt" else self._cold
+        self._nlp, self._tol = nlp, tol
+
+    def _warm_solver(self) -> ca.Function:
+        """ipopt's warm-start instance, built on first use (its construction costs as much as
+        the cold one's, about a second on the 41-node rigid-body NLP)."""
+        if self._warm is None:
+            _, warm_opts = _options(self.name, self.max_iter, self._tol, warm=True)
+            self._warm = ca.nlpsol("avp_ipopt_warm", "ipopt", self._nlp, warm_opts)
+        return self._warm
 
     @property
     def function(self) -> ca.Function:
@@ -268,7 +274,7 @@ class NLPSolver:
         solver = self._cold
         if warm is not None:
             args.update({"x0": warm.x, "lam_g0": warm.lam_g, "lam_x0": warm.lam_x})
-            solver = self._warm
+            solver = self._warm_solver()
         else:
             args["x0"] = p.guess if x0 is None else np.asarray(x0, float)
         tic = time.perf_counter()
