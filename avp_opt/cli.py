@@ -77,7 +77,7 @@ def build_parser() -> argparse.ArgumentParser:
         "checks with time extension) and write it as avp_opt.trajectory/1 JSON. Give a scenario "
         "file, or place the pad relative to the start (0, 0, 1.5) m with the flags.",
     )
-    _add_scenario_flags(p)
+    _add_scenario_flags(p, motion=True)
     p.add_argument("--out", type=Path, required=True, help="output trajectory JSON file")
     p.add_argument("--plot", type=Path, help="also draw the path and thrust to this PNG")
     p.set_defaults(func=_cmd_plan)
@@ -90,7 +90,7 @@ def build_parser() -> argparse.ArgumentParser:
         "Perching (replanning at 30 Hz with anticipation) or a one-shot plan. Prints the metrics "
         "table; the scenario's pad is the truth, the planner only sees the detections.",
     )
-    _add_scenario_flags(p)
+    _add_scenario_flags(p, motion=True)
     p.add_argument("--mode", choices=MODES, default="avp", help="avp (default) or oneshot")
     p.add_argument("--seed", type=int, default=0, help="random seed of the episode (default 0)")
     p.add_argument(
@@ -286,10 +286,26 @@ def _positive_float(text: str) -> float:
     return value
 
 
-def _add_scenario_flags(p: argparse.ArgumentParser, backend_flag: bool = True) -> None:
+def _add_scenario_flags(
+    p: argparse.ArgumentParser, backend_flag: bool = True, motion: bool = False
+) -> None:
     """The flags shared by ``plan`` and ``simulate``: the scenario and the planner settings
-    (``export`` has its own ``--solver``, for the C library, hence ``backend_flag``)."""
+    (``export`` has its own ``--solver``, for the C library, hence ``backend_flag``); ``motion``
+    adds the pad's motion (``plan`` and ``simulate``)."""
     p.add_argument("--scenario", type=Path, help="scenario TOML file (shared/conventions.md)")
+    if motion:
+        p.add_argument(
+            "--pad-velocity",
+            metavar="VX,VY,VZ",
+            help="velocity of a moving pad, m/s, world frame, constant (default 0,0,0; "
+            "overrides the scenario file's target.velocity)",
+        )
+        p.add_argument(
+            "--pad-yaw-rate",
+            type=float,
+            metavar="DEG_S",
+            help="rotation rate of the pad about its normal, deg/s (default 0)",
+        )
     p.add_argument(
         "--distance", type=float, help="horizontal distance start to pad along the approach, m"
     )
@@ -375,6 +391,20 @@ DETECTION_MODES = ("rendered", "analytic")
 _FLAG_TARGET = ("distance", "incline", "lateral", "height", "azimuth")
 
 
+def _three_numbers(flag: str, text: str, unit: str) -> tuple[float, float, float]:
+    """``"1,0,-0.5"`` as three floats, or a ScenarioError naming the flag."""
+    parts = [p.strip() for p in str(text).split(",")]
+    try:
+        values = [float(p) for p in parts]
+    except ValueError:
+        values = []
+    if len(values) != 3:
+        raise ScenarioError(
+            f"{flag} takes three comma-separated numbers in {unit} (e.g. 0,1,0), got {text!r}"
+        )
+    return (values[0], values[1], values[2])
+
+
 def _scenario_from_args(args: argparse.Namespace) -> Scenario:
     flags = {k: getattr(args, k) for k in _FLAG_TARGET if getattr(args, k) is not None}
     if args.scenario is not None:
@@ -392,6 +422,14 @@ def _scenario_from_args(args: argparse.Namespace) -> Scenario:
             height=flags.get("height", 0.0),
             azimuth_deg=flags.get("azimuth", 0.0),
         )
+    target = scenario.target
+    if getattr(args, "pad_velocity", None) is not None:
+        velocity = _three_numbers("--pad-velocity", args.pad_velocity, "m/s")
+        target = dataclasses.replace(target, velocity=velocity)
+    if getattr(args, "pad_yaw_rate", None) is not None:
+        target = dataclasses.replace(target, yaw_rate_deg=float(args.pad_yaw_rate))
+    if target is not scenario.target:
+        scenario = scenario.replace(target=target)
     perch = scenario.perch
     perch_changes = {k: getattr(args, k) for k in ("v_in", "v_slope") if hasattr(args, k)}
     if perch_changes:

@@ -61,16 +61,21 @@ def fov_margins(
     traj: Trajectory, scenario: Scenario, t: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
     """The exact test of eq. "fov nonlinear" at absolute times ``t``: ``front = n_d . e_c`` and
-    ``cone = (r/h)|n_proj| - |n_d - n_proj|`` (m), each of shape (K,)."""
+    ``cone = (r/h)|n_proj| - |n_d - n_proj|`` (m), each of shape (K,). A moving pad's centre is
+    where it is at each time, ``s + v (t - t0)`` (a rotation about its normal leaves it)."""
     flat = traj.evaluate(t, 0)
     acc = traj.evaluate(t, 2)[:, :3]
     cam = scenario.camera
+    tag = np.asarray(scenario.target.position, float)
+    if scenario.moving:
+        dt = np.atleast_1d(np.asarray(t, float)) - traj.t0
+        tag = tag + dt[:, None] * np.asarray(scenario.target.velocity, float)[None, :]
     front, cone = evaluate_many(
         fov_function(),
         flat[:, :3],
         flat[:, 3],
         acc,
-        np.asarray(scenario.target.position, float),
+        tag,
         np.asarray(cam.offset, float),
         math.radians(cam.tilt_deg),
         math.tan(math.radians(cam.fov_deg) / 2.0),
@@ -85,7 +90,13 @@ def visibility(traj: Trajectory, scenario: Scenario, t: np.ndarray) -> np.ndarra
 
 
 def compute_metrics(traj: Trajectory, scenario: Scenario, samples: int = 2001) -> TrajectoryMetrics:
-    """All figures of :class:`TrajectoryMetrics` on ``samples`` equally spaced times."""
+    """All figures of :class:`TrajectoryMetrics` on ``samples`` equally spaced times; for a
+    translating pad, in its frame (:meth:`~avp_opt.scenario.Scenario.in_pad_frame`): the touchdown
+    point and velocity relative to the pad, the view of the moving tag."""
+    if scenario.moving:
+        rel = scenario.in_pad_frame()
+        traj = traj.drifted(-np.asarray(scenario.target.velocity, float), traj.t0, rel)
+        scenario = rel
     t = traj.sample(samples)
     acc = traj.evaluate(t, 2)[:, :3]
     (thrust,) = evaluate_many(thrust_function(), acc, scenario.vehicle.mass)

@@ -101,7 +101,10 @@ class PlanResult:
         """Dense-grid figures of the trajectory (:func:`~avp_opt.metrics.compute_metrics`); a plan
         made with ``diagnostics=False`` computes them on first use."""
         if self.precomputed_metrics is None:
-            m = compute_metrics(self.trajectory, self.qp.scenario)
+            traj = self.trajectory
+            m = compute_metrics(
+                traj, traj.scenario if traj.scenario is not None else self.qp.scenario
+            )
             object.__setattr__(self, "precomputed_metrics", m)
             return m
         return self.precomputed_metrics
@@ -479,6 +482,8 @@ def plan(
     Runs with BLAS limited to one thread (:func:`avp_opt.threads.one_blas_thread`), as the
     episode does: the matrices are small.
     """
+    if scenario.moving:
+        return _plan_moving(scenario, solver, options, previous, t0, diagnostics, context)
     ctx = PlanContext() if context is None else context
     token = FUNCTIONS.set(ctx.functions)
     try:
@@ -486,6 +491,30 @@ def plan(
             return _plan(scenario, solver, options, previous, t0, diagnostics, ctx)
     finally:
         FUNCTIONS.reset(token)
+
+
+def _plan_moving(
+    scenario: Scenario,
+    solver: str | None,
+    options: SolverOptions | None,
+    previous: Trajectory | None,
+    t0: float,
+    diagnostics: bool,
+    context: PlanContext | None,
+) -> PlanResult:
+    """A translating pad (issue 21): planned in its frame, where it is at rest
+    (:meth:`~avp_opt.scenario.Scenario.in_pad_frame`: the Galilean change of frame leaves the
+    accelerations, so thrust, attitude, body rates and the camera's view, unchanged, and makes
+    the touchdown point the pad's at touchdown and the impact velocity relative to the pad),
+    then moved back to the world frame. Every check of :func:`plan` runs in the pad frame,
+    where it means the same; ``qp`` and ``solution`` are that frame's, the trajectory and its
+    metrics the world's (computed in the pad frame, :func:`~avp_opt.metrics.compute_metrics`).
+    The duration is the static planner's: its initial guess and time extensions."""
+    rel = scenario.in_pad_frame()
+    v = np.asarray(scenario.target.velocity, float)
+    prev = None if previous is None else previous.drifted(-v, t0, rel)
+    res = plan(rel, solver, options, prev, t0, diagnostics, context)
+    return dataclasses.replace(res, trajectory=res.trajectory.drifted(v, t0, scenario))
 
 
 R = TypeVar("R")

@@ -63,6 +63,12 @@ class Target:
     """Approach azimuth ``phi``, deg: ``d = (cos phi, sin phi, 0)`` points from vehicle to pad."""
     size: float = 0.3
     """Side of the tag's black square, m (vision only)."""
+    velocity: Vec3 = (0.0, 0.0, 0.0)
+    """Pad velocity, m/s, world frame, constant: a moving pad (zero: static). ``position`` and
+    the axes are those at the start of the plan (conventions.md)."""
+    yaw_rate_deg: float = 0.0
+    """Rotation rate of the pad about its normal ``n`` (right-handed), deg/s; zero: the axes
+    keep their directions."""
 
 
 @dataclass(frozen=True)
@@ -292,9 +298,57 @@ class Scenario:
         )
 
     @property
+    def moving(self) -> bool:
+        """The pad moves (a nonzero ``target.velocity`` or ``target.yaw_rate_deg``)."""
+        t = self.target
+        return any(float(v) != 0.0 for v in t.velocity) or float(t.yaw_rate_deg) != 0.0
+
+    def in_pad_frame(self) -> Scenario:
+        """The request seen from the frame of a translating pad (the world frame moving at
+        ``target.velocity``, both coinciding at the start): the pad at rest where it is at the
+        start, the start velocity relative to it, every other derivative unchanged. A Galilean
+        change of frame leaves the accelerations, hence thrust, attitude, body rates and the
+        camera's view of the tag, unchanged, and makes the impact velocity relative to the pad
+        (issue 21). A static pad is returned as it is.
+
+        Raises
+        ------
+        ScenarioError
+            A rotating pad (``target.yaw_rate_deg`` nonzero): its frame is not inertial, and
+            it is not planned yet.
+        """
+        if not self.moving:
+            return self
+        t = self.target
+        if float(t.yaw_rate_deg) != 0.0:
+            raise ScenarioError(
+                f"target.yaw_rate_deg = {t.yaw_rate_deg:g} deg/s: planning onto a rotating pad "
+                "is not implemented yet (a translating one is); set it to zero"
+            )
+        vx, vy, vz = (float(x) for x in np.subtract(self.start.velocity, t.velocity))
+        start = dataclasses.replace(self.start, velocity=(vx, vy, vz))
+        return self.replace(target=dataclasses.replace(t, velocity=(0.0, 0.0, 0.0)), start=start)
+
+    def require_static_pad(self) -> None:
+        """Raise :class:`ScenarioError` for a moving pad: where it is at touchdown depends on
+        the touchdown time. :func:`avp_opt.planner.plan` plans a translating pad in its frame
+        (:meth:`in_pad_frame`); every other path that reads the touchdown point (the NLPs, the
+        C exports, the simulator) refuses it rather than aim at the pad's start pose."""
+        if self.moving:
+            t = self.target
+            raise ScenarioError(
+                f"the pad moves (target.velocity = {list(t.velocity)} m/s, target.yaw_rate_deg "
+                f"= {t.yaw_rate_deg:g} deg/s): this path does not support a moving pad yet "
+                "(avp_opt.planner.plan plans a translating one); set both to zero for a "
+                "static pad"
+            )
+
+    @property
     def touchdown_position(self) -> np.ndarray:
         """Centre of mass at touchdown, m: ``s + standoff n + aim`` (the pad centre ``s`` when
-        ``perch.standoff`` and ``perch.aim`` are 0, the paper's convention)."""
+        ``perch.standoff`` and ``perch.aim`` are 0, the paper's convention). A moving pad raises
+        :class:`ScenarioError` (:meth:`require_static_pad`)."""
+        self.require_static_pad()
         s = np.asarray(self.target.position, float)
         return s + self.perch.standoff * self.pad.normal + np.asarray(self.perch.aim, float)
 
@@ -309,7 +363,9 @@ class Scenario:
 
         Since ``l = n x u = e3 x d = (-sin phi, cos phi, 0)``, the yaw equals the azimuth ``phi``;
         it is unwrapped to the branch nearest the start yaw so that the vehicle turns the short way.
+        A moving pad raises :class:`ScenarioError` (:meth:`require_static_pad`).
         """
+        self.require_static_pad()
         phi = math.radians(self.target.azimuth_deg)
         psi0 = math.radians(self.start.yaw_deg)
         return psi0 + math.remainder(phi - psi0, 2.0 * math.pi)
@@ -340,6 +396,7 @@ class Scenario:
         )
         for name, vec in (
             ("target.position", t.position),
+            ("target.velocity", t.velocity),
             ("start.position", s.position),
             ("start.velocity", s.velocity),
             ("start.acceleration", s.acceleration),
@@ -356,6 +413,7 @@ class Scenario:
             ("target.inclination_deg", t.inclination_deg),
             ("target.azimuth_deg", t.azimuth_deg),
             ("target.size", t.size),
+            ("target.yaw_rate_deg", t.yaw_rate_deg),
             ("start.yaw_deg", s.yaw_deg),
             ("start.yaw_rate_deg", s.yaw_rate_deg),
             ("start.yaw_accel_deg", s.yaw_accel_deg),
@@ -542,6 +600,8 @@ class Scenario:
 # -- validation helpers -----------------------------------------------------------------------
 LIMITS: dict[str, tuple[float, str]] = {
     "target.position": (1.0e4, "m"),
+    "target.velocity": (100.0, "m/s"),
+    "target.yaw_rate_deg": (3600.0, "deg/s"),
     "start.position": (1.0e4, "m"),
     "start.velocity": (100.0, "m/s"),
     "start.acceleration": (100.0, "m/s^2"),
@@ -712,13 +772,17 @@ def scenario_from_flags(
     height: float = 0.0,
     azimuth_deg: float = 0.0,
     start: Sequence[float] = (0.0, 0.0, 1.5),
+    pad_velocity: Sequence[float] = (0.0, 0.0, 0.0),
+    pad_yaw_rate_deg: float = 0.0,
     **sections: Any,
 ) -> Scenario:
     """A scenario placed relative to the start, as the CLI flags describe it.
 
     The pad centre is ``s = x0 + distance d + lateral (e3 x d) + height e3``: ``distance`` (m) is
     the horizontal distance along the approach direction ``d``, ``lateral`` (m) the sideways offset
-    (positive to the left), ``height`` (m) the pad's height above the start. ``sections`` passes
+    (positive to the left), ``height`` (m) the pad's height above the start; ``pad_velocity``
+    (m/s, world frame) and ``pad_yaw_rate_deg`` (deg/s about the pad normal) make it a moving
+    pad, placed there at the start. ``sections`` passes
     ``perch``, ``vehicle``, ``camera`` or ``planner`` dataclasses through unchanged.
 
     Raises
@@ -754,10 +818,17 @@ def scenario_from_flags(
     d = np.array([math.cos(phi), math.sin(phi), 0.0])
     side = np.array([-math.sin(phi), math.cos(phi), 0.0])
     s = np.asarray(start, float) + distance * d + lateral * side + np.array([0.0, 0.0, height])
+    if not isinstance(pad_velocity, (tuple, list, np.ndarray)):
+        raise ScenarioError(f"pad_velocity must be a list of 3 numbers, got {pad_velocity!r}")
+    vel = tuple(float(x) if isinstance(x, np.floating) else x for x in pad_velocity)
+    _check_vector("pad_velocity", vel, 3)
+    _check_finite("pad_yaw_rate", pad_yaw_rate_deg)
     target = Target(
         position=(float(s[0]), float(s[1]), float(s[2])),
         inclination_deg=float(incline_deg),
         azimuth_deg=float(azimuth_deg),
+        velocity=(float(vel[0]), float(vel[1]), float(vel[2])),
+        yaw_rate_deg=float(pad_yaw_rate_deg),
     )
     start_state = Start(position=(float(start[0]), float(start[1]), float(start[2])))
     return Scenario(target=target, start=start_state, **sections)

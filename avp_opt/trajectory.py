@@ -37,19 +37,23 @@ REQUIRED = ("t0", "segments", "vehicle", "target", "solver", "metrics")
 
 def scenario_blocks(scenario: Scenario) -> dict[str, Any]:
     """The ``vehicle`` (kg, N) and ``target`` (m, unit axes, deg) blocks of a scenario, as the
-    planner writes them."""
+    planner writes them; a moving pad's adds ``velocity`` (m/s) and ``yaw_rate_deg`` (deg/s)."""
     pad = scenario.pad
     v = scenario.vehicle
+    target: dict[str, Any] = {
+        "position": [float(x) for x in scenario.target.position],
+        "normal": pad.normal.tolist(),
+        "upslope": pad.upslope.tolist(),
+        "lateral": pad.lateral.tolist(),
+        "inclination_deg": scenario.target.inclination_deg,
+        "standoff": scenario.perch.standoff,
+    }
+    if scenario.moving:  # conventions.md's optional keys: position and axes are those at t0
+        target["velocity"] = [float(x) for x in scenario.target.velocity]
+        target["yaw_rate_deg"] = float(scenario.target.yaw_rate_deg)
     return {
         "vehicle": {"mass": v.mass, "thrust_min": v.thrust_min, "thrust_max": v.thrust_max},
-        "target": {
-            "position": [float(x) for x in scenario.target.position],
-            "normal": pad.normal.tolist(),
-            "upslope": pad.upslope.tolist(),
-            "lateral": pad.lateral.tolist(),
-            "inclination_deg": scenario.target.inclination_deg,
-            "standoff": scenario.perch.standoff,
-        },
+        "target": target,
     }
 
 
@@ -179,6 +183,27 @@ class Trajectory:
     def sample(self, n: int = 401) -> np.ndarray:
         """``n`` equally spaced absolute times over ``[t0, t_f]``, s."""
         return np.linspace(self.t0, self.t_final, n)
+
+    def drifted(self, velocity: Any, origin: float, scenario: Scenario | None = None) -> Trajectory:
+        """The same motion seen from a frame moving at ``-velocity`` (m/s, constant): the
+        position ``x(t) + velocity (t - origin)``, yaw unchanged (the Galilean change of frame
+        between the world and a translating pad's frame, which coincide at ``origin``, s).
+        Accelerations and every higher derivative are unchanged, so is everything the vehicle
+        feels (thrust, attitude, body rates). ``meta`` is kept, but for the ``vehicle`` and
+        ``target`` blocks when a ``scenario`` is given: the new one's are computed from it."""
+        v = np.asarray(velocity, float).reshape(3)
+        c = self.coeffs.copy()
+        starts = self._breaks[:-1] - float(origin)
+        c[:, :3, 0] += starts[:, None] * v[None, :]
+        if c.shape[-1] > 1:
+            c[:, :3, 1] += v[None, :]
+        elif np.any(v):
+            raise ValueError("a constant spline cannot carry a drift: raise its degree")
+        derived = ("vehicle", "target") if scenario is not None else ()
+        meta = {k: v for k, v in self.meta.items() if k not in derived}
+        return Trajectory(
+            durations=self.durations.copy(), coeffs=c, t0=self.t0, meta=meta, scenario=scenario
+        )
 
     def segment_coeffs(self, seg: int, axis: int, order: int = 0) -> np.ndarray:
         """Monomial coefficients (local time, s) of one axis' ``order``-th derivative."""

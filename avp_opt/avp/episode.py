@@ -254,7 +254,8 @@ def run_episode(
     ------
     ScenarioError
         Settings inconsistent with the scenario (``stop_before_s`` shorter than the attitude
-        window ``perch.t_k``).
+        window ``perch.t_k``), or a moving pad (the simulator does not move the pad yet:
+        :meth:`~avp_opt.scenario.Scenario.require_static_pad`).
 
     Notes
     -----
@@ -263,6 +264,7 @@ def run_episode(
     (on the 3.5 m demo episode the replanning step is about twice as fast with one thread as
     with OpenBLAS's default threads). The limit is lifted when the episode ends.
     """
+    scenario.require_static_pad()
     with threadpool_limits(limits=1, user_api="blas"):
         return _run_episode(scenario, settings, seed, gains, progress, detector, on_replan)
 
