@@ -373,16 +373,29 @@ def build_c(directory: str | Path, cc: str | None = None) -> Path:
     CodegenError
         No C compiler or make, or the build failed (the compiler's message is included).
     """
-    directory = Path(directory)
+    run_make(directory, cc)
+    return Path(directory) / "libavp_replan.so"
+
+
+def run_make(directory: str | Path, cc: str | None = None, *variables: str) -> None:
+    """``make -s CC=... [VAR=value ...]`` in ``directory`` (the exports' builds).
+
+    Raises
+    ------
+    CodegenError
+        No C compiler or make, or the build failed (the compiler's message is included).
+    """
     compiler = cc or shutil.which("cc") or shutil.which("gcc")
     if compiler is None or shutil.which("make") is None:
         raise CodegenError("no C compiler (cc) or make on PATH: install them to build the export")
     proc = subprocess.run(
-        ["make", "-s", f"CC={compiler}"], cwd=directory, capture_output=True, text=True
+        ["make", "-s", f"CC={compiler}", *variables],
+        cwd=Path(directory),
+        capture_output=True,
+        text=True,
     )
     if proc.returncode != 0:
         raise CodegenError(f"building {directory} failed:\n{proc.stderr.strip()[-2000:]}")
-    return directory / "libavp_replan.so"
 
 
 @dataclass(frozen=True)

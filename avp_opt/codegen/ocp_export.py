@@ -35,7 +35,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import shutil
 import subprocess
 from dataclasses import dataclass
 from importlib import resources
@@ -51,7 +50,7 @@ from ..formulations.nlp.solve import OCP_SOLVERS
 from ..planner import PlanResult, plan
 from ..scenario import Scenario
 from ..solvers import DEFAULT_SOLVER
-from .export import ExampleBench, bench_example
+from .export import ExampleBench, bench_example, run_make
 
 __all__ = [
     "DEFAULT_TOL",
@@ -318,19 +317,8 @@ def build_ocp(directory: str | Path, cc: str | None = None, cflags: str = "-O2")
     CodegenError
         No C compiler or make, or the build failed (the compiler's message is included).
     """
-    directory = Path(directory)
-    compiler = cc or shutil.which("cc") or shutil.which("gcc")
-    if compiler is None or shutil.which("make") is None:
-        raise CodegenError("no C compiler (cc) or make on PATH: install them to build the export")
-    proc = subprocess.run(
-        ["make", "-s", f"CC={compiler}", f"CFLAGS={cflags} -fPIC"],
-        cwd=directory,
-        capture_output=True,
-        text=True,
-    )
-    if proc.returncode != 0:
-        raise CodegenError(f"building {directory} failed:\n{proc.stderr.strip()[-2000:]}")
-    return directory / "libavp_ocp.so"
+    run_make(directory, cc, f"CFLAGS={cflags} -fPIC")
+    return Path(directory) / "libavp_ocp.so"
 
 
 def run_ocp_example(directory: str | Path, request: str = "ocp_request.txt") -> OCPAnswer:

@@ -60,6 +60,7 @@ from .problem import (
     StageLayout,
     exact_cone_margin_sx,
     reference_cost,
+    stage_vector,
     thrust_row,
 )
 
@@ -262,12 +263,7 @@ def build_discrete_nlp(
     stride = STATES + INPUTS
     state_at = np.arange(K + 1)[None, :] * stride + np.arange(STATES)[:, None]  # (16, K+1)
     input_at = np.arange(K)[None, :] * stride + STATES + np.arange(INPUTS)[:, None]  # (4, K)
-    parts = []
-    for k in range(K + 1):
-        parts.append(s_nodes[:, k])
-        if k < K:
-            parts.append(u_nodes[:, k])
-    x = ca.vertcat(*parts)
+    x = stage_vector(s_nodes, u_nodes)
     n_x = STATES * (K + 1) + INPUTS * K
     lbx, ubx = np.empty(n_x), np.empty(n_x)
     for vec, ls, lu in ((lbx, lbs, lbu), (ubx, ubs, ubu)):

@@ -42,6 +42,7 @@ from ..rows import RowSpec
 __all__ = [
     "NLPProblem",
     "StageLayout",
+    "stage_vector",
     "ConstraintRows",
     "exact_cone_margin_sx",
     "thrust_row",
@@ -109,6 +110,18 @@ def reference_cost(scenario: Scenario, durations: np.ndarray) -> float:
     sol = solve_qp(qp.data, DEFAULT_SOLVER)
     value = float(sol.objective)
     return max(1.0, value) if np.isfinite(value) else 1.0
+
+
+def stage_vector(states: ca.SX, inputs: ca.SX) -> ca.SX:
+    """``x = (s_0, u_0, s_1, u_1, ..., s_K)`` from the node states (n_s, K + 1) and the step
+    inputs (n_u, K): the stage order of :class:`StageLayout`."""
+    K = int(inputs.shape[1])
+    parts = []
+    for k in range(K + 1):
+        parts.append(states[:, k])
+        if k < K:
+            parts.append(inputs[:, k])
+    return ca.vertcat(*parts)
 
 
 @dataclass(frozen=True)

@@ -78,7 +78,7 @@ from ...scenario import G, Scenario, Vehicle
 from ...trajectory import Trajectory
 from ..qp import attitude_window
 from ..rows import RowSpec
-from .problem import ConstraintRows, NLPProblem, StageLayout
+from .problem import ConstraintRows, NLPProblem, StageLayout, stage_vector
 
 __all__ = [
     "STATES",
@@ -415,12 +415,7 @@ def build_rigid_body_nlp(
     if cost_scale is None:
         r_j = math.sqrt(0.5 * (veh.inertia[0] + veh.inertia[1]) / veh.mass)
         cost_scale = (veh.mass * G * r_j) ** 2 * duration
-    parts = []
-    for k in range(K + 1):
-        parts.append(S[:, k])
-        if k < K:
-            parts.append(U[:, k])
-    x = ca.vertcat(*parts)
+    x = stage_vector(S, U)
     lbx, ubx = grid.join(lbs, lbu), grid.join(ubs, ubu)
     node_flat = _node_flat_function()
 
