@@ -12,13 +12,26 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .models import evaluate_many, fov_function, rotation_function, thrust_function
-from .scenario import Scenario
+from .models import (
+    evaluate_many,
+    flatness_function,
+    fov_function,
+    rotation_function,
+    thrust_function,
+)
+from .scenario import Scenario, Vehicle
 
 if TYPE_CHECKING:  # annotations only: the trajectory module imports this one for its metrics()
     from .trajectory import Trajectory
 
-__all__ = ["TrajectoryMetrics", "compute_metrics", "b3_along", "fov_margins", "visibility"]
+__all__ = [
+    "TrajectoryMetrics",
+    "compute_metrics",
+    "b3_along",
+    "flatness_along",
+    "fov_margins",
+    "visibility",
+]
 
 
 @dataclass(frozen=True)
@@ -55,6 +68,18 @@ def b3_along(traj: Trajectory, t: np.ndarray) -> np.ndarray:
 
 def _angle_deg(v: np.ndarray, n: np.ndarray) -> np.ndarray:
     return np.degrees(np.arccos(np.clip(v @ n / np.linalg.norm(v, axis=-1), -1.0, 1.0)))
+
+
+def flatness_along(traj: Trajectory, vehicle: Vehicle, t: np.ndarray) -> list[np.ndarray]:
+    """The flatness map (:func:`~avp_opt.models.flatness_function`: eqs. "R_des", "thrust",
+    "w12b12 def", "moment det") along ``traj`` at absolute times ``t`` (K,): ``R`` (K, 3, 3),
+    ``tau`` (N), ``tau_dot`` (N/s), ``Omega`` (rad/s), ``Omega_dot`` (rad/s^2) and ``M`` (N m,
+    body frame), each with K rows."""
+    d = [traj.evaluate(t, k) for k in range(5)]
+    return evaluate_many(
+        flatness_function(), d[2][:, :3], d[3][:, :3], d[4][:, :3], d[0][:, 3], d[1][:, 3],
+        d[2][:, 3], vehicle.mass, np.asarray(vehicle.inertia, float),
+    )  # fmt: skip
 
 
 def fov_margins(

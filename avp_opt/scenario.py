@@ -657,6 +657,16 @@ def _check_vector(name: str, vec: object, n: int) -> None:
         _check_finite(f"{name}[{k}]", x)
 
 
+def _flag_vector(name: str, value: object) -> tuple:
+    """A flag's 3-vector (a list, tuple or array; numpy scalars become floats), checked by
+    :func:`_check_vector`."""
+    if not isinstance(value, (tuple, list, np.ndarray)):
+        raise ScenarioError(f"{name} must be a list of 3 numbers, got {value!r}")
+    vec = tuple(float(x) if isinstance(x, np.floating) else x for x in value)
+    _check_vector(name, vec, 3)
+    return vec
+
+
 def _positive(name: str, value: float, unit: str, hint: str = "") -> None:
     if value <= 0.0:
         raise ScenarioError(
@@ -804,10 +814,8 @@ def scenario_from_flags(
                 f"{name} = {float(val):g} {unit} is out of range: its magnitude must be at most "
                 f"{bound:g} {unit}"
             )
-    if not isinstance(start, (tuple, list, np.ndarray)):
-        raise ScenarioError(f"start must be a list of 3 numbers, got {start!r}")
-    start = tuple(float(x) if isinstance(x, np.floating) else x for x in start)
-    _check_vector("start", start, 3)
+    start = _flag_vector("start", start)
+    vel = _flag_vector("pad_velocity", pad_velocity)
     for key in sections:
         if key not in ("perch", "vehicle", "camera", "planner"):
             raise ScenarioError(
@@ -818,10 +826,6 @@ def scenario_from_flags(
     d = np.array([math.cos(phi), math.sin(phi), 0.0])
     side = np.array([-math.sin(phi), math.cos(phi), 0.0])
     s = np.asarray(start, float) + distance * d + lateral * side + np.array([0.0, 0.0, height])
-    if not isinstance(pad_velocity, (tuple, list, np.ndarray)):
-        raise ScenarioError(f"pad_velocity must be a list of 3 numbers, got {pad_velocity!r}")
-    vel = tuple(float(x) if isinstance(x, np.floating) else x for x in pad_velocity)
-    _check_vector("pad_velocity", vel, 3)
     _check_finite("pad_yaw_rate", pad_yaw_rate_deg)
     target = Target(
         position=(float(s[0]), float(s[1]), float(s[2])),

@@ -93,14 +93,26 @@ class OCPExport:
     symbol: str
     step_s: float
     duration_s: float
-    stages: int
-    variables: int
-    rows: int
     files: tuple[str, ...]
     problem: NLPProblem
     x0: np.ndarray
     max_iter: int
     tol: float
+
+    @property
+    def stages(self) -> int:
+        """The horizon ``K`` of the discretised NLP."""
+        return int(self.problem.stages or 0)
+
+    @property
+    def variables(self) -> int:
+        """Decision variables of the NLP."""
+        return self.problem.n
+
+    @property
+    def rows(self) -> int:
+        """Constraint rows of the NLP."""
+        return self.problem.m
 
 
 @dataclass(frozen=True)
@@ -257,7 +269,6 @@ def export_ocp(
     except RuntimeError as e:
         raise CodegenError(f"CasADi cannot generate {solver}: {str(e).strip()[-300:]}") from e
     symbol = function.name()
-    stages = len(problem.stage_layout.rows) - 1 if problem.stage_layout else 0
     config = "\n".join(
         [
             "/* avp-opt export-ocp: the generated solver's name and sizes */",
@@ -266,7 +277,7 @@ def export_ocp(
             f"#define AVP_OCP_NAME {symbol}",
             f"#define AVP_OCP_N {problem.n}",
             f"#define AVP_OCP_M {problem.m}",
-            f"#define AVP_OCP_STAGES {stages}",
+            f"#define AVP_OCP_STAGES {problem.stages}",
             f"#define AVP_OCP_SZ_ARG {symbol}_SZ_ARG",
             f"#define AVP_OCP_SZ_RES {symbol}_SZ_RES",
             f"#define AVP_OCP_SZ_IW {symbol}_SZ_IW",
@@ -286,9 +297,6 @@ def export_ocp(
         symbol=symbol,
         step_s=step,
         duration_s=total,
-        stages=stages,
-        variables=problem.n,
-        rows=problem.m,
         files=(
             "avp_ocp.c",
             "avp_ocp.h",

@@ -30,7 +30,7 @@ import numpy as np
 from ..formulations.nlp import solve_nlp
 from ..formulations.nlp.rigid_body import build_rigid_body_nlp
 from ..formulations.nlp.rigid_body_measures import compare_with_plan, flown_states
-from ..models import evaluate_many, flatness_function
+from ..metrics import flatness_along
 from ..planner import plan
 from ..scenario import Scenario, scenario_from_flags
 from ..sim.flight_limits import FLIGHT_LIMITS, flight_scenario
@@ -117,12 +117,7 @@ def solve_case(item: tuple[RigidBodySpec, float, float]) -> CaseResult:
 
 def _qp_series(sc: Scenario, traj: Any) -> dict[str, np.ndarray]:
     t = traj.sample(801)
-    d = [traj.evaluate(t, k) for k in range(5)]
-    veh = sc.vehicle
-    _, _, _, Om, _, M = evaluate_many(
-        flatness_function(), d[2][:, :3], d[3][:, :3], d[4][:, :3], d[0][:, 3], d[1][:, 3],
-        d[2][:, 3], veh.mass, np.asarray(veh.inertia, float),
-    )  # fmt: skip
+    _, _, _, Om, _, M = flatness_along(traj, sc.vehicle, t)
     return {
         "t": t - traj.t0,
         "moment": np.linalg.norm(M, axis=1),

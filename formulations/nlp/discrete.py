@@ -64,7 +64,14 @@ from .problem import (
     thrust_row,
 )
 
-__all__ = ["build_discrete_nlp", "zoh_matrices", "STATES", "INPUTS"]
+__all__ = [
+    "build_discrete_nlp",
+    "fov_span_nodes",
+    "node_times",
+    "zoh_matrices",
+    "STATES",
+    "INPUTS",
+]
 
 STATES = 16
 """Per node: (x, y, z) position, velocity, acceleration, jerk; yaw and its 3 derivatives."""
@@ -90,11 +97,23 @@ def _idx(axis: int, order: int) -> int:
     return axis * 4 + order
 
 
-def _node_times(total: float, t_k: float, K_a: int, K_w: int) -> np.ndarray:
-    """Node times (s from the start) of the two-phase grid."""
+def node_times(total: float, t_k: float, K_a: int, K_w: int) -> np.ndarray:
+    """Node times (s from the start) of the two-phase grid: ``K_a`` steps over the approach
+    ``[0, total - t_k]``, then ``K_w`` over the pre-impact window."""
     approach = np.linspace(0.0, total - t_k, K_a + 1)
     window = total - t_k + t_k * np.arange(1, K_w + 1) / K_w
     return np.concatenate([approach, window])
+
+
+def fov_span_nodes(node_t: np.ndarray, duration: float, n_p: int, every: int = 1) -> list[int]:
+    """Every ``every``-th node of the QP's FoV span ``[T/(n_p+1), n_p T/(n_p+1)]`` (its ends
+    the nodes nearest them; none when ``n_p`` is 0): at touchdown the camera reaches the pad
+    and the cone degenerates, so the ends are excluded as in the QP."""
+    if n_p <= 0:
+        return []
+    first = int(np.argmin(np.abs(node_t - duration / (n_p + 1))))
+    last = int(np.argmin(np.abs(node_t - duration * n_p / (n_p + 1))))
+    return list(range(first, last + 1, every))
 
 
 def build_discrete_nlp(
@@ -213,14 +232,12 @@ def build_discrete_nlp(
 
     # Exact FoV cone (eq. "fov nonlinear") over the QP's span.
     n_p = pl.fov_points
-    node_t = _node_times(duration, per.t_k, K_a, K_w)
+    node_t = node_times(duration, per.t_k, K_a, K_w)
 
     def nearest(t: float) -> int:
         return int(np.argmin(np.abs(node_t - t)))
 
-    first = nearest(duration / (n_p + 1))
-    last = nearest(duration * n_p / (n_p + 1))
-    fov_nodes = list(range(first, last + 1, fov_every)) if fov and n_p > 0 else []
+    fov_nodes = fov_span_nodes(node_t, duration, n_p, fov_every) if fov else []
     node_targets = [0.0] * len(fov_nodes)
     if fov and fov_points is not None:
         frac = np.asarray(fov_points, float)
@@ -280,7 +297,7 @@ def build_discrete_nlp(
 
     def to_trajectory(xv: np.ndarray) -> Trajectory:
         states, inputs, total = split(xv)
-        hh = np.diff(_node_times(total, per.t_k, K_a, K_w))
+        hh = np.diff(node_times(total, per.t_k, K_a, K_w))
         coeffs = np.zeros((K, 4, 5))
         fact = np.array([1.0, 1.0, 2.0, 6.0])
         for axis in range(4):
@@ -301,7 +318,7 @@ def build_discrete_nlp(
                 f"a fixed-time NLP of {duration:.3f} s needs a trajectory of that duration, "
                 f"got {total:.3f} s"
             )
-        t = traj.t0 + _node_times(total, per.t_k, K_a, K_w)
+        t = traj.t0 + node_times(total, per.t_k, K_a, K_w)
         states = np.zeros((STATES, K + 1))
         for order in range(4):
             val = traj.evaluate(t, order)  # (K+1, 4)

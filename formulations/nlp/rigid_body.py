@@ -67,10 +67,10 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from ...errors import ScenarioError
+from ...metrics import flatness_along
 from ...models import (
     body_rate_function,
     evaluate_many,
-    flatness_function,
     rotation_function,
 )
 from ...models.fov import fov_margin_of_rotation
@@ -78,6 +78,7 @@ from ...scenario import G, Scenario, Vehicle
 from ...trajectory import Trajectory
 from ..qp import attitude_window
 from ..rows import RowSpec
+from .discrete import fov_span_nodes, node_times
 from .problem import ConstraintRows, NLPProblem, StageLayout, stage_vector
 
 __all__ = [
@@ -196,14 +197,8 @@ class RigidBodyGrid:
 
     @property
     def times(self) -> np.ndarray:
-        """Node times, s from the start (``K + 1``)."""
-        approach = np.linspace(0.0, self.duration - self.t_k, self.approach_steps + 1)
-        window = (
-            self.duration
-            - self.t_k
-            + self.t_k * np.arange(1, self.window_steps + 1) / (self.window_steps)
-        )
-        return np.concatenate([approach, window])
+        """Node times, s from the start (``K + 1``): the two-phase grid of :mod:`.discrete`."""
+        return node_times(self.duration, self.t_k, self.approach_steps, self.window_steps)
 
     def split(self, xv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """States (14, K + 1) and inputs (4, K) of a decision vector in stage order."""
@@ -374,11 +369,7 @@ def build_rigid_body_nlp(
 
     # Exact FoV cone (eq. "fov nonlinear") over the QP's span.
     n_p = scenario.planner.fov_points
-    fov_nodes: list[int] = []
-    if fov and n_p > 0:
-        first = int(np.argmin(np.abs(t_nodes - duration / (n_p + 1))))
-        last = int(np.argmin(np.abs(t_nodes - duration * n_p / (n_p + 1))))
-        fov_nodes = list(range(first, last + 1, fov_every))
+    fov_nodes = fov_span_nodes(t_nodes, duration, n_p, fov_every) if fov else []
     for j, k in enumerate(fov_nodes):
         spec = RowSpec("fov", f"node{k}", index=j, sample=k)
         at(k, cone_margin_sx(scenario, S[_P, k], R_nodes[k]), 0.0, np.inf, spec)
@@ -449,15 +440,8 @@ def build_rigid_body_nlp(
             )
         t = traj.t0 + t_nodes
         mid = 0.5 * (t[1:] + t[:-1])
-        J = np.asarray(veh.inertia, float)
-
-        def flat(tt: np.ndarray) -> list[np.ndarray]:
-            d = [traj.evaluate(tt, k) for k in range(5)]
-            return evaluate_many(flatness_function(), d[2][:, :3], d[3][:, :3], d[4][:, :3],
-                                 d[0][:, 3], d[1][:, 3], d[2][:, 3], veh.mass, J)  # fmt: skip
-
-        R, _, _, Om, _, _ = flat(t)
-        _, tau, _, _, _, M = flat(mid)
+        R, _, _, Om, _, _ = flatness_along(traj, veh, t)
+        _, tau, _, _, _, M = flatness_along(traj, veh, mid)
         q = quaternion_from_rotation(R)
         q[0] = lbs[_Q, 0]
         for k in range(1, K + 1):  # a continuous sign

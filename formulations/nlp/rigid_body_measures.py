@@ -11,8 +11,8 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from ...metrics import visibility
-from ...models import evaluate_many, flatness_function, fov_rotation_function
+from ...metrics import flatness_along, visibility
+from ...models import evaluate_many, fov_rotation_function
 from ...scenario import Scenario, Vehicle
 from ...trajectory import Trajectory
 from .problem import NLPProblem
@@ -149,11 +149,7 @@ def plan_measures(
     veh = scenario.vehicle
     lam = thrust_rate_weight(veh) if weight is None else float(weight)
     t = traj.sample(samples)
-    d = [traj.evaluate(t, k) for k in range(5)]
-    _, tau, tau_dot, Om, _, M = evaluate_many(
-        flatness_function(), d[2][:, :3], d[3][:, :3], d[4][:, :3], d[0][:, 3], d[1][:, 3],
-        d[2][:, 3], veh.mass, np.asarray(veh.inertia, float),
-    )  # fmt: skip
+    _, tau, tau_dot, Om, _, M = flatness_along(traj, veh, t)
     m2 = np.sum(M**2, axis=1)
     moment = float(np.trapezoid(m2, t))
     return RigidBodyMeasures(

@@ -111,9 +111,8 @@ def _hpipm_structure(problem: NLPProblem) -> dict:
     """HPIPM's stage sizes of a stage-ordered program (its :class:`~.problem.StageLayout`):
     ``N`` stages, the states per node, the inputs per step (none after the last node), and
     each node's rows besides the dynamics."""
-    lay = problem.stage_layout
-    assert lay is not None
-    K = len(lay.rows) - 1
+    lay, K = problem.stage_layout, problem.stages
+    assert lay is not None and K is not None
     return {
         "N": K,
         "nx": [lay.states] * (K + 1),
