@@ -328,9 +328,14 @@ def _step(row: dict[str, Any]) -> str:
     return row["kind"].rsplit("-", 1)[-1].replace("ms", " ms")
 
 
+def _step_ms(kind: str) -> float:
+    """The step (ms) of a ``discrete-nlp-20ms`` or ``c-ocp-20ms`` kind."""
+    return float(kind.rsplit("-", 1)[-1].removesuffix("ms"))
+
+
 def _step_s(row: dict[str, Any]) -> float:
     """The step (s) of a ``discrete-nlp-20ms`` row."""
-    return float(row["kind"].rsplit("-", 1)[-1].removesuffix("ms")) / 1e3
+    return _step_ms(row["kind"]) / 1e3
 
 
 def _comparisons(rows: list[dict[str, Any]]) -> list[Comparison]:
@@ -429,23 +434,19 @@ def _figure(rows: list[TimedRow]) -> Any:
     ax.grid(True, axis="y", which="both", alpha=0.3)
     # solve time against the step of the discretised NLP, every solver; a failed solve is an x
     for name in dict.fromkeys(r.solver for r in nlp):
-        mine = sorted((r for r in nlp if r.solver == name), key=lambda r: r.kind)
-        steps = [float(r.kind.rsplit("-", 1)[-1].removesuffix("ms")) for r in mine]
-        order = np.argsort(steps)
-        xs = np.array(steps)[order]
-        ys = np.array([mine[i].median_ms for i in order])
-        ok = np.array([mine[i].status == "solved" for i in order])
+        mine = sorted((r for r in nlp if r.solver == name), key=lambda r: _step_ms(r.kind))
+        xs = np.array([_step_ms(r.kind) for r in mine])
+        ys = np.array([r.median_ms for r in mine])
+        ok = np.array([r.status == "solved" for r in mine])
         (line,) = ax2.plot(xs, ys, "-o", ms=4, label=name)
         ax2.scatter(xs[~ok], ys[~ok], marker="x", s=60, color=line.get_color(), zorder=3)
-    c_ocp = sorted(
-        (r for r in rows if r.kind.startswith("c-ocp")), key=lambda r: _step_s({"kind": r.kind})
-    )
+    c_ocp = sorted((r for r in rows if r.kind.startswith("c-ocp")), key=lambda r: _step_ms(r.kind))
     if c_ocp:
-        xs = np.array([1e3 * _step_s({"kind": r.kind}) for r in c_ocp])
+        xs = np.array([_step_ms(r.kind) for r in c_ocp])
         ax2.plot(xs, [r.median_ms for r in c_ocp], "-s", ms=5, color="k", label="fatrop, C")
-    for r, style in ((r, ls) for r in rows for ls in ("--",) if r.solver == DEFAULT_SOLVER):
-        if r.kind in ("qp", "planner"):
-            ax2.axhline(r.median_ms, color="k" if r.kind == "qp" else "grey", ls=style, lw=1,
+    for r in rows:
+        if r.solver == DEFAULT_SOLVER and r.kind in ("qp", "planner"):
+            ax2.axhline(r.median_ms, color="k" if r.kind == "qp" else "grey", ls="--", lw=1,
                         label=f"{r.kind} ({DEFAULT_SOLVER})")  # fmt: skip
     title = "discretised NLP: solve time against step (x: failed)"
     ax2.set(xscale="log", yscale="log", xlabel="step of the setpoints (ms)",

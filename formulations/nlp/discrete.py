@@ -60,6 +60,7 @@ from .problem import (
     StageLayout,
     exact_cone_margin_sx,
     reference_cost,
+    stage_indices,
     stage_vector,
     thrust_row,
 )
@@ -277,9 +278,7 @@ def build_discrete_nlp(
     f = (snap + (time_weight * T if free_time else 0.0)) / cost_scale
 
     # x in stage order: s_0, u_0, s_1, u_1, ..., s_K (then T at free time)
-    stride = STATES + INPUTS
-    state_at = np.arange(K + 1)[None, :] * stride + np.arange(STATES)[:, None]  # (16, K+1)
-    input_at = np.arange(K)[None, :] * stride + STATES + np.arange(INPUTS)[:, None]  # (4, K)
+    state_at, input_at = stage_indices(STATES, INPUTS, K)  # (16, K + 1), (4, K)
     x = stage_vector(s_nodes, u_nodes)
     n_x = STATES * (K + 1) + INPUTS * K
     lbx, ubx = np.empty(n_x), np.empty(n_x)

@@ -42,6 +42,7 @@ from ..rows import RowSpec
 __all__ = [
     "NLPProblem",
     "StageLayout",
+    "stage_indices",
     "stage_vector",
     "ConstraintRows",
     "exact_cone_margin_sx",
@@ -110,6 +111,15 @@ def reference_cost(scenario: Scenario, durations: np.ndarray) -> float:
     sol = solve_qp(qp.data, DEFAULT_SOLVER)
     value = float(sol.objective)
     return max(1.0, value) if np.isfinite(value) else 1.0
+
+
+def stage_indices(states: int, inputs: int, K: int) -> tuple[np.ndarray, np.ndarray]:
+    """Where the node states and step inputs sit in a stage-ordered ``x`` (:func:`stage_vector`):
+    index arrays ``(states, K + 1)`` and ``(inputs, K)``."""
+    stride = states + inputs
+    state_at = np.arange(K + 1)[None, :] * stride + np.arange(states)[:, None]
+    input_at = np.arange(K)[None, :] * stride + states + np.arange(inputs)[:, None]
+    return state_at, input_at
 
 
 def stage_vector(states: ca.SX, inputs: ca.SX) -> ca.SX:

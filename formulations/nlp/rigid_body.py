@@ -79,7 +79,7 @@ from ...trajectory import Trajectory
 from ..qp import attitude_window
 from ..rows import RowSpec
 from .discrete import fov_span_nodes, node_times
-from .problem import ConstraintRows, NLPProblem, StageLayout, stage_vector
+from .problem import ConstraintRows, NLPProblem, StageLayout, stage_indices, stage_vector
 
 __all__ = [
     "STATES",
@@ -203,19 +203,15 @@ class RigidBodyGrid:
     def split(self, xv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """States (14, K + 1) and inputs (4, K) of a decision vector in stage order."""
         xv = np.asarray(xv, float).ravel()
-        K, stride = self.steps, STATES + INPUTS
-        states = np.stack([xv[k * stride : k * stride + STATES] for k in range(K + 1)], axis=1)
-        inputs = np.stack([xv[k * stride + STATES : (k + 1) * stride] for k in range(K)], axis=1)
-        return states, inputs
+        state_at, input_at = stage_indices(STATES, INPUTS, self.steps)
+        return xv[state_at], xv[input_at]
 
     def join(self, states: np.ndarray, inputs: np.ndarray) -> np.ndarray:
         """The inverse of :meth:`split`."""
-        parts = []
-        for k in range(self.steps + 1):
-            parts.append(states[:, k])
-            if k < self.steps:
-                parts.append(inputs[:, k])
-        return np.concatenate(parts)
+        state_at, input_at = stage_indices(STATES, INPUTS, self.steps)
+        xv = np.empty(state_at.size + input_at.size)
+        xv[state_at], xv[input_at] = states, inputs
+        return xv
 
 
 def rigid_body_grid(problem: NLPProblem) -> RigidBodyGrid:
