@@ -200,6 +200,16 @@ def _reindexed(spec: RowSpec, index: int) -> RowSpec:
     return dataclasses.replace(spec, index=index, sample=index)
 
 
+def _cost_function(degree: int, segments: int, order: int, yaw_weight: float) -> ca.Function:
+    """:func:`.program.cost_hessian` as a function of the segment durations (s): built once per
+    layout, evaluated at each allocation (a replan's durations change every time: building the
+    symbolic matrix entry by entry took about 17 ms a replan)."""
+    T = ca.SX.sym("T", segments)
+    lay = CoefficientLayout(segments, degree)
+    durations = [T[i] for i in range(segments)]
+    return ca.Function("cost_hessian", [T], [cost_hessian(lay, order, yaw_weight, durations)])
+
+
 class ProgramFunctions:
     """The program's QP functions, one per structure, built on first use and kept (least
     recently used first out beyond ``size``), and the cost Hessians of recent durations.
@@ -218,6 +228,7 @@ class ProgramFunctions:
         self.size = size
         self._functions: OrderedDict[tuple, _QPFunction] = OrderedDict()
         self._costs: OrderedDict[tuple, sp.csc_matrix] = OrderedDict()
+        self._cost_functions: OrderedDict[tuple, ca.Function] = OrderedDict()
         self._lock = threading.Lock()
 
     def qp_function(self, key: tuple) -> _QPFunction:
@@ -232,8 +243,9 @@ class ProgramFunctions:
         modified)."""
 
         def build() -> sp.csc_matrix:
-            lay = CoefficientLayout(len(durations), degree)
-            return sp.csc_matrix(ca.evalf(cost_hessian(lay, order, yaw_weight, durations)).sparse())
+            shape = (degree, len(durations), order, yaw_weight)
+            fn = self._kept(self._cost_functions, shape, lambda: _cost_function(*shape), 32)
+            return sp.csc_matrix(fn(ca.DM(durations)).sparse())
 
         return self._kept(self._costs, (degree, order, yaw_weight, durations), build, 32)
 
