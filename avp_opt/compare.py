@@ -46,6 +46,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .formulations.free_time import TIME_WEIGHT
 from .formulations.nlp import (
     FEAS_TOL,
     NLPProblem,
@@ -126,7 +127,9 @@ class CompareSettings:
     elastic_free_time: bool = True
     """Add the ``coef-nlp-elastic-free-time`` row (the elastic problem with a free final time,
     :attr:`elastic_solvers`); off in :meth:`quick` (ipopt takes 15-20 s on it)."""
-    time_weight: float = 100.0
+    time_weight: float = TIME_WEIGHT
+    """``w_T`` of the free-time rows, in the snap cost's units per second (default
+    :data:`~avp_opt.formulations.free_time.TIME_WEIGHT`)."""
     max_iter: int = 50
     """Iteration limit of the SQP solvers (the solved cases take far fewer; a diverging SQP on
     the 1.5 m case spends long iterations until the limit)."""

@@ -28,6 +28,7 @@ from typing import Any, Generic, TypeVar
 
 import numpy as np
 
+from .duration_search import search_duration
 from .dynamic_bounds import (
     SAMPLE_STEP_S,
     DynamicCheck,
@@ -509,11 +510,21 @@ def _plan_moving(
     then moved back to the world frame. Every check of :func:`plan` runs in the pad frame,
     where it means the same; ``qp`` and ``solution`` are that frame's, the trajectory and its
     metrics the world's (computed in the pad frame, :func:`~avp_opt.metrics.compute_metrics`).
-    The duration is the static planner's: its initial guess and time extensions."""
+    When the planner chooses the duration (``planner.duration`` is ``None``), it is searched:
+    the minimum of the free-final-time objective ``snap cost + w_T T`` over plans of the pad
+    frame at each duration (:mod:`avp_opt.duration_search`, recorded in the trajectory's
+    ``planner`` block); a duration set by the caller (the closed loop's replans) is kept."""
     rel = scenario.in_pad_frame()
     v = np.asarray(scenario.target.velocity, float)
     prev = None if previous is None else previous.drifted(-v, t0, rel)
-    res = plan(rel, solver, options, prev, t0, diagnostics, context)
+    if rel.planner.duration is None:
+        res = search_duration(
+            rel,
+            lambda sc: plan(sc, solver, options, prev, t0, diagnostics, context),
+            initial_duration(rel),
+        ).result
+    else:
+        res = plan(rel, solver, options, prev, t0, diagnostics, context)
     return dataclasses.replace(res, trajectory=res.trajectory.drifted(v, t0, scenario))
 
 

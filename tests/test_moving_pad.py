@@ -7,6 +7,7 @@ pose."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import subprocess
 import sys
@@ -86,8 +87,12 @@ def test_a_translating_pad_is_met_where_it_is_at_touchdown(velocity):
     # the metrics are the pad frame's: the touchdown and impact relative to the pad
     m = res.metrics
     assert m.touchdown_position_error_m < 1e-5 and m.v_in == pytest.approx(sc.perch.v_in, abs=1e-5)
-    # the same plan as the static request of the pad frame, moved: a Galilean change of frame
-    rel = plan(sc.in_pad_frame()).trajectory
+    # the same plan as the static request of the pad frame at the duration the search chose
+    # (tests/test_duration_search.py), moved: a Galilean change of frame
+    chosen = traj.meta["planner"]["duration_search"]["chosen_s"]
+    pad_frame = sc.in_pad_frame()
+    pinned = dataclasses.replace(pad_frame.planner, duration=chosen)
+    rel = plan(pad_frame.replace(planner=pinned)).trajectory
     t = traj.sample(50)
     for order, shift in ((0, vp[None, :] * (t - traj.t0)[:, None]), (1, vp[None, :]), (2, 0.0)):
         np.testing.assert_allclose(

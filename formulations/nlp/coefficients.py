@@ -48,6 +48,7 @@ from ...spline import from_monomial, from_seconds, locate, locate_many, to_monom
 from ...spline_layout import CoefficientLayout
 from ...trajectory import Trajectory
 from ..fov import fov_times, view_cone
+from ..free_time import TIME_WEIGHT, free_time_bounds
 from ..program import LINEARISED_GROUPS, Point, SplineExpr, exact_fov_rows, program_rows
 from ..qp import build_perching_qp, scenario_inputs, window_times
 from ..reduce import eliminate_equalities
@@ -87,7 +88,7 @@ def build_coefficient_nlp(
     *,
     fov: bool = True,
     free_time: bool = False,
-    time_weight: float = 100.0,
+    time_weight: float = TIME_WEIGHT,
     duration_bounds: tuple[float, float] | None = None,
     thrust_samples: int = THRUST_SAMPLES,
     cost_scale: float | None = None,
@@ -105,9 +106,10 @@ def build_coefficient_nlp(
     fov : impose the FoV rows at all (``planner.fov`` is not consulted, so that both can be
         compared on one scenario).
     free_time : the common scale of the durations is a variable (module docstring).
-    time_weight : ``w_T``, cost per second of duration (free time only).
+    time_weight : ``w_T``, cost per second of duration (free time only; default
+        :data:`~avp_opt.formulations.free_time.TIME_WEIGHT`).
     duration_bounds : ``(T_min, T_max)`` of the total duration, s (free time only); default
-        ``(max(4 t_k, T/3), 3 T)``.
+        :func:`~avp_opt.formulations.free_time.free_time_bounds`, ``(max(4 t_k, T/3), 3 T)``.
     thrust_samples : samples of the thrust bounds per segment.
     cost_scale : divisor of the cost in ``f``; default :func:`.problem.reference_cost`.
     elastic : the elastic exact cone instead of the FoV rows (module docstring, "Elastic").
@@ -124,7 +126,7 @@ def build_coefficient_nlp(
     orders = np.array([_rhs_order(data.rows[i]) for i in eq], dtype=int)
 
     if free_time:
-        lo_T, hi_T = duration_bounds or (max(4.0 * scenario.perch.t_k, total0 / 3.0), 3 * total0)
+        lo_T, hi_T = duration_bounds or free_time_bounds(scenario.perch.t_k, total0)
         if not 0.0 < lo_T <= total0 <= hi_T or not math.isfinite(hi_T):
             raise ScenarioError(
                 f"duration_bounds must satisfy 0 < T_min <= {total0:.3f} s <= T_max, "

@@ -52,6 +52,7 @@ import numpy as np
 from ...errors import ScenarioError
 from ...scenario import Scenario
 from ...trajectory import Trajectory
+from ..free_time import TIME_WEIGHT, free_time_bounds
 from ..qp import attitude_window
 from ..rows import RowSpec
 from .problem import (
@@ -127,7 +128,7 @@ def build_discrete_nlp(
     fov_points: Sequence[float] | None = None,
     fov_targets: Sequence[float] | None = None,
     free_time: bool = False,
-    time_weight: float = 100.0,
+    time_weight: float = TIME_WEIGHT,
     duration_bounds: tuple[float, float] | None = None,
     cost_scale: float | None = None,
 ) -> NLPProblem:
@@ -139,8 +140,10 @@ def build_discrete_nlp(
     ``h >= target_k`` at the node nearest each point (e.g. the QP's points and targets, so that
     both programs carry the same FoV rows; ``-inf`` leaves a point out).
     Free time: ``duration`` is the initial guess, ``duration_bounds`` default
-    ``(max(4 t_k, T/3), 3 T)``. ``cost_scale``: divisor of the cost in ``f``, default
-    :func:`.problem.reference_cost` on ``planner.segments`` equal segments.
+    :func:`~avp_opt.formulations.free_time.free_time_bounds`, ``(max(4 t_k, T/3), 3 T)``;
+    ``time_weight`` default :data:`~avp_opt.formulations.free_time.TIME_WEIGHT`.
+    ``cost_scale``: divisor of the cost in ``f``, default :func:`.problem.reference_cost` on
+    ``planner.segments`` equal segments.
     """
     if not (math.isfinite(duration) and duration > 0 and math.isfinite(step) and step > 0):
         raise ScenarioError(f"duration and step must be positive, got {duration}, {step}")
@@ -157,7 +160,7 @@ def build_discrete_nlp(
     pl = scenario.planner
     per = scenario.perch
     if free_time:
-        lo_T, hi_T = duration_bounds or (max(4.0 * per.t_k, duration / 3.0), 3.0 * duration)
+        lo_T, hi_T = duration_bounds or free_time_bounds(per.t_k, duration)
         lo_T = max(lo_T, 1.01 * per.t_k)
         if not 0.0 < lo_T <= duration <= hi_T or not math.isfinite(hi_T):
             raise ScenarioError(
