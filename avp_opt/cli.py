@@ -177,9 +177,11 @@ def build_parser() -> argparse.ArgumentParser:
         "points, perching conditions) as C from the same CasADi models, with the dense "
         "dual active-set QP solver (and, with --formulation sqp, an SQP on the exact FoV cone), "
         "the interval-arithmetic thrust bound check, a header "
-        "(avp_replan.h), an example program, a Makefile and a CMakeLists.txt.",
+        "(avp_replan.h), an example program, a Makefile and a CMakeLists.txt. The pad "
+        "velocity is a run-time input (a translating pad is planned in its frame); "
+        "--pad-velocity sets the example request's.",
     )
-    _add_scenario_flags(p, backend_flag=False)
+    _add_scenario_flags(p, backend_flag=False, motion=True)
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.add_argument(
         "--solver",
@@ -291,7 +293,8 @@ def _add_scenario_flags(
 ) -> None:
     """The flags shared by ``plan`` and ``simulate``: the scenario and the planner settings
     (``export`` has its own ``--solver``, for the C library, hence ``backend_flag``); ``motion``
-    adds the pad's motion (``plan`` and ``simulate``)."""
+    adds the pad's motion (``plan``, ``simulate`` and ``export``, whose C library takes the
+    pad velocity at run time: the flag sets its example request's)."""
     p.add_argument("--scenario", type=Path, help="scenario TOML file (shared/conventions.md)")
     if motion:
         p.add_argument(

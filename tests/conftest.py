@@ -4,11 +4,14 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+from typing import Any
 
+import numpy as np
 import pytest
 
 from avp_opt.planner import PlanResult, plan
 from avp_opt.scenario import PlannerSettings, Scenario, scenario_from_flags
+from avp_opt.trajectory import Trajectory
 
 BACKENDS = ("osqp", "proxsuite", "daqp", "piqp", "cvxpy")
 
@@ -75,3 +78,48 @@ def backend(request: pytest.FixtureRequest) -> str:
 @pytest.fixture(params=sorted(CASES))
 def case(request: pytest.FixtureRequest) -> str:
     return str(request.param)
+
+
+def assert_c_step_is_its_pad_frame_step_moved(
+    lib: Any, sc: Scenario, previous: Trajectory | None = None, t: float = 0.0
+) -> None:
+    """The exported C library ``lib`` (a :class:`~avp_opt.codegen.binding.CReplanner`) on a
+    translating pad's request ``sc`` (world frame; ``previous`` a world-frame plan, the new one
+    starting ``t`` s after it) returns bitwise its answer to the static request of the pad's
+    frame (start velocity minus the pad velocity ``v``; the previous plan moved by
+    ``-v (t' - t)``, computed here coefficient by coefficient), moved back by ``+v (t' - t)``:
+    per segment the constant coefficient plus ``v`` times the segment's start, the linear one
+    plus ``v``, everything else (higher orders, yaw, durations, status, cost) the same bits.
+    Pick ``v`` and the start velocity so that ``start - v`` is exact."""
+    v = np.asarray(sc.target.velocity, float)
+    assert np.any(v) and sc.target.yaw_rate_deg == 0.0
+    rel, rel_prev = sc.in_pad_frame(), None
+    if previous is not None:
+        c = previous.coeffs.copy()
+        begins = np.concatenate(([0.0], np.cumsum(previous.durations)[:-1]))
+        for seg, begin in enumerate(begins):
+            c[seg, :3, 0] += -v * (begin - t)
+            c[seg, :3, 1] += -v
+        rel_prev = Trajectory(durations=previous.durations.copy(), coeffs=c, t0=previous.t0)
+    moving = lib.replan(sc, previous=previous, previous_offset=t, t0=t)
+    still = lib.replan(rel, previous=rel_prev, previous_offset=t, t0=t)
+    assert (moving.status, moving.reason, moving.extensions) == (
+        still.status,
+        still.reason,
+        still.extensions,
+    )
+    assert moving.status == 0, moving.reason_text
+    assert (moving.cost, moving.fov_passes, moving.qp_iterations) == (
+        still.cost,
+        still.fov_passes,
+        still.qp_iterations,
+    )
+    got, want = moving.trajectory, still.trajectory
+    assert np.array_equal(got.durations, want.durations)
+    expected = want.coeffs.copy()
+    begins = np.concatenate(([0.0], np.cumsum(want.durations)[:-1]))
+    for seg, begin in enumerate(begins):
+        expected[seg, :3, 0] += v * begin
+        expected[seg, :3, 1] += v
+    assert np.array_equal(got.coeffs, expected)
+    assert not np.array_equal(got.coeffs[:, :3, :2], want.coeffs[:, :3, :2])

@@ -34,9 +34,9 @@ from avp_opt.formulations.fov import fov_times, linearize_fov
 from avp_opt.formulations.qp import build_perching_qp
 from avp_opt.models import fov_linearization_function
 from avp_opt.planner import initial_duration, plan
-from avp_opt.scenario import PlannerSettings, Vehicle, scenario_from_flags
+from avp_opt.scenario import G, PlannerSettings, Scenario, Vehicle, scenario_from_flags
 
-from conftest import CODEGEN_CASES, codegen_other_layout
+from conftest import CODEGEN_CASES, assert_c_step_is_its_pad_frame_step_moved, codegen_other_layout
 
 HAS_CC = shutil.which("cc") is not None and shutil.which("make") is not None
 needs_cc = pytest.mark.skipif(not HAS_CC, reason="no C compiler or make")
@@ -78,15 +78,21 @@ def _rel(a, b):
         (dict(distance=3.5, incline_deg=90), 0.0, 1.0),
         (dict(distance=2.0, incline_deg=40, lateral=0.5, azimuth_deg=25), 0.25, 0.9),
         (dict(distance=6.0, incline_deg=75, height=0.6), 0.6, 1.3),
+        (dict(distance=3.5, incline_deg=90, pad_velocity=(-1.0, 1.0, 0.0)), 0.3, 1.0),
     ],
 )
 def test_symbolic_qp_equals_the_numeric_builder(flags, offset, stretch):
-    sc = scenario_from_flags(**flags)
-    f, specs = qp_data_function(sc)
+    """A moving pad: the generated QP of the world-frame start and the pad velocity, around the
+    previous plan moved into the pad's frame (what avp_replan.c hands it), is the numeric QP of
+    the pad-frame request (Scenario.in_pad_frame)."""
+    world = scenario_from_flags(**flags)
+    sc = world.in_pad_frame()
+    assert world.moving == (not np.allclose(sc.start.velocity, world.start.velocity))
+    f, specs = qp_data_function(world)
     T = initial_duration(sc) * stretch
     S = sc.planner.segments
-    prev = plan(sc).trajectory
-    st = sc.start
+    prev = plan(sc).trajectory  # the pad frame's
+    st = world.start
     p = qp_parameter_vector(
         dict(
             position=st.position,
@@ -98,6 +104,7 @@ def test_symbolic_qp_equals_the_numeric_builder(flags, offset, stretch):
             pad_position=sc.target.position,
             pad_inclination=math.radians(sc.target.inclination_deg),
             pad_azimuth=math.radians(sc.target.azimuth_deg),
+            pad_velocity=world.target.velocity,
             duration=T,
             previous_durations=prev.durations,
             previous_coeffs=prev.coeffs.ravel(),
@@ -269,6 +276,8 @@ def test_bad_inputs_give_the_scenario_error_status(lib):
     sc = scenario_from_flags(distance=3.5, incline_deg=90)
     cases = {
         "nan": lambda r: r.position.__setitem__(0, float("nan")),
+        "pad velocity nan": lambda r: r.pad_velocity.__setitem__(1, float("nan")),
+        "pad velocity inf": lambda r: r.pad_velocity.__setitem__(0, float("-inf")),
         "inf": lambda r: setattr(r, "thrust_max", float("inf")),
         "behind": lambda r: r.pad_position.__setitem__(0, -1.0),
         "incline": lambda r: setattr(r, "pad_inclination", 2.0),
@@ -289,6 +298,139 @@ def test_bad_inputs_give_the_scenario_error_status(lib):
         scenario_from_flags(distance=-1.0, incline_deg=90)
     with pytest.raises(ScenarioError):
         sc.replace(planner=PlannerSettings(duration=0.05))
+
+
+# -- a translating pad (issue 21): the pad velocity is a run-time input ------------------------
+
+MOVING_PADS = {
+    "lateral": (0.0, 1.0, 0.0),
+    "toward the start": (-1.0, 0.0, 0.0),
+    "lateral and toward the start": (-1.0, 1.0, 0.0),
+}
+"""Pad velocities (m/s, world frame) of the 3.5 m, 90-degree wall: ``+y`` is the pad's lateral
+axis, ``-x`` points from the pad to the start."""
+
+
+def _moving_wall(velocity) -> Scenario:
+    return scenario_from_flags(distance=3.5, incline_deg=90, pad_velocity=velocity)
+
+
+def _state(coeffs: np.ndarray, durations: np.ndarray, t: float, order: int) -> np.ndarray:
+    """x, y, z, yaw (or a derivative) at ``t`` s after the plan's start, from the monomials in
+    seconds (``numpy.polynomial``, not :class:`Trajectory`); the last segment includes its end."""
+    P = np.polynomial.polynomial
+    begins = np.concatenate(([0.0], np.cumsum(durations)))
+    seg = min(int(np.searchsorted(begins, t, side="right")) - 1, len(durations) - 1)
+    return np.array([P.polyval(t - begins[seg], P.polyder(c, order)) for c in coeffs[seg]])
+
+
+def _check_moving_touchdown(coeffs, durations, t0: float, req: Scenario, world: Scenario) -> None:
+    """The plan (world frame, starting at ``t0`` on ``world``'s clock, where the pad centre is
+    ``world.target.position`` at 0) starts at ``req``'s start state, is continuous to snap at
+    its breaks, and meets the pad at touchdown where it is then, ``s + v t_f``, with b3 on the
+    normal, the yaw facing it, and the impact velocity relative to it: ``-(v_f - v).n = v_in``,
+    ``(v_f - v).u = v_slope``. Pad axes from conventions.md, not from the library."""
+    v = np.asarray(world.target.velocity, float)
+    theta, phi = math.radians(world.target.inclination_deg), math.radians(world.target.azimuth_deg)
+    d, e3 = np.array([math.cos(phi), math.sin(phi), 0.0]), np.array([0.0, 0.0, 1.0])
+    n, u = math.cos(theta) * e3 - math.sin(theta) * d, math.sin(theta) * e3 + math.cos(theta) * d
+    st = req.start
+    for order, want in enumerate((st.position, st.velocity, st.acceleration, st.jerk, st.snap)):
+        assert np.allclose(_state(coeffs, durations, 0.0, order)[:3], want, atol=1e-8), order
+    P = np.polynomial.polynomial
+    for k in range(len(durations) - 1):  # a drift that misses a segment's start breaks these
+        for order in range(5):
+            left = [P.polyval(durations[k], P.polyder(c, order)) for c in coeffs[k]]
+            right = [P.polyval(0.0, P.polyder(c, order)) for c in coeffs[k + 1]]
+            assert np.allclose(left, right, rtol=1e-9, atol=1e-7), (k, order)
+    T = float(np.sum(durations))
+    pad_at_touchdown = np.asarray(world.target.position, float) + v * (t0 + T)
+    end = [_state(coeffs, durations, T, k) for k in range(3)]
+    assert np.allclose(end[0][:3], pad_at_touchdown, atol=1e-6)
+    v_rel = end[1][:3] - v
+    assert -v_rel @ n == pytest.approx(world.perch.v_in, abs=1e-6)
+    assert v_rel @ u == pytest.approx(world.perch.v_slope, abs=1e-6)
+    assert np.allclose(end[2][:3], world.perch.alpha * n - [0.0, 0.0, G], atol=1e-6)
+    assert end[0][3] == pytest.approx(phi, abs=1e-6)
+
+
+@needs_cc
+@pytest.mark.parametrize("velocity", list(MOVING_PADS.values()), ids=list(MOVING_PADS))
+def test_c_replan_on_a_moving_pad_matches_python(lib, velocity):
+    """A first plan and its replan 0.3 s later onto a translating pad: the C step (pad velocity
+    at run time) and plan() (in the pad's frame) give the same status, time extensions and FoV
+    passes, durations, cost and coefficients to the tolerance of the static comparisons; and
+    the C answer, checked from its coefficients alone, meets the pad where it is at touchdown."""
+    sc = _moving_wall(velocity)
+    first_py = python_replan(sc)
+    prev = first_py.result.trajectory
+    req = replan_request(sc, prev, 0.3)
+    assert np.allclose(req.target.position, np.add(sc.target.position, 0.3 * np.array(velocity)))
+    for request, previous, t, py in (
+        (sc, None, 0.0, first_py),
+        (req, prev, 0.3, python_replan(req, previous=prev, t0=0.3)),
+    ):
+        c = lib.replan(request, previous=previous, previous_offset=t, t0=t)
+        assert c.status == py.status == 0, (c.reason_text, py.error)
+        res = py.result
+        assert c.extensions == res.extensions and c.fov_passes == res.fov.passes >= 1
+        assert _rel(c.trajectory.coeffs, res.trajectory.coeffs) <= REL_TOL, t
+        assert np.allclose(c.trajectory.durations, res.trajectory.durations, rtol=1e-12)
+        assert c.cost == pytest.approx(res.solution.objective, rel=1e-6)
+        _check_moving_touchdown(c.trajectory.coeffs, c.trajectory.durations, t, request, sc)
+
+
+@needs_cc
+@pytest.mark.parametrize("velocity", list(MOVING_PADS.values()), ids=list(MOVING_PADS))
+def test_a_moving_pad_is_the_static_step_of_its_frame_moved_back(lib, velocity):
+    """Bitwise, first plan and replan: the C step on a moving pad is its static step on the
+    pad-frame request (the pad velocity subtracted from the start velocity, the previous plan
+    moved into the pad's frame), its position moved back by v (t - t0); a zero pad velocity is
+    the static step itself."""
+    sc = _moving_wall(velocity)
+    assert_c_step_is_its_pad_frame_step_moved(lib, sc)
+    prev = lib.replan(sc).trajectory
+    assert_c_step_is_its_pad_frame_step_moved(lib, replan_request(sc, prev, 0.3), prev, 0.3)
+    # the request of a static pad carries a zero pad velocity: the static step above
+    static = lib.request(scenario_from_flags(distance=3.5, incline_deg=90))
+    assert list(static.pad_velocity) == [0.0, 0.0, 0.0]
+
+
+def test_a_rotating_pad_is_refused_in_one_line_and_export_ocp_refuses_a_moving_pad(tmp_path):
+    """The QP export, its request builders and its CLI take a translating pad and refuse a
+    rotating one (ScenarioError, one line, exit code 2); the structured-SQP export still
+    refuses any moving pad."""
+    from avp_opt.codegen.ocp_export import export_ocp
+
+    spinning = scenario_from_flags(distance=3.5, incline_deg=90, pad_yaw_rate_deg=5.0)
+    for call in (
+        lambda: export_c(spinning, tmp_path / "spin"),
+        lambda: write_input_file(spinning, tmp_path / "spin.txt"),
+    ):
+        with pytest.raises(ScenarioError, match="rotating pad") as info:
+            call()
+        assert "\n" not in str(info.value)
+    assert not (tmp_path / "spin").exists()
+    with pytest.raises(ScenarioError, match="does not support a moving pad"):
+        export_ocp(_moving_wall((0.0, 1.0, 0.0)), tmp_path / "ocp")
+    out = tmp_path / "c"
+    assert main(["export", "--distance", "3.5", "--pad-velocity=-1,1,0", "--out", str(out)]) == 0
+    lines = (out / "example_input.txt").read_text().splitlines()
+    assert "pad_velocity -1.0 1.0 0.0" in lines
+    assert "pad_velocity" in (out / "avp_interface.h").read_text()
+    assert "`pad_velocity`" in (out / "README.md").read_text()
+
+
+def test_cli_export_refuses_a_rotating_pad_in_one_line(tmp_path, capsys):
+    code = main(["export", "--distance", "3.5", "--pad-yaw-rate", "5", "--out", str(tmp_path)])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and err.count("\n") == 0 and "rotating pad" in err, err
+
+
+@needs_cc
+def test_the_binding_refuses_a_rotating_pad(lib):
+    with pytest.raises(ScenarioError, match="rotating pad"):
+        lib.replan(scenario_from_flags(distance=3.5, incline_deg=90, pad_yaw_rate_deg=-3.0))
 
 
 # -- the interval bound check -------------------------------------------------------------------
@@ -367,6 +509,29 @@ def test_example_program_prints_the_python_plan(lib, tmp_path):
         [str(lib.directory / "avp_example"), str(bad)], capture_output=True, text=True
     )
     assert run.returncode == 2 and "too few numbers" in run.stderr
+
+
+@needs_cc
+def test_example_program_reads_a_moving_pad_replan_request(lib, tmp_path):
+    """The request file names every field of the generated table (pad velocity, previous plan,
+    has_previous): avp_example replans onto the moving pad as the binding and Python do."""
+    sc = _moving_wall((-1.0, 1.0, 0.0))
+    prev = python_replan(sc).result.trajectory
+    req = replan_request(sc, prev, 0.3)
+    path = tmp_path / "replan.txt"
+    write_input_file(req, path, previous=prev, previous_offset=0.3)
+    names = [line.split()[0] for line in path.read_text().splitlines()[1:]]
+    assert names == [f.name for f in INPUT_FIELDS]
+    run = subprocess.run(
+        [str(lib.directory / "avp_example"), str(path)], capture_output=True, text=True
+    )
+    assert run.returncode == 0, run.stderr
+    rows = [line.split() for line in run.stdout.splitlines() if line.startswith("  ")]
+    coeffs = np.array([[float(v) for v in r[1:]] for r in rows]).reshape(2, 4, 10)
+    c = lib.replan(req, previous=prev, previous_offset=0.3, t0=0.3)
+    assert np.array_equal(coeffs, c.trajectory.coeffs)  # printed with 17 digits
+    py = python_replan(req, previous=prev, t0=0.3)
+    assert _rel(coeffs, py.result.trajectory.coeffs) <= REL_TOL
 
 
 @needs_cc
@@ -497,6 +662,7 @@ def test_a_new_input_field_reaches_the_header_the_packing_and_the_binding(monkey
     assert "    double wind[3];  /* mean wind, m/s */" in h
     assert "#define AVP_P_WIND (AVP_P_PREVIOUS_OFFSET + 1)" in h
     assert "for (i = 0; i < 3; ++i) p[AVP_P_WIND + i] = in->wind[i];" in c
+    assert '{"wind", offsetof(avp_replan_input, wind), 3, 0},' in c  # example.c reads it
     assert interface.parameter_sizes(2, 80)[-1] == 3
     mirror = interface.ctypes_struct(
         "Input", interface.INPUT_FIELDS, {"AVP_SEGMENTS": 2, "AVP_COEFFS": 80}

@@ -26,7 +26,7 @@ from avp_opt.scenario import Scenario, scenario_from_flags
 from avp_opt.thrust_bounds import check_thrust
 from avp_opt.trajectory import Trajectory
 
-from conftest import CODEGEN_CASES, codegen_other_layout
+from conftest import CODEGEN_CASES, assert_c_step_is_its_pad_frame_step_moved, codegen_other_layout
 
 HAS_CC = shutil.which("cc") is not None and shutil.which("make") is not None
 pytestmark = pytest.mark.skipif(not HAS_CC, reason="no C compiler or make")
@@ -244,3 +244,21 @@ def test_sqp_example_program_reports_convergence(lib_sqp):
     fields = dict(line.split(maxsplit=1) for line in run.stdout.splitlines() if " " in line)
     assert fields["status"].startswith("0") and fields["sqp_converged"] == "1"
     assert float(fields["fov_violation"]) <= 1e-6
+
+
+@pytest.mark.parametrize("velocity", [(0.0, 1.0, 0.0), (-1.0, 1.0, 0.0)])
+def test_sqp_on_a_moving_pad_is_its_pad_frame_step_moved_back(lib_sqp, velocity):
+    """The sqp formulation re-linearises the exact cone around its own (pad-frame) iterates: on
+    a translating pad its answer, first plan and replan, is bitwise its static answer in the
+    pad's frame moved back by v (t - t0) (the Python reference, an NLP, refuses moving pads),
+    and that answer is a certified local minimum of the pad-frame NLP."""
+    sc = scenario_from_flags(distance=3.5, incline_deg=90, pad_velocity=velocity)
+    assert_c_step_is_its_pad_frame_step_moved(lib_sqp, sc)
+    first = lib_sqp.replan(sc)
+    assert first.sqp_converged
+    assert_c_step_is_its_pad_frame_step_moved(
+        lib_sqp, replan_request(sc, first.trajectory, 0.3), first.trajectory, 0.3
+    )
+    rel = sc.in_pad_frame()
+    still = lib_sqp.replan(rel).trajectory
+    assert _certified_cost(rel, None, 0.0, still) > 0.0

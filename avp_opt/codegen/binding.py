@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import ctypes
 import dataclasses
-import math
 import re
 import time
 from dataclasses import dataclass
@@ -17,13 +16,13 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import AvpError, CodegenError, InfeasibleError, ScenarioError, SolverError
-from ..planner import PlanResult, plan
+from ..planner import PlanResult, initial_duration, plan
 from ..scenario import Scenario
 from ..solvers import SolverOptions
 from ..spline_layout import CoefficientLayout
 from ..trajectory import Trajectory
 from .interface import INPUT_FIELDS, OUTPUT_FIELDS, STATUS_OF_ERROR, ctypes_struct
-from .layout import reference_scenario
+from .layout import input_values, reference_scenario
 
 REFERENCE_OPTIONS = SolverOptions(
     eps_abs=1e-13, eps_rel=0.0, max_iter=1000, max_inner_iter=1000, check_duality_gap=True
@@ -110,24 +109,17 @@ class CReplanner:
         previous: Trajectory | None = None,
         previous_offset: float = 0.0,
     ) -> ctypes.Structure:
-        """The ``avp_replan_input`` of a scenario (start, pad, duration, vehicle) and previous
-        plan; ``previous_offset`` is the new plan's start on ``previous``'s clock minus its
-        ``t0``, s."""
-        st, tg, v = scenario.start, scenario.target, scenario.vehicle
-        inp = self._Input()
-        for name, val in (
-            ("position", st.position),
-            ("velocity", st.velocity),
-            ("acceleration", st.acceleration),
-            ("jerk", st.jerk),
-            ("snap", st.snap),
-            ("yaw", np.radians([st.yaw_deg, st.yaw_rate_deg, st.yaw_accel_deg])),
-            ("pad_position", tg.position),
-        ):
-            getattr(inp, name)[:] = [float(x) for x in val]
-        inp.pad_inclination = math.radians(tg.inclination_deg)
-        inp.pad_azimuth = math.radians(tg.azimuth_deg)
-        inp.duration = scenario.planner.duration or 0.0
+        """The ``avp_replan_input`` of a scenario (start, pad pose and velocity, duration,
+        vehicle: :func:`~avp_opt.codegen.layout.input_values`) and previous plan (world frame);
+        ``previous_offset`` is the new plan's start on ``previous``'s clock minus its ``t0``, s.
+
+        Raises
+        ------
+        ScenarioError
+            A rotating pad (``target.yaw_rate_deg`` nonzero).
+        CodegenError
+            A previous plan of another shape than this library's.
+        """
         if previous is not None:
             shape = CoefficientLayout(self.segments, self.degree).shape
             if previous.coeffs.shape != shape:
@@ -135,11 +127,13 @@ class CReplanner:
                     f"the previous plan has shape {previous.coeffs.shape}; this library takes "
                     f"{shape}"
                 )
-            inp.previous_durations[:] = [float(x) for x in previous.durations]
-            inp.previous_coeffs[:] = [float(x) for x in previous.coeffs.ravel()]
-            inp.previous_offset = float(previous_offset)
-            inp.has_previous = 1
-        inp.mass, inp.thrust_min, inp.thrust_max = v.mass, v.thrust_min, v.thrust_max
+        inp = self._Input()
+        for name, values in input_values(scenario, previous, previous_offset).items():
+            member = getattr(inp, name)
+            if isinstance(member, (int, float)):
+                setattr(inp, name, type(member)(values[0]))
+            else:
+                member[:] = values
         return inp
 
     def call(self, inp: ctypes.Structure) -> ctypes.Structure:
@@ -197,7 +191,9 @@ class CReplanner:
 def replan_request(scenario: Scenario, previous: Trajectory, t: float) -> Scenario:
     """The request of a replan at absolute time ``t`` on ``previous``: the start state is
     ``previous``'s flat state there (position to snap, yaw to its second derivative) and the
-    duration the time left to its touchdown."""
+    duration the time left to its touchdown. A translating pad has moved: its centre is
+    ``target.position + v (t - previous.t0)`` (``target.position`` being its centre at
+    ``previous``'s start, m; ``v = target.velocity``, m/s), its velocity unchanged."""
     pos, vel, acc, jerk, snap = (previous.evaluate(t, k) for k in range(5))
 
     def vec(v: np.ndarray) -> tuple[float, float, float]:
@@ -215,18 +211,30 @@ def replan_request(scenario: Scenario, previous: Trajectory, t: float) -> Scenar
         yaw_accel_deg=float(np.degrees(acc[3])),
     )
     planner = dataclasses.replace(scenario.planner, duration=previous.t_final - t)
-    return scenario.replace(start=start, planner=planner)
+    target = scenario.target
+    if scenario.moving:
+        s = np.asarray(target.position, float)
+        s = s + np.asarray(target.velocity, float) * (t - previous.t0)
+        target = dataclasses.replace(target, position=vec(s))
+    return scenario.replace(start=start, planner=planner, target=target)
 
 
 def python_replan(
     scenario: Scenario, previous: Trajectory | None = None, t0: float = 0.0
 ) -> PythonResult:
     """:func:`avp_opt.planner.plan` on the scenario the C library reproduces
-    (:func:`avp_opt.codegen.layout.reference_scenario`), with its outcome as a C status code."""
+    (:func:`avp_opt.codegen.layout.reference_scenario`), with its outcome as a C status code.
+    A translating pad goes the planner's way (planned in the pad's frame, returned in the
+    world's), as in the C library; ``previous`` is a world-frame plan, ``t0`` the new plan's
+    start on its clock, s. The C library does not search a moving pad's touchdown time: when
+    ``planner.duration`` is ``None`` it starts from the static guess
+    (:func:`~avp_opt.planner.initial_duration`, then time extensions), so the reference is
+    planned at that duration too."""
+    ref = reference_scenario(scenario)
+    if ref.moving and ref.planner.duration is None:
+        ref = ref.replace(planner=dataclasses.replace(ref.planner, duration=initial_duration(ref)))
     try:
-        result = plan(
-            reference_scenario(scenario), options=REFERENCE_OPTIONS, previous=previous, t0=t0
-        )
+        result = plan(ref, options=REFERENCE_OPTIONS, previous=previous, t0=t0)
     except AvpError as e:
         code = status_of(e)
         if code is None:

@@ -27,7 +27,6 @@ active-set method solves them in a few dozen active-set changes.
 from __future__ import annotations
 
 import importlib.resources
-import math
 import shutil
 import subprocess
 from dataclasses import dataclass
@@ -40,8 +39,14 @@ from ..planner import A_REF
 from ..scenario import G, Scenario
 from ..spline import bernstein_to_monomial
 from ..spline_layout import AXES
+from ..trajectory import Trajectory
 from . import interface
-from .layout import ReplanLayout, layout_of, reference_scenario
+from .layout import (
+    ReplanLayout,
+    input_values,
+    layout_of,
+    reference_scenario,
+)
 from .qp_workspace import layout_header, workspace_doubles
 from .symbolic_qp import pad_normal_function, qp_data_function
 
@@ -106,12 +111,19 @@ def export_c(
 ) -> ExportResult:
     """Write the C library of ``scenario``'s replanning step into ``out`` (created).
 
+    The pad's velocity is a run-time input (``avp_replan_input.pad_velocity``): a translating
+    pad is planned in its frame, so the scenario's ``target.velocity`` only goes into
+    ``example_input.txt``.
+
     Raises
     ------
     CodegenError
         An unknown solver or formulation, a scenario the C library does not implement (the
         optional dynamic limits), or a directory that cannot be written.
+    ScenarioError
+        A rotating pad (``target.yaw_rate_deg`` nonzero), which the planner refuses too.
     """
+    scenario.require_translating_pad()
     if solver not in SOLVERS:
         why = _NOT_OFFERED.get(solver, "")
         raise CodegenError(f"unknown C solver {solver!r}{why}: choose one of {', '.join(SOLVERS)}")
@@ -296,6 +308,13 @@ are needed. Include `avp_replan.h`, fill an `avp_replan_input`, call
 |---|---|---|
 {inputs}
 
+A moving pad: `pad_velocity` (m/s, world frame, constant) is the velocity of a translating pad,
+`pad_position` its centre at this plan's start. The step plans in the pad's frame (the start
+velocity minus `pad_velocity`, the previous plan moved into that frame by `-v (t - t0)`), so
+v_in and v_slope are relative to the pad, and returns the plan in the world frame: position
+`+ v (t - t0)`, `t0` this plan's start (per segment the constant coefficient gains `v` times the
+segment's start, the linear one `v`). Zero is a static pad, bitwise the static answer.
+
 Status codes: `AVP_OK` 0, `AVP_BAD_INPUT` 1 (Python `ScenarioError`), `AVP_INFEASIBLE` 2
 (`InfeasibleError`), `AVP_SOLVER_FAILED` 3 (`SolverError`); `out.reason` says which check.
 
@@ -320,48 +339,23 @@ def write_input_file(
     scenario: Scenario,
     path: str | Path,
     *,
-    previous=None,
+    previous: Trajectory | None = None,
     previous_offset: float = 0.0,
     duration: float | None = None,
 ) -> None:
-    """Write the request of ``scenario`` (and optionally a previous plan, a
-    :class:`~avp_opt.trajectory.Trajectory`) in the ``example.c`` input format."""
-    st, tg, v = scenario.start, scenario.target, scenario.vehicle
-    T = scenario.planner.duration if duration is None else duration
+    """Write the request of ``scenario`` (and optionally a previous plan, world frame) in the
+    ``example.c`` input format: one line per field of ``avp_replan_input``, the values of
+    :func:`~avp_opt.codegen.layout.input_values` (SI units, angles in rad; the pad velocity in
+    m/s, world frame).
 
-    def line(name: str, values) -> str:
-        return name + " " + " ".join(repr(float(x)) for x in values)
-
-    rows = [
-        "# avp-opt replanning request (units: m, s, rad, kg, N)",
-        line("position", st.position),
-        line("velocity", st.velocity),
-        line("acceleration", st.acceleration),
-        line("jerk", st.jerk),
-        line("snap", st.snap),
-        line(
-            "yaw",
-            [
-                math.radians(st.yaw_deg),
-                math.radians(st.yaw_rate_deg),
-                math.radians(st.yaw_accel_deg),
-            ],
-        ),
-        line("pad_position", tg.position),
-        line("pad_inclination", [math.radians(tg.inclination_deg)]),
-        line("pad_azimuth", [math.radians(tg.azimuth_deg)]),
-        line("duration", [0.0 if T is None else T]),
-        line("mass", [v.mass]),
-        line("thrust_min", [v.thrust_min]),
-        line("thrust_max", [v.thrust_max]),
-    ]
-    if previous is not None:
-        rows += [
-            line("previous_durations", previous.durations),
-            line("previous_coeffs", previous.coeffs.ravel()),
-            line("previous_offset", [previous_offset]),
-            "has_previous 1",
-        ]
+    Raises
+    ------
+    ScenarioError
+        A rotating pad.
+    """
+    values = input_values(scenario, previous, previous_offset, duration)
+    rows = ["# avp-opt replanning request (units: m, s, rad, kg, N)"]
+    rows += [name + " " + " ".join(repr(x) for x in vals) for name, vals in values.items()]
     Path(path).write_text("\n".join(rows) + "\n")
 
 

@@ -4,12 +4,14 @@ parameter vector ``p``.
 
 Everything that used to be written by hand in several places is generated from these tables:
 
-* ``avp_interface.h`` (:func:`header`): the codes, the three structs, and the offset of each
+* ``avp_interface.h`` (:func:`header`): the codes, the three structs, the input's field table
+  (``avp_input_field``), and the offset of each
   parameter in ``p`` (``AVP_P_<NAME>``), with ``AVP_P_SIZE`` checked against the generated CasADi
   function's ``AVP_NP`` at compile time;
-* ``avp_interface.c`` (:func:`source`): ``avp_status_name``, ``avp_reason_name`` and
-  ``avp_i_set_params``, which packs an input (and the loop's duration, linearisation plan and
-  offset) into ``p``;
+* ``avp_interface.c`` (:func:`source`): ``avp_status_name``, ``avp_reason_name``, the table
+  ``avp_input_fields`` of the input's members by name (what ``example.c`` reads a request file
+  with), and ``avp_i_set_params``, which packs an input (and the loop's duration, linearisation
+  plan and offset) into ``p``;
 * the CasADi parameter vector of :func:`avp_opt.codegen.symbolic_qp.qp_data_function`
   (:func:`parameter_sizes`);
 * the ctypes mirror of :class:`avp_opt.codegen.binding.CReplanner` (:func:`ctypes_struct`) and
@@ -110,14 +112,21 @@ REASONS: tuple[Code, ...] = (
 
 INPUT_FIELDS: tuple[CField, ...] = (
     CField("position", "double", "3", "start position, m (world frame, z up)"),
-    CField("velocity", "double", "3", "start velocity, m/s"),
+    CField("velocity", "double", "3", "start velocity, m/s (world frame)"),
     CField("acceleration", "double", "3", "start acceleration, m/s^2"),
     CField("jerk", "double", "3", "start jerk, m/s^3"),
     CField("snap", "double", "3", "start snap, m/s^4"),
     CField("yaw", "double", "3", "start yaw, yaw rate, yaw acceleration: rad, rad/s, rad/s^2"),
-    CField("pad_position", "double", "3", "pad centre s, m"),
+    CField("pad_position", "double", "3", "pad centre s at this plan's start, m"),
     CField("pad_inclination", "double", "1", "theta in [0, pi/2], rad (0 floor, pi/2 wall)"),
     CField("pad_azimuth", "double", "1", "phi of the horizontal approach direction d, rad"),
+    CField(
+        "pad_velocity",
+        "double",
+        "3",
+        "pad velocity, m/s (world frame, constant; 0 0 0: a static pad): planned in the pad's "
+        "frame, the impact velocity relative to the pad, the plan returned in the world frame",
+    ),
     CField("duration", "double", "1", "total duration T, s (>= perch t_k); <= 0: initial guess"),
     CField("previous_durations", "double", "AVP_SEGMENTS", "previous plan's segments, s"),
     CField(
@@ -137,7 +146,12 @@ INPUT_FIELDS: tuple[CField, ...] = (
     CField("thrust_min", "double", "1", "smallest thrust tau_min, N, >= 0"),
     CField("thrust_max", "double", "1", "largest thrust tau_max, N, > thrust_min"),
 )
-"""``avp_replan_input``: everything the AVP loop changes between calls, in this order."""
+"""``avp_replan_input``: everything the AVP loop changes between calls, in this order (a
+scenario's values: :func:`avp_opt.codegen.layout.input_values`). A translating pad
+(``pad_velocity``) is planned in its frame, as :func:`avp_opt.planner.plan` does: the QP sees
+the start velocity minus the pad velocity (:func:`avp_opt.codegen.symbolic_qp.qp_data_function`),
+the previous plan moved into that frame (``avp_replan.c``), and the answer moved back,
+``x(t) + v (t - t0)``."""
 
 OUTPUT_FIELDS: tuple[CField, ...] = (
     CField("status", "int", "1", "AVP_OK, AVP_BAD_INPUT, AVP_INFEASIBLE, AVP_SOLVER_FAILED"),
@@ -210,6 +224,7 @@ PARAMETERS: tuple[tuple[str, str | None], ...] = (
     ("pad_position", None),
     ("pad_inclination", None),
     ("pad_azimuth", None),
+    ("pad_velocity", None),
     ("duration", "T"),
     ("previous_durations", "prev_d"),
     ("previous_coeffs", "prev_c"),
@@ -266,6 +281,8 @@ def header() -> str:
         "#ifndef AVP_INTERFACE_H",
         "#define AVP_INTERFACE_H",
         "",
+        "#include <stddef.h>",
+        "",
         '#include "avp_config.h"',
         "",
         "/* Status codes (avp_replan's return value and out->status). */",
@@ -277,6 +294,17 @@ def header() -> str:
         *_struct("avp_replan_input", INPUT_FIELDS),
         *_struct("avp_replan_output", OUTPUT_FIELDS),
         *_struct("avp_workspace", WORKSPACE_FIELDS),
+        "/* The members of avp_replan_input by name, in order (for readers of request files such",
+        " * as example.c; avp_input_fields in avp_interface.c). */",
+        "typedef struct {",
+        "    const char *name;",
+        "    size_t offset; /* offsetof(avp_replan_input, <name>) */",
+        "    int count;     /* elements */",
+        "    int is_int;    /* 1: int members, 0: double */",
+        "} avp_input_field;",
+        f"#define AVP_INPUT_FIELD_COUNT {len(INPUT_FIELDS)}",
+        "extern const avp_input_field avp_input_fields[AVP_INPUT_FIELD_COUNT];",
+        "",
         "/* Offsets of the QP data function's parameters in avp_workspace.arg_p. */",
     ]
     offset = "0"
@@ -313,6 +341,20 @@ def _set_params() -> list[str]:
     return out
 
 
+def _field_table() -> list[str]:
+    rows = [
+        f'    {{"{f.name}", offsetof(avp_replan_input, {f.name}), {f.count}, '
+        f"{int(f.ctype == 'int')}}},"
+        for f in INPUT_FIELDS
+    ]
+    return [
+        "const avp_input_field avp_input_fields[AVP_INPUT_FIELD_COUNT] = {",
+        *rows,
+        "};",
+        "",
+    ]
+
+
 def _names(function: str, what: str, codes: tuple[Code, ...]) -> list[str]:
     return [
         f"const char *{function}(int {what}) {{",
@@ -326,13 +368,15 @@ def _names(function: str, what: str, codes: tuple[Code, ...]) -> list[str]:
 
 
 def source() -> str:
-    """``avp_interface.c``: code names and the parameter packing (module docstring)."""
+    """``avp_interface.c``: code names, the input fields by name and the parameter packing
+    (module docstring)."""
     lines = [
         "/* Generated by avp-opt export from avp_opt/codegen/interface.py. Do not edit. */",
         '#include "avp_internal.h"',
         "",
         *_names("avp_status_name", "status", STATUSES),
         *_names("avp_reason_name", "reason", REASONS),
+        *_field_table(),
         *_set_params(),
     ]
     return "\n".join(lines)

@@ -9,7 +9,12 @@ AVP loop changes between calls is a run-time input (the fields of the generated
 * the start state (the anticipated state of eq. "anti"): position to snap, yaw to its second
   derivative;
 * the pad pose: centre, inclination and azimuth (the estimate of the tag, paper section
-  "Active Visual Perching");
+  "Active Visual Perching"), and the velocity of a translating pad (m/s, world frame,
+  constant; zero for a static pad): the step plans in the pad's frame as
+  :func:`avp_opt.planner.plan` does (the start velocity relative to the pad, the pad at rest at
+  its centre at the plan's start, the impact velocity relative to it) and returns the plan in
+  the world frame. A rotating pad (``target.yaw_rate_deg``) is refused
+  (:meth:`~avp_opt.scenario.Scenario.require_translating_pad`), as by the planner;
 * the total duration ``T`` (a replan keeps the remaining time of the plan it replaces);
 * the previous plan, to linearise the FoV constraint around (eq. "FoV linear"), and the time
   since its start at which the new plan starts;
@@ -22,14 +27,25 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..errors import CodegenError
 from ..scenario import Scenario
 from ..spline_layout import CoefficientLayout
+from .interface import INPUT_FIELDS
 
-__all__ = ["REFERENCE_SOLVER", "ReplanLayout", "layout_of", "reference_scenario"]
+if TYPE_CHECKING:
+    from ..trajectory import Trajectory
+
+__all__ = [
+    "REFERENCE_SOLVER",
+    "ReplanLayout",
+    "input_values",
+    "layout_of",
+    "reference_scenario",
+]
 
 REFERENCE_SOLVER = "proxsuite"
 """QP backend of the Python reference the C library is compared with (:func:`reference_scenario`,
@@ -125,3 +141,55 @@ def reference_scenario(scenario: Scenario) -> Scenario:
     target = dataclasses.replace(scenario.target, position=(float(s[0]), float(s[1]), float(s[2])))
     perch = dataclasses.replace(scenario.perch, aim=(0.0, 0.0, 0.0))
     return scenario.replace(planner=pl, target=target, perch=perch)
+
+
+def input_values(
+    scenario: Scenario,
+    previous: Trajectory | None = None,
+    previous_offset: float = 0.0,
+    duration: float | None = None,
+) -> dict[str, list[float]]:
+    """The ``avp_replan_input`` of a request, field by field in the order of
+    :data:`~avp_opt.codegen.interface.INPUT_FIELDS` (SI units, angles in rad): the start state
+    (position to snap, world frame; yaw, its rate and acceleration), the pad's centre,
+    inclination, azimuth and velocity (m/s, world frame), the duration (``duration``, else
+    ``planner.duration``, else 0: the library's guess), the vehicle's mass and thrust limits, and,
+    when ``previous`` (a :class:`~avp_opt.trajectory.Trajectory`, world frame) is given, its
+    durations, coefficients and ``previous_offset`` (the new plan's start on its clock minus its
+    ``t0``, s) with ``has_previous`` 1; without it the ``previous_*`` fields are absent (zero in
+    the struct). The ctypes binding and the request file of ``example.c`` are both filled from it.
+
+    Raises
+    ------
+    ScenarioError
+        A rotating pad (:meth:`~avp_opt.scenario.Scenario.require_translating_pad`).
+    """
+    scenario.require_translating_pad()
+    st, tg, v = scenario.start, scenario.target, scenario.vehicle
+    T = scenario.planner.duration if duration is None else duration
+    values: dict[str, list[float]] = {
+        "position": list(st.position),
+        "velocity": list(st.velocity),
+        "acceleration": list(st.acceleration),
+        "jerk": list(st.jerk),
+        "snap": list(st.snap),
+        "yaw": [math.radians(x) for x in (st.yaw_deg, st.yaw_rate_deg, st.yaw_accel_deg)],
+        "pad_position": list(tg.position),
+        "pad_inclination": [math.radians(tg.inclination_deg)],
+        "pad_azimuth": [math.radians(tg.azimuth_deg)],
+        "pad_velocity": list(tg.velocity),
+        "duration": [0.0 if T is None else T],
+        "mass": [v.mass],
+        "thrust_min": [v.thrust_min],
+        "thrust_max": [v.thrust_max],
+    }
+    if previous is not None:
+        values["previous_durations"] = list(previous.durations)
+        values["previous_coeffs"] = list(np.ravel(previous.coeffs))
+        values["previous_offset"] = [previous_offset]
+        values["has_previous"] = [1]
+    order = [f.name for f in INPUT_FIELDS]
+    unknown = set(values) - set(order)
+    if unknown:
+        raise CodegenError(f"internal: {sorted(unknown)} are not fields of avp_replan_input")
+    return {k: [float(x) for x in values[k]] for k in order if k in values}

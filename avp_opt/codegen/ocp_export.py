@@ -242,8 +242,10 @@ def export_ocp(
     CodegenError
         ``solver`` is not one of :data:`OCP_EXPORT_SOLVERS`, or CasADi cannot generate it.
     ScenarioError
-        A step that is not a positive number.
+        A step that is not a positive number, or a moving pad (the NLP's touchdown point and
+        axes are constants of this export; refused before the plan is made).
     """
+    scenario.require_static_pad()
     if solver not in OCP_EXPORT_SOLVERS:
         raise CodegenError(
             f"unknown structured solver {solver!r}: choose one of {', '.join(OCP_EXPORT_SOLVERS)}"

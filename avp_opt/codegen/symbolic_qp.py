@@ -11,6 +11,12 @@ compares them entry by entry). What is particular to the C library is where the 
 * the durations are ``T/S`` each, ``T`` an input; the pad axes and the touchdown yaw come from the
   pad's angles (:func:`~avp_opt.formulations.program.pad_axes`,
   :func:`~avp_opt.formulations.program.touchdown_yaw`);
+* a translating pad is planned in its frame, as :func:`avp_opt.planner.plan` does
+  (:meth:`~avp_opt.scenario.Scenario.in_pad_frame`): the start rows hold the start velocity
+  minus ``pad_velocity`` (m/s, world frame), the pad sits at ``pad_position`` (its centre at
+  the plan's start), and the impact velocity rows are relative to the pad. The previous plan
+  ``prev_c`` is that frame's: ``avp_replan.c`` moves the caller's world-frame plan into it
+  (``x(t) - v (t - t0)``) and the answer back (``+ v (t - t0)``);
 * the attitude-window samples ``T - t_k + j dt`` move between segments as ``T`` changes: they are
   located at run time (an ``if_else`` per segment, a fixed pattern);
 * the FoV points are linearised around the previous plan evaluated at ``offset + k T/(n_p + 1)``
@@ -105,11 +111,26 @@ def qp_data_function(scenario: Scenario) -> tuple[ca.Function, tuple[RowSpec, ..
     use_fov = ca.SX.sym("use_fov")
     targets = ca.SX.sym("targets", lay.fov_points)
     fixed = ca.SX.sym("fixed_targets")
-    parts = ca.vertsplit(p, list(np.cumsum([0, *sizes])))
-    pos, vel, acc, jerk, snap, yaw, pad_s, incl, azim, T, prev_d, prev_c, offset = parts
+    part = dict(zip(QP_INPUTS, ca.vertsplit(p, list(np.cumsum([0, *sizes]))), strict=True))
+    yaw, pad_s, incl, azim, T, prev_d, prev_c, offset = (
+        part[k]
+        for k in (
+            "yaw",
+            "pad_position",
+            "pad_inclination",
+            "pad_azimuth",
+            "duration",
+            "previous_durations",
+            "previous_coeffs",
+            "previous_offset",
+        )
+    )
     durations = [T / S] * S
     normal, upslope = pad_axes(incl, azim)
-    start = [pos, vel, acc, jerk, snap]
+    # the pad's frame (Scenario.in_pad_frame): the start velocity relative to the pad (exactly
+    # the start velocity for a static pad: x - 0 = x in floating point)
+    vel = part["velocity"] - part["pad_velocity"]
+    start = [part["position"], vel, part["acceleration"], part["jerk"], part["snap"]]
     yaw0 = [yaw[0], yaw[1], yaw[2], 0.0, 0.0]
     margins: list[ca.SX] = []
     policy: list[ca.SX] = []

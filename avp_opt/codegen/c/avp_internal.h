@@ -24,8 +24,17 @@ void avp_i_set_params(avp_workspace *ws, const avp_replan_input *in, double T,
 /* Normalised coefficients z (segment length D) to the seconds basis. */
 void avp_i_to_seconds(const double *z, double D, double *coeffs);
 /* The first FoV linearisation point into ws->lin_d, ws->lin_c: the previous plan (returns its
- * offset, s), or for a first plan the FoV-free plan in ws->base (returns 0). */
+ * offset, s), moved into the pad's frame when the pad moves, or for a first plan the FoV-free
+ * plan in ws->base (returns 0). */
 double avp_i_first_linearisation(avp_workspace *ws, const avp_replan_input *in, double T);
+/* 1 when in->pad_velocity is nonzero (a translating pad, planned in its frame). */
+int avp_i_pad_moves(const avp_replan_input *in);
+/* Add sign * v (t - origin) to the position of a plan in seconds (segment durations, s; v, m/s;
+ * origin, s after the plan's start): constant term of segment s += sign v (start_s - origin),
+ * linear term += sign v (Trajectory.drifted). sign -1 moves a world-frame plan into the frame
+ * of a pad translating at v, +1 back. */
+void avp_i_drift(double *coeffs, const double *durations, const double *v, double sign,
+                 double origin);
 /* 1/2 z'Hz with the H now in ws. */
 double avp_i_cost(const avp_workspace *ws, const double *z);
 

@@ -9,6 +9,13 @@
  *       formulation sqp: the first such pass, then SQP iterations on the exact cone (avp_sqp.c);
  *    c. every answer re-checked against every row (planner.ROW_TOL);
  *    d. thrust bounds proved on every segment (avp_bounds.c); done when all hold.
+ *
+ * A translating pad (in->pad_velocity v nonzero) is planned in its frame, as
+ * avp_opt.planner.plan does (Scenario.in_pad_frame): the QP data subtract v from the start
+ * velocity (avp_qp_data), the previous plan is moved into that frame, x(t) - v (t - t0), and the
+ * answer back into the world frame, x(t) + v (t - t0), t0 the new plan's start (avp_i_drift).
+ * A static pad takes none of these steps: its answer is bitwise that of a library without the
+ * pad velocity.
  */
 #include "avp_replan.h"
 
@@ -163,10 +170,28 @@ double avp_i_cost(const avp_workspace *ws, const double *z) {
     return 0.5 * c;
 }
 
+int avp_i_pad_moves(const avp_replan_input *in) {
+    return in->pad_velocity[0] != 0.0 || in->pad_velocity[1] != 0.0 || in->pad_velocity[2] != 0.0;
+}
+
+void avp_i_drift(double *coeffs, const double *durations, const double *v, double sign,
+                 double origin) {
+    double start = 0.0;
+    int s, a;
+    for (s = 0; s < AVP_SEGMENTS; ++s) {
+        for (a = 0; a < 3; ++a) {
+            double w = sign * v[a];
+            coeffs[AVP_COEFF(s, a, 0)] += w * (start - origin);
+            coeffs[AVP_COEFF(s, a, 1)] += w;
+        }
+        start += durations[s];
+    }
+}
+
 static int validate(const avp_replan_input *in, avp_replan_output *out) {
     double n[3], clearance = 0.0;
     int i;
-    const double *groups[7];
+    const double *groups[8];
     groups[0] = in->position;
     groups[1] = in->velocity;
     groups[2] = in->acceleration;
@@ -174,7 +199,8 @@ static int validate(const avp_replan_input *in, avp_replan_output *out) {
     groups[4] = in->snap;
     groups[5] = in->yaw;
     groups[6] = in->pad_position;
-    for (i = 0; i < 7; ++i)
+    groups[7] = in->pad_velocity;
+    for (i = 0; i < 8; ++i)
         if (!finite_all(groups[i], 3)) return fail(out, AVP_BAD_INPUT, AVP_REASON_NOT_FINITE);
     if (!isfinite(in->pad_inclination) || !isfinite(in->pad_azimuth) || !isfinite(in->duration) ||
         !isfinite(in->mass) || !isfinite(in->thrust_min) || !isfinite(in->thrust_max) ||
@@ -216,6 +242,9 @@ double avp_i_first_linearisation(avp_workspace *ws, const avp_replan_input *in, 
     if (in->has_previous) {
         memcpy(ws->lin_d, in->previous_durations, sizeof(ws->lin_d));
         memcpy(ws->lin_c, in->previous_coeffs, sizeof(ws->lin_c));
+        /* into the pad's frame, which coincides with the world at this plan's start */
+        if (avp_i_pad_moves(in))
+            avp_i_drift(ws->lin_c, ws->lin_d, in->pad_velocity, -1.0, in->previous_offset);
         return in->previous_offset;
     }
     for (i = 0; i < AVP_SEGMENTS; ++i) ws->lin_d[i] = D;
@@ -300,6 +329,9 @@ int avp_replan(const avp_replan_input *in, avp_replan_output *out, avp_workspace
         out->extensions = attempt;
         for (i = 0; i < AVP_SEGMENTS; ++i) out->durations[i] = D;
         out->duration = T;
+        /* back into the world frame (the thrust check above is the same in both frames) */
+        if (avp_i_pad_moves(in))
+            avp_i_drift(out->coeffs, out->durations, in->pad_velocity, 1.0, 0.0);
         if (ok) {
             out->failed_segment = -1;
             return fail(out, AVP_OK, AVP_REASON_NONE);

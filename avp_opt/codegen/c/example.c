@@ -3,9 +3,10 @@
  *   ./avp_example input.txt            one replan, prints status and coefficients
  *   ./avp_example input.txt --bench N  N replans, prints the latency median and p99 (us)
  *
- * The input file holds one "name value..." line per field of avp_replan_input (avp_replan.h);
- * missing fields are zero, so a first plan needs no previous_* lines. Lines starting with # are
- * comments. `avp-opt export` writes one for its scenario (example_input.txt).
+ * The input file holds one "name value..." line per field of avp_replan_input (avp_replan.h;
+ * the names are those of the generated table avp_input_fields); missing fields are zero, so a
+ * first plan needs no previous_* lines and a static pad no pad_velocity. Lines starting with #
+ * are comments. `avp-opt export` writes one for its scenario (example_input.txt).
  */
 #define _POSIX_C_SOURCE 199309L
 #include <stdio.h>
@@ -31,36 +32,30 @@ static int read_input(const char *path, avp_replan_input *in) {
     }
     memset(in, 0, sizeof(*in));
     while (fscanf(f, "%63s", name) == 1) {
-        double flag = 0.0;
-        int bad = 0;
+        const avp_input_field *field;
+        double value = 0.0;
+        int bad = 0, i, k;
         if (name[0] == '#') {
             int c;
             while ((c = fgetc(f)) != EOF && c != '\n') {}
             continue;
         }
-        if (!strcmp(name, "position")) bad = read_values(f, in->position, 3);
-        else if (!strcmp(name, "velocity")) bad = read_values(f, in->velocity, 3);
-        else if (!strcmp(name, "acceleration")) bad = read_values(f, in->acceleration, 3);
-        else if (!strcmp(name, "jerk")) bad = read_values(f, in->jerk, 3);
-        else if (!strcmp(name, "snap")) bad = read_values(f, in->snap, 3);
-        else if (!strcmp(name, "yaw")) bad = read_values(f, in->yaw, 3);
-        else if (!strcmp(name, "pad_position")) bad = read_values(f, in->pad_position, 3);
-        else if (!strcmp(name, "pad_inclination")) bad = read_values(f, &in->pad_inclination, 1);
-        else if (!strcmp(name, "pad_azimuth")) bad = read_values(f, &in->pad_azimuth, 1);
-        else if (!strcmp(name, "duration")) bad = read_values(f, &in->duration, 1);
-        else if (!strcmp(name, "previous_durations")) bad = read_values(f, in->previous_durations, AVP_SEGMENTS);
-        else if (!strcmp(name, "previous_coeffs")) bad = read_values(f, in->previous_coeffs, AVP_COEFFS);
-        else if (!strcmp(name, "previous_offset")) bad = read_values(f, &in->previous_offset, 1);
-        else if (!strcmp(name, "has_previous")) {
-            bad = read_values(f, &flag, 1);
-            in->has_previous = (int)flag;
-        } else if (!strcmp(name, "mass")) bad = read_values(f, &in->mass, 1);
-        else if (!strcmp(name, "thrust_min")) bad = read_values(f, &in->thrust_min, 1);
-        else if (!strcmp(name, "thrust_max")) bad = read_values(f, &in->thrust_max, 1);
-        else {
+        for (k = 0; k < AVP_INPUT_FIELD_COUNT; ++k)
+            if (!strcmp(name, avp_input_fields[k].name)) break;
+        if (k == AVP_INPUT_FIELD_COUNT) {
             fprintf(stderr, "avp_example: %s: unknown field '%s'\n", path, name);
             fclose(f);
             return 1;
+        }
+        field = &avp_input_fields[k];
+        if (field->is_int) { /* written as numbers, like the rest */
+            int *dst = (int *)(void *)((char *)in + field->offset);
+            for (i = 0; i < field->count && !bad; ++i) {
+                bad = read_values(f, &value, 1);
+                dst[i] = (int)value;
+            }
+        } else {
+            bad = read_values(f, (double *)(void *)((char *)in + field->offset), field->count);
         }
         if (bad) {
             fprintf(stderr, "avp_example: %s: too few numbers for '%s'\n", path, name);
