@@ -133,6 +133,20 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--drift", type=float, default=0.0, help="state-estimate drift speed, m/s")
     p.add_argument(
+        "--pad-motion",
+        choices=("auto", "static", "constant-velocity"),
+        default="auto",
+        help="the pad filter's model: the centre alone, or the centre and its velocity "
+        "(default auto: constant-velocity when the pad moves)",
+    )
+    p.add_argument(
+        "--hover",
+        type=float,
+        metavar="S",
+        help="oneshot mode: hover S seconds collecting detections, then plan once from the "
+        "fused estimate (default 0: plan from the first detection)",
+    )
+    p.add_argument(
         "--latency", type=float, help="planning latency floor, s (default 1/30: one replan period)"
     )
     p.add_argument(
@@ -487,6 +501,9 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     extra["noise"] = noise
     extra["noise_in"] = args.noise_in
     extra["flight_limits"] = args.flight_limits
+    extra["pad_motion"] = args.pad_motion
+    if args.hover is not None:
+        extra["oneshot_hover_s"] = args.hover
     if getattr(args, "solver", None):  # the loop's backend (AvpSettings.solver wins otherwise)
         extra["solver"] = args.solver
     if getattr(args, "fov_fallback", None):  # likewise (AvpSettings.fov_fallback wins otherwise)

@@ -320,14 +320,27 @@ class Scenario:
         if not self.moving:
             return self
         t = self.target
-        if float(t.yaw_rate_deg) != 0.0:
-            raise ScenarioError(
-                f"target.yaw_rate_deg = {t.yaw_rate_deg:g} deg/s: planning onto a rotating pad "
-                "is not implemented yet (a translating one is); set it to zero"
-            )
+        self.require_translating_pad()
         vx, vy, vz = (float(x) for x in np.subtract(self.start.velocity, t.velocity))
         start = dataclasses.replace(self.start, velocity=(vx, vy, vz))
         return self.replace(target=dataclasses.replace(t, velocity=(0.0, 0.0, 0.0)), start=start)
+
+    def require_translating_pad(self) -> None:
+        """Raise :class:`ScenarioError` for a rotating pad (``target.yaw_rate_deg`` nonzero):
+        the paths that meet a translating pad (the planner in the pad's frame, the simulator)
+        do not meet a rotating one, whose frame is not inertial."""
+        rate = float(self.target.yaw_rate_deg)
+        if rate != 0.0:
+            raise ScenarioError(
+                f"target.yaw_rate_deg = {rate:g} deg/s: a rotating pad is not supported yet "
+                "(a translating one is); set it to zero"
+            )
+
+    def pad_centre_at(self, t: float) -> np.ndarray:
+        """The pad centre at time ``t`` (s, the scenario's clock: ``target.position`` is the
+        centre at ``t = 0``), m: ``s + v t`` for a pad translating at ``target.velocity``."""
+        s = np.asarray(self.target.position, float)
+        return s + float(t) * np.asarray(self.target.velocity, float)
 
     def require_static_pad(self) -> None:
         """Raise :class:`ScenarioError` for a moving pad: where it is at touchdown depends on

@@ -1,9 +1,9 @@
 """A moving pad (issue 21): the optional ``[target] velocity`` and ``yaw_rate_deg`` of
 conventions.md, validated like every other field, recorded in the trajectory file's ``target``
 block, set by ``--pad-velocity`` / ``--pad-yaw-rate``; the planner meets a translating pad in
-its frame; a rotating pad, and every other path that reads the touchdown point (NLPs, C
-exports, the simulator), refuse it with a typed error instead of aiming at the pad's start
-pose."""
+its frame; a rotating pad, and every other path that reads the touchdown point (the NLPs, the
+OCP export), refuse it with a typed error instead of aiming at the pad's start pose (the
+simulator's moving pad: tests/test_moving_pad_loop.py)."""
 
 from __future__ import annotations
 
@@ -137,12 +137,14 @@ def test_cli_motion_flags_fail_in_one_line(tmp_path, flags, match):
     assert len(lines) == 1 and match in lines[0], proc.stderr
 
 
-def test_the_simulator_refuses_a_moving_pad_before_flying():
+def test_the_simulator_refuses_a_rotating_pad_before_flying():
     from avp_opt.avp import run_episode
 
-    moving = scenario_from_flags(distance=3.5, pad_velocity=(0.5, 0.0, 0.0))
-    with pytest.raises(ScenarioError, match="does not support a moving pad"):
-        run_episode(moving)
+    spinning = scenario_from_flags(distance=3.5).replace(
+        target=dataclasses.replace(scenario_from_flags(distance=3.5).target, yaw_rate_deg=5.0)
+    )
+    with pytest.raises(ScenarioError, match="rotating pad"):
+        run_episode(spinning)
 
 
 def test_cli_plans_onto_a_translating_pad(tmp_path):

@@ -63,7 +63,7 @@ from threadpoolctl import threadpool_limits
 
 from ..errors import AvpError, ScenarioError
 from ..models import rotation_function
-from ..planner import PlanResult
+from ..planner import PlanResult, initial_duration
 from ..scenario import Scenario
 from ..sim.controller import (
     FlatReference,
@@ -182,17 +182,22 @@ class _Loop:
 
 
 def _first_plan(
-    scenario: Scenario, settings: AvpSettings, pad: PadEstimate, req: Scenario, where: TouchdownAim
+    scenario: Scenario,
+    settings: AvpSettings,
+    pad: PadEstimate,
+    req: Scenario,
+    where: TouchdownAim,
+    t0: float = 0.0,
 ) -> tuple[PlanAttempt, float]:
-    """The first plan of ``req`` (aimed by ``where``) and its margin depth, m: planned, aimed
-    again with the plan's own touchdown velocity (a sideways part moves the crossing) and
-    planned once more while hovering when that moves the aim; the first answer is kept when
-    the second fails."""
-    attempt = plan_attempt(req, settings, 0.0, None)
+    """The first plan of ``req`` (aimed by ``where``, starting at ``t0``, s) and its margin
+    depth, m: planned, aimed again with the plan's own touchdown velocity (a sideways part
+    moves the crossing) and planned once more while hovering when that moves the aim; the
+    first answer is kept when the second fails."""
+    attempt = plan_attempt(req, settings, t0, None)
     if attempt.result is None:
         return attempt, where.depth
     try:
-        again = aim(scenario, settings, pad, attempt.result.trajectory)
+        again = aim(scenario, settings, pad, attempt.result.trajectory, t0)
     except AvpError:
         return attempt, where.depth
     if (
@@ -201,22 +206,68 @@ def _first_plan(
     ):
         return attempt, where.depth
     perch = again.perch(req.perch)
-    second = plan_attempt(req.replace(perch=perch), settings, 0.0, None)
+    second = plan_attempt(req.replace(perch=perch), settings, t0, None)
     if second.result is None:
         return attempt, where.depth
     latency = attempt.latency_s + second.latency_s
     return dataclasses.replace(second, latency_s=latency), again.depth
 
 
-def _pad_filter(settings: AvpSettings, detector: PadDetector) -> PadFilter:
+def _plan_here(
+    scenario: Scenario,
+    settings: AvpSettings,
+    pad: PadEstimate,
+    x: np.ndarray,
+    v: np.ndarray,
+    t: float,
+) -> tuple[PlanAttempt, float]:
+    """A plan made while hovering (the first one, at ``t = 0``, or the hovering one-shot's at
+    ``t``, s) from the estimated position ``x`` (m) and velocity ``v`` (m/s) towards the pad
+    estimate, and its margin depth, m (:func:`_first_plan`); an invalid request is a failed
+    attempt. Towards a moving estimate its duration is the static rule's in the pad's frame
+    (:func:`~avp_opt.planner.initial_duration` and the time extensions), not the planner's
+    duration search: that takes several plans, and AVP's first plan, made before any velocity
+    is estimated, has the static rule too; the replans keep the touchdown time."""
+    depth = math.nan
+    try:
+        where = aim(scenario, settings, pad, None, t)
+        depth = where.depth
+        start = dataclasses.replace(scenario.start, position=tuple(x), velocity=tuple(v))
+        perch = where.perch(scenario.perch)
+        sc = scenario.replace(target=where.target, start=start, perch=perch)
+        if sc.moving and sc.planner.duration is None:
+            # the static rule in the pad's frame, not the duration search (several plans):
+            # one rule for AVP's first plan (its velocity estimate still zero) and one-shot's
+            duration = initial_duration(sc.in_pad_frame())
+            sc = sc.replace(planner=dataclasses.replace(sc.planner, duration=duration))
+        req = loop_request(sc, settings)
+    except AvpError as e:  # e.g. the estimated start behind the estimated pad plane
+        error = f"invalid planning request: {type(e).__name__}: {e}"
+        return PlanAttempt(None, error, 0.0), depth
+    return _first_plan(scenario, settings, pad, req, where, t)
+
+
+def _hover(scenario: Scenario, duration: float) -> Trajectory:
+    """Holding the start position and yaw for ``duration`` s (the hovering one-shot's wait)."""
+    c = np.zeros((1, 4, 2))
+    c[0, :3, 0] = scenario.start.position
+    c[0, 3, 0] = math.radians(scenario.start.yaw_deg)
+    return Trajectory(durations=np.array([duration]), coeffs=c)
+
+
+def _pad_filter(settings: AvpSettings, detector: PadDetector, moving: bool) -> PadFilter:
     """The pad filter of an episode: the detector's error model (the calibrated one for the
-    rendered detector), the estimate's white noise and the frame's random walk."""
+    rendered detector), the estimate's white noise and the frame's random walk; the velocity
+    state when ``settings.pad_motion`` asks for it (``"auto"``: when the pad is ``moving``)."""
     model = getattr(detector, "error_model", DEFAULT_ERROR_MODEL)
     nz = settings.noise
+    cv = settings.pad_motion == "constant-velocity" or (settings.pad_motion == "auto" and moving)
+    prior = settings.pad_speed_prior if cv else 0.0
+    qv = settings.pad_velocity_walk
     if settings.noise_in == "control":  # the camera maps its detections with the true pose
-        return PadFilter(model, walk=settings.pad_random_walk)
+        return PadFilter(model, walk=settings.pad_random_walk, speed_prior=prior, velocity_walk=qv)
     sr = math.hypot(nz.attitude_std, nz.attitude_walk_std)
-    return PadFilter(model, nz.position_std, sr, settings.pad_random_walk, nz)
+    return PadFilter(model, nz.position_std, sr, settings.pad_random_walk, nz, prior, qv)
 
 
 def _steps(period: float, dt: float) -> int:
@@ -254,8 +305,9 @@ def run_episode(
     ------
     ScenarioError
         Settings inconsistent with the scenario (``stop_before_s`` shorter than the attitude
-        window ``perch.t_k``), or a moving pad (the simulator does not move the pad yet:
-        :meth:`~avp_opt.scenario.Scenario.require_static_pad`).
+        window ``perch.t_k``), or a rotating pad
+        (:meth:`~avp_opt.scenario.Scenario.require_translating_pad`; a translating pad is
+        moved, rendered and perched on: module docstring).
 
     Notes
     -----
@@ -264,7 +316,7 @@ def run_episode(
     (on the 3.5 m demo episode the replanning step is about twice as fast with one thread as
     with OpenBLAS's default threads). The limit is lifted when the episode ends.
     """
-    scenario.require_static_pad()
+    scenario.require_translating_pad()
     with threadpool_limits(limits=1, user_api="blas"):
         return _run_episode(scenario, settings, seed, gains, progress, detector, on_replan)
 
@@ -324,26 +376,23 @@ def _run_episode(
     lg.detections.append((0.0, first is not None))
     if first is None:
         return summarise(scenario, s, seed, ExitStatus.NO_DETECTION, lg, loop.plans, detector)
-    pad_filter = _pad_filter(s, detector)
+    pad_filter = _pad_filter(s, detector, scenario.moving)
     loop.latest = pad_filter.update(first, nav.x)
     lg.observations.append(first)
-    depth = math.nan
-    try:
-        where = aim(scenario, s, loop.latest)
-        depth = where.depth
-        start = dataclasses.replace(scenario.start, position=tuple(nav.x), velocity=tuple(nav.v))
-        perch = where.perch(scenario.perch)
-        req = loop_request(scenario.replace(target=where.target, start=start, perch=perch), s)
-    except AvpError as e:  # e.g. the estimated start behind the estimated pad plane
-        attempt = PlanAttempt(None, f"invalid planning request: {type(e).__name__}: {e}", 0.0)
+    # the hovering one-shot waits oneshot_hover_s before its plan (a hover reference till then)
+    hovering = s.mode == "oneshot" and s.oneshot_hover_s > 0.0
+    if hovering:
+        loop.current = _hover(scenario, s.oneshot_hover_s)
     else:
-        attempt, depth = _first_plan(scenario, s, loop.latest, req, where)
-    loop.record(attempt, 0.0, 0.0, depth)
-    result = attempt.result
-    if result is None:
-        lg.message = loop.failures[-1]
-        return summarise(scenario, s, seed, ExitStatus.PLANNING_FAILED, lg, loop.plans, detector)
-    loop.current = result.trajectory
+        attempt, depth = _plan_here(scenario, s, loop.latest, nav.x, nav.v, 0.0)
+        loop.record(attempt, 0.0, 0.0, depth)
+        result = attempt.result
+        if result is None:
+            lg.message = loop.failures[-1]
+            return summarise(
+                scenario, s, seed, ExitStatus.PLANNING_FAILED, lg, loop.plans, detector
+            )
+        loop.current = result.trajectory
     lg.trajectories.append(loop.current)
 
     dt = s.dt
@@ -402,9 +451,23 @@ def _run_episode(
             lg.detections.append((t, obs is not None))
             if obs is not None:
                 if s.pad_estimate == "latest":  # the latest detection alone
-                    pad_filter = _pad_filter(s, detector)
+                    pad_filter = _pad_filter(s, detector, scenario.moving)
                 loop.latest = pad_filter.update(obs, nav.x)
                 lg.observations.append(obs)
+        # -- the hovering one-shot's plan ------------------------------------------------
+        if hovering and k >= _steps(s.oneshot_hover_s, dt):
+            hovering = False
+            assert loop.latest is not None
+            attempt, depth = _plan_here(scenario, s, loop.latest, nav.x, nav.v, t)
+            loop.record(attempt, t, t, depth)
+            if attempt.result is None:
+                lg.message = loop.failures[-1]
+                status = ExitStatus.PLANNING_FAILED
+                break
+            loop.current = attempt.result.trajectory  # made while hovering, flown from now
+            lg.trajectories.append(loop.current)
+            lg.switch_times.append(t)
+            t_hard = t + MAX_DURATION_FACTOR * loop.current.duration + s.timeout_after_s
         # -- replanning ------------------------------------------------------------------
         if k % replan_every == 0 and k > 0:
             cur = loop.current
@@ -457,8 +520,9 @@ def _run_episode(
         # the hook-and-loop patch sits contact_offset below the centre of mass, along -b3
         p0 = truth.x - s.contact_offset * truth.R[:, 2]
         p1 = nxt.x - s.contact_offset * nxt.R[:, 2]
-        g0 = float(n_true @ (p0 - s_true))
-        g1 = float(n_true @ (p1 - s_true))
+        # against the true pad plane, where a moving pad is at each end of the step
+        g0 = float(n_true @ (p0 - scenario.pad_centre_at(t)))
+        g1 = float(n_true @ (p1 - scenario.pad_centre_at(t + dt)))
         if g0 > 0.0 >= g1:
             a = g0 / (g0 - g1)
             lg.contact = (

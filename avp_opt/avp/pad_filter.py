@@ -19,7 +19,19 @@ world frame:
   is *in the frame the vehicle flies in now*) and ``q`` (m/sqrt(s)) a small random walk of ours,
   so that old detections lose weight;
 * gating: after three detections, a detection whose normalised innovation exceeds the 1e-4 tail
-  of the chi-squared law (3 degrees of freedom) is ignored (a pose-ambiguity flip, a mis-decode).
+  of the chi-squared law (3 degrees of freedom) is ignored (a pose-ambiguity flip, a mis-decode),
+  but never more than three in a row: the fourth is fused (an isolated outlier is gated, an
+  estimate that the detections have all left is pulled back).
+
+A moving pad (issue 21): with ``speed_prior > 0`` the state is the centre and its velocity
+``[p, v]`` (m, m/s), a constant-velocity model: ``p <- p + v h``, the white-noise acceleration
+``qv`` (m/s^1.5) adding ``qv^2 [h^3/3, h^2/2; h^2/2, h] (x) I`` to the covariance, the first
+detection's velocity ``0`` with standard deviation ``speed_prior`` (m/s) per axis, the
+measurement the centre alone (``H = [I 0]``). The velocity also takes in the apparent motion of
+the pad that the vehicle's drifting estimate causes (the pad's velocity in the frame the vehicle
+flies in, which is what the planner needs). Without it (``speed_prior = 0``) the state is the
+centre alone, as above. The pad's attitude is not tracked in time: a translating pad keeps its
+axes.
 
 The normal is the weighted mean of the observed normals (weights ``1 / angle_std(d)^2``),
 normalised; after three detections a normal more than 30 deg from the mean (the detector's
@@ -48,6 +60,10 @@ GATE_CHI2 = 21.1
 FLIP_DEG = 30.0
 """A normal this far from the running mean is a pose-ambiguity flip, deg."""
 _GATE_AFTER = 3
+_REJECT_RUN = 3
+"""After this many detections rejected in a row the next one is fused ungated: the estimate,
+not the detections, is then wrong (a velocity estimated from the first few detections that
+carries the predicted centre away; a static estimate that a moving pad has left)."""
 _E3 = np.array([0.0, 0.0, 1.0])
 
 
@@ -69,6 +85,16 @@ class PadEstimate:
     """The state estimate's error model (its drift variance)."""
     walk: float = 0.0
     """The filter's own random walk ``q``, m/sqrt(s)."""
+    velocity: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    """The pad's estimated velocity, m/s (zero for a static model)."""
+    velocity_covariance: np.ndarray = field(default_factory=lambda: np.zeros((3, 3)))
+    """Its covariance, (m/s)^2."""
+    cross_covariance: np.ndarray = field(default_factory=lambda: np.zeros((3, 3)))
+    """The covariance of the centre with the velocity, m^2/s."""
+
+    def position_at(self, t: float) -> np.ndarray:
+        """The centre predicted to time ``t`` (s): ``position + velocity (t - self.t)``, m."""
+        return self.position + (float(t) - self.t) * self.velocity
 
     @property
     def normal_std(self) -> float:
@@ -81,12 +107,20 @@ class PadEstimate:
         vehicle's estimate since the last detection added. What decides whether the planned
         touchdown reaches the true plane."""
         h = max(float(t) - self.t, 0.0)
+        n = self.normal
         extra = self.drift.drift_variance(h) + self.walk**2 * h
-        return float(math.sqrt(self.normal_std**2 + extra))
+        # the velocity's share: n' (h (Ppv + Pvp) + h^2 Pvv) n
+        extra += float(n @ (2.0 * h * self.cross_covariance + h * h * self.velocity_covariance) @ n)
+        return float(math.sqrt(max(self.normal_std**2 + extra, 0.0)))
 
-    def target(self, prior: Target) -> Target:
-        """The planner's :class:`~avp_opt.scenario.Target` at this estimate."""
-        return target_from_observation(self.position, self.normal, prior)
+    def target(self, prior: Target, t: float | None = None) -> Target:
+        """The planner's :class:`~avp_opt.scenario.Target` at this estimate: the centre
+        predicted to ``t`` (s; default :attr:`t`), the estimated velocity (the prior's is the
+        truth and is not used) and no rotation."""
+        when = self.t if t is None else float(t)
+        target = target_from_observation(self.position_at(when), self.normal, prior)
+        v = tuple(float(x) for x in self.velocity)
+        return dataclasses.replace(target, velocity=v, yaw_rate_deg=0.0)  # type: ignore[arg-type]
 
 
 class PadFilter:
@@ -99,6 +133,9 @@ class PadFilter:
     attitude_std : the estimate's attitude error, rad (``sr``).
     walk : a random walk of the pad between detections, m/sqrt(s) (``q``).
     noise : the state estimate's error model: its drift variance ``D``.
+    speed_prior : the standard deviation of the pad's velocity per axis before any detection,
+        m/s; ``0`` (default): a static pad, the centre alone is estimated.
+    velocity_walk : the white-noise acceleration of a moving pad, m/s^1.5 (``qv``).
     """
 
     def __init__(
@@ -108,18 +145,24 @@ class PadFilter:
         attitude_std: float = 0.0,
         walk: float = 0.0,
         noise: EstimatorNoise | None = None,
+        speed_prior: float = 0.0,
+        velocity_walk: float = 0.0,
     ) -> None:
         self.model = error_model
         self.sp = float(position_std)
         self.sr = float(attitude_std)
         self.q = float(walk)
         self.noise = noise if noise is not None else EstimatorNoise()
+        self.speed_prior = float(speed_prior)
+        self.qv = float(velocity_walk)
+        self._m = 6 if self.speed_prior > 0.0 else 3  # the state: [p] or [p, v]
         self._x: np.ndarray | None = None
-        self._P = np.zeros((3, 3))
+        self._P = np.zeros((self._m, self._m))
         self._nsum = np.zeros(3)
         self._t = 0.0
         self.used = 0
         self.rejected = 0
+        self._run = 0  # detections rejected in a row
 
     def _normal_weight(self, d: float) -> float:
         """Weight of a normal observed at range ``d`` (m) in the mean: ``1 / angle_std(d)^2``."""
@@ -156,22 +199,34 @@ class PadFilter:
         n_obs = np.asarray(obs.normal, float)
         n_obs = n_obs / np.linalg.norm(n_obs)
         w_n = self._normal_weight(d)
+        m = self._m
         if self._x is None:
-            self._x, self._P = z, R
+            if m == 3:
+                self._x, self._P = z, R
+            else:  # the velocity unknown: zero, with the prior's spread
+                self._x = np.concatenate([z, np.zeros(3)])
+                self._P = np.zeros((6, 6))
+                self._P[:3, :3] = R
+                self._P[3:, 3:] = self.speed_prior**2 * np.eye(3)
             self._nsum = w_n * n_obs
             self.used = 1
         else:
             h = max(obs.t - self._t, 0.0)
-            P = self._P + (self.noise.drift_variance(h) + self.q**2 * h) * np.eye(3)
-            S = P + R
-            nu = z - self._x
-            if self.used >= _GATE_AFTER and float(nu @ np.linalg.solve(S, nu)) > GATE_CHI2:
+            x, P = self._predict(h)
+            S = P[:3, :3] + R
+            nu = z - x[:3]
+            gate = self.used >= _GATE_AFTER and self._run < _REJECT_RUN
+            if gate and float(nu @ np.linalg.solve(S, nu)) > GATE_CHI2:
                 self.rejected += 1
-                self._P = P
+                self._run += 1
+                self._x, self._P = x, P
+                self._t = float(obs.t)
                 return self.estimate()
-            K = P @ np.linalg.inv(S)
-            self._x = self._x + K @ nu
-            IK = np.eye(3) - K
+            self._run = 0
+            K = P[:, :3] @ np.linalg.inv(S)  # P H' S^-1, H = [I 0]
+            self._x = x + K @ nu
+            IK = np.eye(m)
+            IK[:, :3] -= K
             self._P = IK @ P @ IK.T + K @ R @ K.T  # Joseph form: stays symmetric positive
             mean = self._nsum / np.linalg.norm(self._nsum)
             flip = math.degrees(math.acos(float(np.clip(mean @ n_obs, -1.0, 1.0)))) > FLIP_DEG
@@ -181,20 +236,46 @@ class PadFilter:
         self._t = float(obs.t)
         return self.estimate()
 
+    def _predict(self, h: float) -> tuple[np.ndarray, np.ndarray]:
+        """The state and covariance predicted ``h`` s past the last detection."""
+        assert self._x is not None
+        i3 = np.eye(3)
+        pos = (self.noise.drift_variance(h) + self.q**2 * h) * i3
+        if self._m == 3:
+            return self._x, self._P + pos
+        F = np.eye(6)
+        F[:3, 3:] = h * i3
+        q2 = self.qv**2
+        Q = np.block(
+            [
+                [pos + q2 * h**3 / 3.0 * i3, q2 * h**2 / 2.0 * i3],
+                [q2 * h**2 / 2.0 * i3, q2 * h * i3],
+            ]
+        )
+        return F @ self._x, F @ self._P @ F.T + Q
+
     def estimate(self) -> PadEstimate:
         """The current estimate (after at least one :meth:`update`)."""
         if self._x is None:
             raise RuntimeError("PadFilter.estimate() before any detection")
         n = self._nsum / np.linalg.norm(self._nsum)
+        x, P = self._x, self._P
+        if self._m == 3:
+            return PadEstimate(
+                x.copy(), n, P.copy(), self.used, self.rejected, self._t, self.noise, self.q
+            )
         return PadEstimate(
-            self._x.copy(),
+            x[:3].copy(),
             n,
-            self._P.copy(),
+            P[:3, :3].copy(),
             self.used,
             self.rejected,
             self._t,
             self.noise,
             self.q,
+            velocity=x[3:].copy(),
+            velocity_covariance=P[3:, 3:].copy(),
+            cross_covariance=P[:3, 3:].copy(),
         )
 
 
@@ -231,6 +312,7 @@ def touchdown_aim(
     t_touchdown: float | None = None,
     crossing: float = 0.0,
     v_in_max: float = 1.0,
+    t_plan: float | None = None,
 ) -> TouchdownAim:
     """The planner's target for ``estimate`` and the touchdown offset from it: the touchdown
     planned ``depth`` behind the estimated pad plane, shifted along it so that the path crosses
@@ -283,15 +365,22 @@ def touchdown_aim(
     longer overshoot on a wall, ``v_in^2 / (2 a_n)``: 11 cm at 0.95 m/s. With it, the 60-degree
     seeds all perched (up-slope error -3 times the normal error) and so did the two 7.5 m
     seeds (at 0.93 and 0.95 m/s into the wall).
+
+    A moving pad. The target is the estimate predicted to ``t_plan`` (s: the start of the plan
+    it is for, where the planner takes a moving target's position; default the last
+    detection's time) with the estimated velocity (:meth:`PadEstimate.target`). Everything
+    above is relative to the pad: ``velocity`` is taken relative to the estimated pad velocity,
+    and the offset, fixed to the pad, moves with it.
     """
-    target = estimate.target(prior)
+    target = estimate.target(prior, t_plan)
     # the planner's pad axes (the inclination clipped to 0..90 deg), not the raw normal
     frame = PadFrame.from_angles(
         math.radians(target.inclination_deg), math.radians(target.azimuth_deg)
     )
     n = frame.normal
     t_td = estimate.t if t_touchdown is None else t_touchdown
-    v = velocity
+    # relative to the (estimated) pad: a Galilean change of frame keeps the acceleration
+    v = None if velocity is None else np.asarray(velocity, float) - estimate.velocity
     a = acceleration
     if v is None and perch.v_in is not None and perch.v_slope is not None:
         # the planner's touchdown conditions on the estimated pad: v = -v_in n + v_slope u,

@@ -113,10 +113,12 @@ class EpisodeResult:
     failed_criteria: tuple[str, ...]
     interception_error: dict[str, float]
     """Contact point minus the true pad centre in pad axes (``lateral``, ``upslope``, ``normal``,
-    m); at the last state when there was no contact."""
+    m); at the last state when there was no contact. A moving pad's centre is where it is then."""
     b3_angle_deg: float
     v_in: float
+    """Speed into the pad at contact, m/s (relative to a moving pad)."""
     speed: float
+    """Speed at contact, m/s (relative to a moving pad)."""
     contact_time_s: float
     visibility: dict[str, float]
     tracking_rmse: dict[str, float]
@@ -128,7 +130,8 @@ class EpisodeResult:
     """Wall-clock latency of the replans (``p50``, ``p99``, ``max``) and of the first plan,
     made while hovering (``first_plan``), ms."""
     localisation_error_m: float
-    """Distance between the last pad estimate used and the true pad centre, m."""
+    """Distance between the last pad estimate used and the true pad centre (a moving pad's
+    where it was at the estimate's last detection), m."""
     pad_estimate: dict[str, float]
     """The last pad estimate a flown plan aimed at: its error along the true normal in the frame
     the vehicle flies in (``error_normal_m``: the estimate minus the true pad centre minus the
@@ -258,13 +261,16 @@ def summarise(
     """The metrics of a finished episode (see :class:`EpisodeResult`)."""
     crit = settings.criteria
     pad = scenario.pad
-    s_true = np.asarray(scenario.target.position, float)
     if lg.contact is not None:
         t_c, x_c, v_c, R_c = lg.contact
     elif lg.final is not None:
         t_c, x_c, v_c, R_c = float("nan"), lg.final.x, lg.final.v, lg.final.R
     else:
         t_c, x_c, v_c, R_c = float("nan"), _nan3(), _nan3(), np.full((3, 3), np.nan)
+    # a moving pad: its centre at the contact (or at the last state), the velocity relative to it
+    t_at = float(t_c) if math.isfinite(t_c) else (lg.t[-1] if lg.t else 0.0)
+    s_true = scenario.pad_centre_at(t_at)
+    v_c = np.asarray(v_c, float) - np.asarray(scenario.target.velocity, float)
     e = x_c - s_true
     ie = {
         "lateral": float(e @ pad.lateral),
@@ -313,6 +319,7 @@ def summarise(
     loc = nan
     if used is not None and used.pad_estimate is not None:
         est = used.pad_estimate
+        s_true = scenario.pad_centre_at(est.t)  # where the pad was at its last detection
         loc = float(np.linalg.norm(est.position - s_true))
         # in the frame the vehicle flies in: its own estimate error at the end taken out (a
         # drifting estimate moves the pad estimate and the vehicle alike)

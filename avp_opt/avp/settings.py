@@ -18,6 +18,7 @@ __all__ = [
     "MODES",
     "DETECTION_MODES",
     "PAD_ESTIMATES",
+    "PAD_MOTIONS",
     "VIO_NOISE",
 ]
 
@@ -184,6 +185,22 @@ class AvpSettings:
     pad_random_walk: float = 0.002
     """Random walk of the estimated world frame between detections, m/sqrt(s) (the filter's
     process noise: older detections lose weight as the frame drifts; ours)."""
+    pad_motion: str = "auto"
+    """The pad filter's model (issue 21): ``"static"``, the centre alone; ``"constant-velocity"``,
+    the centre and its velocity (:class:`~avp_opt.avp.pad_filter.PadFilter`), the replans aimed
+    at the pad predicted to their start; ``"auto"`` (default), constant-velocity when the
+    scenario's pad moves (what the loop is told is whether the pad may move, never its
+    velocity: the estimate starts at zero)."""
+    pad_speed_prior: float = 3.0
+    """Standard deviation of the pad's velocity per axis before the first detection, m/s (the
+    constant-velocity model's prior; ours: of the order of the 0.5 to 2 m/s platforms)."""
+    pad_velocity_walk: float = 0.05
+    """White-noise acceleration of a moving pad, m/s^1.5 (the constant-velocity model's process
+    noise; ours: a platform that holds its velocity)."""
+    oneshot_hover_s: float = 0.0
+    """``"oneshot"`` mode: hover this long at the start collecting detections, then plan once
+    from the fused estimate (issue 21's one-shot baseline on a moving pad: 0.5 s, its pose and
+    velocity estimated from them), s; 0 (default): plan from the first detection at ``t = 0``."""
     touchdown_sigmas: float = 3.0
     """The touchdown is planned this many standard deviations of the pad estimate (along its
     normal) behind the estimated plane (:func:`~avp_opt.avp.pad_filter.touchdown_aim`)."""
@@ -278,8 +295,21 @@ class AvpSettings:
             raise ScenarioError(
                 f"pad_estimate must be one of {', '.join(PAD_ESTIMATES)}, got {self.pad_estimate!r}"
             )
+        if self.pad_motion not in PAD_MOTIONS:
+            raise ScenarioError(
+                f"pad_motion must be one of {', '.join(PAD_MOTIONS)}, got {self.pad_motion!r}"
+            )
+        if not 0.0 < _number(self, "pad_speed_prior") <= 100.0:
+            raise ScenarioError(
+                f"pad_speed_prior must lie in (0, 100] m/s, got {self.pad_speed_prior!r}"
+            )
+        if not 0.0 <= _number(self, "oneshot_hover_s") <= 10.0:
+            raise ScenarioError(
+                f"oneshot_hover_s must lie in [0, 10] s, got {self.oneshot_hover_s!r}"
+            )
         for name in (
             "pad_random_walk",
+            "pad_velocity_walk",
             "touchdown_sigmas",
             "touchdown_depth_min",
             "touchdown_crossing",
@@ -304,6 +334,8 @@ class AvpSettings:
 
 PAD_ESTIMATES = ("fused", "latest")
 """The values of :attr:`AvpSettings.pad_estimate`."""
+PAD_MOTIONS = ("auto", "static", "constant-velocity")
+"""The values of :attr:`AvpSettings.pad_motion`."""
 FOV_FALLBACKS = ("drop-conflicting", "drop-relaxed", "drop-all")
 """The values of ``planner.fov_fallback`` (:class:`avp_opt.scenario.PlannerSettings`)."""
 

@@ -79,6 +79,7 @@ def aim(
     settings: AvpSettings,
     pad: PadEstimate,
     current: Trajectory | None = None,
+    t_plan: float | None = None,
 ) -> TouchdownAim:
     """The target a plan of the loop aims at for the pad estimate ``pad``
     (:func:`~avp_opt.avp.pad_filter.touchdown_aim` with the loop's margin settings, the estimate
@@ -86,7 +87,9 @@ def aim(
     plan the planner's duration from the last detection); the touchdown velocity and
     acceleration of ``current`` place the crossing (the perch conditions fix the velocity along
     the normal and up the slope, not across: a plan that turns to keep the tag in view may
-    touch down moving sideways), without it those of the perch conditions."""
+    touch down moving sideways), without it those of the perch conditions. ``t_plan`` (s) is
+    the start of the plan the aim is for: a moving pad's estimate is predicted to it (default the
+    last detection's time)."""
     v = a = None
     if current is not None:  # its touchdown velocity: the lateral part is free (a FoV turn)
         v = np.asarray(current.evaluate(current.t_final, 1), float)[:3]
@@ -95,7 +98,8 @@ def aim(
     if current is not None:
         t_td = current.t_final
     else:  # the first plan's duration, from the estimate (the scenario's target is the truth)
-        t_td = pad.t + initial_duration(scenario.replace(target=pad.target(scenario.target)))
+        first = scenario.replace(target=pad.target(scenario.target)).in_pad_frame()
+        t_td = pad.t + initial_duration(first)
     return touchdown_aim(
         pad,
         scenario.target,
@@ -108,6 +112,7 @@ def aim(
         t_touchdown=t_td,
         crossing=settings.touchdown_crossing,
         v_in_max=settings.touchdown_speed_max,
+        t_plan=t_plan,
     )
 
 
@@ -227,7 +232,7 @@ def replan_step(
     ant = anticipate(current, t_rp, t_ex, x_est, v_est)
     where: TouchdownAim | None = None
     try:
-        where = aim(scenario, settings, pad, current)
+        where = aim(scenario, settings, pad, current, t_ex)
         pl = dataclasses.replace(scenario.planner, duration=current.t_final - t_ex)
         perch = where.perch(scenario.perch)
         request = loop_request(

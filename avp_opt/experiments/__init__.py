@@ -19,6 +19,7 @@ localization       figure "target localization": tag localisation error against 
 solver-timing      table "solving time": QP backends against the SQP discretisation
 rigid-body         none (ours): the rigid-body NLP beside the flatness QP, on the real inputs
 robustness         none (ours only): randomised campaign, every plan re-checked densely
+moving-pad         none (future work): AVP vs one-shot onto a pad moving at 0.5 to 2 m/s
 =================  ===========================================================================
 """
 
@@ -58,6 +59,7 @@ EXPERIMENT_NAMES = (
     "solver-timing",
     "rigid-body",
     "robustness",
+    "moving-pad",
 )
 """The experiments, by CLI name; each lives in the module of the same name (dashes as
 underscores) as ``EXPERIMENT``."""

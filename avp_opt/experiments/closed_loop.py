@@ -30,12 +30,14 @@ from .stats import mean_ci, wilson_ci
 
 __all__ = [
     "AXES",
+    "PAD_DIRECTIONS",
     "EpisodeTask",
     "ci_or_none",
     "episode_row",
     "episode_settings",
     "first_detection_error",
     "no_anticipation_errors",
+    "pad_velocity",
     "rms_ci",
     "run_task",
     "scenario_for",
@@ -78,17 +80,46 @@ class EpisodeTask:
     protocol)."""
     height: float = 0.0
     """The pad this much above the start, m."""
+    pad_speed: float = 0.0
+    """The pad's speed, m/s (issue 21: a moving pad; 0: static)."""
+    pad_direction: str = "lateral"
+    """Where it moves (:data:`PAD_DIRECTIONS`): ``"lateral"``, along the pad's lateral axis
+    (across the approach); ``"toward"``, from the pad towards the start (along the approach)."""
+    oneshot_hover_s: float = 0.0
+    """The one-shot's hover before its plan (:attr:`AvpSettings.oneshot_hover_s`), s."""
+
+
+PAD_DIRECTIONS = ("lateral", "toward")
+"""The directions of :attr:`EpisodeTask.pad_direction`."""
+
+
+def pad_velocity(scenario: Scenario, speed: float, direction: str) -> tuple[float, float, float]:
+    """The velocity (m/s, world) of a pad of ``scenario`` moving at ``speed`` (m/s) in
+    ``direction`` (:attr:`EpisodeTask.pad_direction`)."""
+    if direction == "lateral":
+        u = np.asarray(scenario.pad.lateral, float)
+    elif direction == "toward":
+        u = np.subtract(scenario.start.position, scenario.target.position)
+        u = u / np.linalg.norm(u)
+    else:
+        raise ValueError(f"pad direction must be one of {PAD_DIRECTIONS}, got {direction!r}")
+    vx, vy, vz = (float(speed * x) for x in u)
+    return vx, vy, vz
 
 
 def scenario_for(task: EpisodeTask) -> Scenario:
-    """The task's scenario: the pad ``distance`` m ahead (``lateral`` m to the side), the FoV
-    step ``fov``, every other field the default."""
+    """The task's scenario: the pad ``distance`` m ahead (``lateral`` m to the side), moving
+    at ``pad_speed`` (:func:`pad_velocity`), the FoV step ``fov``, every other field the
+    default."""
     sc = scenario_from_flags(
         distance=task.distance,
         incline_deg=task.incline_deg,
         lateral=task.lateral,
         height=task.height,
     )
+    if task.pad_speed:
+        v = pad_velocity(sc, task.pad_speed, task.pad_direction)
+        sc = sc.replace(target=dataclasses.replace(sc.target, velocity=v))
     if task.fov is None:
         return sc
     pl = sc.planner
@@ -103,7 +134,13 @@ def scenario_for(task: EpisodeTask) -> Scenario:
 def episode_settings(task: EpisodeTask) -> AvpSettings:
     """The task's :class:`AvpSettings`: the defaults with its mode, detection and noise and no
     frames kept (the loop's backend is the default, :data:`avp_opt.solvers.DEFAULT_SOLVER`)."""
-    s = AvpSettings(mode=task.mode, detection=task.detection, keep_frames=0, noise_in=task.noise_in)
+    s = AvpSettings(
+        mode=task.mode,
+        detection=task.detection,
+        keep_frames=0,
+        noise_in=task.noise_in,
+        oneshot_hover_s=task.oneshot_hover_s,
+    )
     if task.noise_std is not None:
         s = dataclasses.replace(s, noise=EstimatorNoise.scaled(task.noise_std))
     elif task.noise_scale is not None:
@@ -157,6 +194,8 @@ def episode_row(
         row.update(noise_scale=task.noise_scale, noise_in=task.noise_in)
     if task.height:
         row.update(height_m=task.height)
+    if task.pad_speed:
+        row.update(pad_speed_mps=task.pad_speed, pad_direction=task.pad_direction)
     if task.fov is not None or task.lateral or task.incline_deg != 90.0:
         row.update(incline_deg=task.incline_deg, lateral_m=task.lateral, fov=task.fov or "default")
     if result is None:

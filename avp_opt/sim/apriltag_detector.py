@@ -252,7 +252,7 @@ class RenderedDetector(DetectorBase):
         Parameters
         ----------
         t : float
-            Time, s.
+            Time, s (a translating tag is rendered where it is then: :meth:`move_to`).
         x_true, R_true, Omega_true : numpy.ndarray
             True body position (m), rotation (body to world) and body rate (rad/s, body frame):
             they make the image.
@@ -267,6 +267,7 @@ class RenderedDetector(DetectorBase):
             the detector finds no tag.
         """
         xt, Rt, xe, Re = self._poses(x_true, R_true, x_est, R_est)
+        self.move_to(t)
         image = self.render(xt, Rt, np.asarray(Omega_true, dtype=float).reshape(3))
         detection = self.detect(image) if self._visible(xt, Rt) is not None else None
         corners = None if detection is None else np.asarray(detection.corners, dtype=float)

@@ -362,6 +362,19 @@ class DetectorBase:
         self.s = np.asarray(scenario.target.position, dtype=float)
         self.rng = generator(rng)
         self.min_side_px = float(min_side_px)
+        self._moving = scenario.moving
+        if self._moving:  # a translating tag: where it is is set per frame (move_to)
+            scenario.require_translating_pad()
+
+    def move_to(self, t: float) -> None:
+        """Place a translating tag where it is at time ``t`` (s): its centre
+        ``target.position + target.velocity t``
+        (:meth:`~avp_opt.scenario.Scenario.pad_centre_at`); a static tag stays. The image
+        blur of the tag's own motion is not rendered (only that of the body rate)."""
+        if self._moving:
+            self.s = self.scenario.pad_centre_at(t)
+            pos = (float(self.s[0]), float(self.s[1]), float(self.s[2]))
+            self.target = replace(self.scenario.target, position=pos)
 
     def _poses(
         self,
@@ -433,6 +446,7 @@ class AnalyticDetector(DetectorBase):
         is not used (no motion blur). Draws five standard normals per observation.
         """
         xt, Rt, xe, Re = self._poses(x_true, R_true, x_est, R_est)
+        self.move_to(t)
         corners = self._visible(xt, Rt)
         if corners is None:
             return None
