@@ -75,3 +75,20 @@ def test_cli_refuses_an_unknown_solver_in_one_line(tmp_path):
     assert proc.returncode != 0
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "unknown structured solver 'qrqp'" in lines[0]
+
+
+def test_hpipm_options_start_from_hpipm_defaults(tmp_path):
+    """CasADi's generated C sets the HPIPM options it knows one by one on the stack; the export
+    starts them from HPIPM's defaults for their mode first (the fields left unset made the
+    answer depend on the stack: an infeasible point with status 0 at -O1 on gcc 12)."""
+    from avp_opt.codegen.ocp_export import _default_hpipm_options
+
+    src = tmp_path / "avp_ocp.c"
+    src.write_text("int f() {\n  p.hpipm_options.mu0 = 100.;\n  p.hpipm_options.mode = 3;\n}\n")
+    _default_hpipm_options(src)
+    lines = src.read_text().splitlines()
+    assert lines[1].startswith("  d_ocp_qp_ipm_arg_set_default((enum hpipm_mode) 3, &p.hpipm")
+    assert lines[2] == "  p.hpipm_options.mu0 = 100.;"  # the generated options still win
+    src.write_text("int f() { return 0; }\n")
+    with pytest.raises(CodegenError, match="no HPIPM options"):
+        _default_hpipm_options(src)

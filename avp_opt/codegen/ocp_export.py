@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 import subprocess
 from dataclasses import dataclass
 from importlib import resources
@@ -218,6 +219,34 @@ the grid, the tag position and the pad's axes are fixed by this export.
 """
 
 
+_HPIPM_MODE = re.compile(r"^(\s*)(\w+)\.hpipm_options\.mode = (\d+);$", re.M)
+
+
+def _default_hpipm_options(path: Path) -> None:
+    """Start the generated HPIPM options from HPIPM's defaults for their mode
+    (``d_ocp_qp_ipm_arg_set_default``), as CasADi's own HPIPM interface does before it sets the
+    options it knows. CasADi 3.8's generated C assigns those options one by one into a struct on
+    the stack and leaves the fields it does not know (``t0_init``, ``lam0_min``, ``t0_min``,
+    ``dual_gap_max``, ``update_fact_exit``) uninitialised: HPIPM's initialisation then reads
+    whatever the stack held (valgrind: "conditional jump depends on uninitialised value(s)" in
+    ``d_ocp_qp_init_var``), and the same export answered correctly at ``-O0`` and ``-O2`` and
+    with an infeasible point and status 0 at ``-O1`` (gcc 12, 3.5 m wall, 50 ms)."""
+    text = path.read_text()
+    mode = _HPIPM_MODE.search(text)
+    first = re.search(r"^\s*\w+\.hpipm_options\.\w+ = ", text, re.M)
+    if mode is None or first is None:
+        raise CodegenError(
+            f"{path.name}: no HPIPM options found in CasADi's generated code (has its HPIPM "
+            "code generation changed?)"
+        )
+    indent, owner, number = mode.group(1), mode.group(2), mode.group(3)
+    line = (
+        f"{indent}d_ocp_qp_ipm_arg_set_default((enum hpipm_mode) {number}, "
+        f"&{owner}.hpipm_options);  /* avp-opt: the fields CasADi leaves unset */\n"
+    )
+    path.write_text(text[: first.start()] + line + text[first.start() :])
+
+
 def export_ocp(
     scenario: Scenario,
     out: str | Path,
@@ -270,6 +299,8 @@ def export_ocp(
         gen.generate(str(directory) + "/")
     except RuntimeError as e:
         raise CodegenError(f"CasADi cannot generate {solver}: {str(e).strip()[-300:]}") from e
+    if solver == "sqp-hpipm":
+        _default_hpipm_options(directory / "avp_ocp.c")
     symbol = function.name()
     config = "\n".join(
         [
