@@ -511,17 +511,23 @@ def _plan_moving(
     where it means the same; ``qp`` and ``solution`` are that frame's, the trajectory and its
     metrics the world's (computed in the pad frame, :func:`~avp_opt.metrics.compute_metrics`).
     When the planner chooses the duration (``planner.duration`` is ``None``), it is searched:
-    the minimum of the free-final-time objective ``snap cost + w_T T`` over plans of the pad
-    frame at each duration (:mod:`avp_opt.duration_search`, recorded in the trajectory's
+    the minimum of ``snap cost + w_T T`` over FoV-free plans of the pad frame at each duration,
+    ``w_T`` calibrated on the world-frame request with the pad at rest, then one full plan at
+    the chosen duration (:mod:`avp_opt.duration_search`, recorded in the trajectory's
     ``planner`` block); a duration set by the caller (the closed loop's replans) is kept."""
     rel = scenario.in_pad_frame()
     v = np.asarray(scenario.target.velocity, float)
     prev = None if previous is None else previous.drifted(-v, t0, rel)
     if rel.planner.duration is None:
+        report = diagnostics  # the request's, for the final plan
+
+        def plan_at(sc: Scenario, *, diagnostics: bool) -> PlanResult:
+            # the FoV-free evaluations (diagnostics False) do not read ``prev``
+            return plan(sc, solver, options, prev, t0, diagnostics and report, context)
+
+        still = dataclasses.replace(scenario.target, velocity=(0.0, 0.0, 0.0))
         res = search_duration(
-            rel,
-            lambda sc: plan(sc, solver, options, prev, t0, diagnostics, context),
-            initial_duration(rel),
+            rel, plan_at, initial_duration(rel), at_rest=scenario.replace(target=still)
         ).result
     else:
         res = plan(rel, solver, options, prev, t0, diagnostics, context)

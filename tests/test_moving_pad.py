@@ -87,9 +87,9 @@ def test_a_translating_pad_is_met_where_it_is_at_touchdown(velocity):
     # the metrics are the pad frame's: the touchdown and impact relative to the pad
     m = res.metrics
     assert m.touchdown_position_error_m < 1e-5 and m.v_in == pytest.approx(sc.perch.v_in, abs=1e-5)
-    # the same plan as the static request of the pad frame at the duration the search chose
-    # (tests/test_duration_search.py), moved: a Galilean change of frame
-    chosen = traj.meta["planner"]["duration_search"]["chosen_s"]
+    # the same plan as the static request of the pad frame at the duration of the search's
+    # final plan (tests/test_duration_search.py), moved: a Galilean change of frame
+    chosen = traj.meta["planner"]["duration_search"]["final"]["requested_s"]
     pad_frame = sc.in_pad_frame()
     pinned = dataclasses.replace(pad_frame.planner, duration=chosen)
     rel = plan(pad_frame.replace(planner=pinned)).trajectory
