@@ -32,3 +32,15 @@ def test_codegen_quick_times_every_path_of_both_formulations() -> None:
         assert 0.0 < v["median_ms"] <= v["p99_ms"] < 60_000.0, key
         c = res[("c-qp " if key.split()[0] in qp_paths else "c-sqp ") + key.split(" ", 1)[1]]
         assert v["vs_c"] == pytest.approx(v["median_ms"] / c["median_ms"]), key
+
+
+def test_moving_pad_latency_quick_prints_every_cell(capsys) -> None:
+    from benchmarks import moving_pad_latency
+
+    assert moving_pad_latency.main(["--quick"]) == 0
+    out = capsys.readouterr().out
+    rows = [line for line in out.splitlines() if "p99" in line and "period" in line]
+    assert len(rows) == 3 + 2  # static, lateral and toward on the 3.5 m wall; both pooled
+    for line in rows:
+        n, med, p99, mx = line.split()[-8:-4]
+        assert int(n) > 10 and 0.0 < float(med) <= float(p99) <= float(mx)
