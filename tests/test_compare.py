@@ -98,6 +98,11 @@ def test_every_row_reports_every_violation(rows: list[dict[str, str]]) -> None:
         if r["status"] == "solved":
             assert float(r["violation_max"]) <= FEAS_TOL and not violated, r
             assert r["touchdown_ok"] == "True", r
+        elif r["status"] == "max_iter_reached" and not violated and r["kkt_max"] != "nan":
+            # a solver at its iteration limit may stop on a point that our recomputed residuals
+            # accept (measured: ipopt on the elastic NLP with OpenBLAS's AVX-512 kernels, KKT
+            # 1.7e-7): the row reports both, and neither contradicts the other
+            assert float(r["violation_max"]) <= FEAS_TOL, r
         elif r["status"] != "solved_inaccurate":
             assert violated or float(r["kkt_max"]) > 1e-6 or r["violation_max"] == "nan", r
         if r["touchdown_ok"] == "False" and r["violation_max"] != "nan":
@@ -151,6 +156,11 @@ def test_elastic_nlp_row_solves_the_scps_problem_as_one_nlp(rows: list[dict[str,
     keeps the tag in view longer than the paper's QP (a local minimum of the SCP's problem)."""
     r = _find(rows, "coef-nlp-elastic", "ipopt")
     qp = _find(rows, "qp", "daqp")
-    assert r["status"] == "solved", r
+    # a KKT point of the NLP: ipopt's own word, or our recomputed residuals where ipopt ran
+    # to its iteration limit next to it (which it does, or not, with the round-off of the
+    # BLAS kernels: AVX-512 against AVX2)
+    kkt_point = not r["violated"] and float(r["kkt_max"]) <= 1e-6
+    assert r["status"] == "solved" or (r["status"] == "max_iter_reached" and kkt_point), r
+    assert float(r["violation_max"]) <= FEAS_TOL, r
     assert r["touchdown_ok"] == "True" and r["thrust_exact_ok"] == "True"
     assert float(r["visibility"]) >= float(qp["visibility"]) + 0.07
