@@ -63,6 +63,7 @@ __all__ = [
     "TOUCHDOWN_TOL",
     "check_hover_and_touchdown",
     "extension_loop",
+    "at_static_duration",
     "initial_duration",
     "plan",
     "solve_checked",
@@ -139,6 +140,18 @@ def initial_duration(scenario: Scenario) -> float:
         return float(scenario.planner.duration)
     dist = float(np.linalg.norm(np.subtract(scenario.target.position, scenario.start.position)))
     return max(2.0 * math.sqrt(dist / A_REF), 4.0 * scenario.perch.t_k)
+
+
+def at_static_duration(scenario: Scenario) -> Scenario:
+    """``scenario`` with ``planner.duration`` fixed at the static rule's guess
+    (:func:`initial_duration`; time extensions still apply) when its pad moves and the duration
+    is free, so that :func:`plan` does not search it (:mod:`avp_opt.duration_search`); any
+    other scenario as it is. For the closed loop's plans (one rule for AVP and one-shot) and the
+    C library's reference (the C step does not search)."""
+    if not scenario.moving or scenario.planner.duration is not None:
+        return scenario
+    pl = dataclasses.replace(scenario.planner, duration=initial_duration(scenario))
+    return scenario.replace(planner=pl)
 
 
 def check_hover_and_touchdown(scenario: Scenario) -> None:

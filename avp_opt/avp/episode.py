@@ -63,7 +63,7 @@ from threadpoolctl import threadpool_limits
 
 from ..errors import AvpError, ScenarioError
 from ..models import rotation_function
-from ..planner import PlanResult, initial_duration
+from ..planner import PlanResult, at_static_duration
 from ..scenario import Scenario
 from ..sim.controller import (
     FlatReference,
@@ -234,12 +234,9 @@ def _plan_here(
         depth = where.depth
         start = dataclasses.replace(scenario.start, position=tuple(x), velocity=tuple(v))
         perch = where.perch(scenario.perch)
-        sc = scenario.replace(target=where.target, start=start, perch=perch)
-        if sc.moving and sc.planner.duration is None:
-            # the static rule in the pad's frame, not the duration search (several plans):
-            # one rule for AVP's first plan (its velocity estimate still zero) and one-shot's
-            duration = initial_duration(sc.in_pad_frame())
-            sc = sc.replace(planner=dataclasses.replace(sc.planner, duration=duration))
+        # the static rule, not the duration search (several plans): one rule for AVP's first
+        # plan (its velocity estimate still zero) and one-shot's
+        sc = at_static_duration(scenario.replace(target=where.target, start=start, perch=perch))
         req = loop_request(sc, settings)
     except AvpError as e:  # e.g. the estimated start behind the estimated pad plane
         error = f"invalid planning request: {type(e).__name__}: {e}"

@@ -268,8 +268,8 @@ def summarise(
     else:
         t_c, x_c, v_c, R_c = float("nan"), _nan3(), _nan3(), np.full((3, 3), np.nan)
     # a moving pad: its centre at the contact (or at the last state), the velocity relative to it
-    t_at = float(t_c) if math.isfinite(t_c) else (lg.t[-1] if lg.t else 0.0)
-    s_true = scenario.pad_centre_at(t_at)
+    t_end = float(t_c) if math.isfinite(t_c) else (lg.t[-1] if lg.t else 0.0)
+    s_true = scenario.pad_centre_at(t_end)
     v_c = np.asarray(v_c, float) - np.asarray(scenario.target.velocity, float)
     e = x_c - s_true
     ie = {
@@ -309,7 +309,6 @@ def summarise(
         anticip = np.sqrt(np.mean(d**2, axis=0))
     else:
         anticip = _nan3()
-    t_end = float(t_c) if math.isfinite(t_c) else (lg.t[-1] if lg.t else 0.0)
     # the replans' latencies: the first plan is made while the vehicle hovers (reported apart)
     latencies = [1e3 * p.latency_s for p in plans[1:]]
     flown = [p for p in plans if p.ok and (p.switched or p is plans[0])]

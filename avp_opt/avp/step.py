@@ -98,8 +98,7 @@ def aim(
     if current is not None:
         t_td = current.t_final
     else:  # the first plan's duration, from the estimate (the scenario's target is the truth)
-        first = scenario.replace(target=pad.target(scenario.target)).in_pad_frame()
-        t_td = pad.t + initial_duration(first)
+        t_td = pad.t + initial_duration(scenario.replace(target=pad.target(scenario.target)))
     return touchdown_aim(
         pad,
         scenario.target,

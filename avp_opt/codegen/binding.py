@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import AvpError, CodegenError, InfeasibleError, ScenarioError, SolverError
-from ..planner import PlanResult, initial_duration, plan
+from ..planner import PlanResult, at_static_duration, plan
 from ..scenario import Scenario
 from ..solvers import SolverOptions
 from ..spline_layout import CoefficientLayout
@@ -213,9 +213,7 @@ def replan_request(scenario: Scenario, previous: Trajectory, t: float) -> Scenar
     planner = dataclasses.replace(scenario.planner, duration=previous.t_final - t)
     target = scenario.target
     if scenario.moving:
-        s = np.asarray(target.position, float)
-        s = s + np.asarray(target.velocity, float) * (t - previous.t0)
-        target = dataclasses.replace(target, position=vec(s))
+        target = dataclasses.replace(target, position=vec(scenario.pad_centre_at(t - previous.t0)))
     return scenario.replace(start=start, planner=planner, target=target)
 
 
@@ -230,9 +228,7 @@ def python_replan(
     ``planner.duration`` is ``None`` it starts from the static guess
     (:func:`~avp_opt.planner.initial_duration`, then time extensions), so the reference is
     planned at that duration too."""
-    ref = reference_scenario(scenario)
-    if ref.moving and ref.planner.duration is None:
-        ref = ref.replace(planner=dataclasses.replace(ref.planner, duration=initial_duration(ref)))
+    ref = at_static_duration(reference_scenario(scenario))
     try:
         result = plan(ref, options=REFERENCE_OPTIONS, previous=previous, t0=t0)
     except AvpError as e:

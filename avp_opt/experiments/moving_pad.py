@@ -44,6 +44,7 @@ from .closed_loop import (
     episode_row,
     episode_settings,
     interception,
+    interception_comparison,
     scenario_for,
     success_ci,
 )
@@ -108,15 +109,6 @@ def _cells(rows: list[dict[str, Any]]) -> dict[Key, list[dict[str, Any]]]:
     return by
 
 
-def _rms_contacts(rows: list[dict[str, Any]]) -> float:
-    hits = [
-        math.hypot(float(r["err_lateral_m"]), float(r["err_upslope_m"]))
-        for r in rows
-        if r["exit_status"] == "contact"
-    ]
-    return float(math.sqrt(np.mean(np.square(hits)))) if hits else math.nan
-
-
 def _comparisons(by: dict[Key, list[dict[str, Any]]], latencies: list[float]) -> list[Comparison]:
     out: list[Comparison] = []
     for (d, inc, direction, speed, mode), rows in sorted(by.items()):
@@ -134,18 +126,7 @@ def _comparisons(by: dict[Key, list[dict[str, Any]]], latencies: list[float]) ->
                 "Wilson" + target,
             )
         )
-        med, _ = interception(rows)
-        out.append(
-            Comparison(
-                f"interception error, {who}",
-                med,
-                None,
-                "m",
-                None,
-                len(rows),
-                f"median in-plane, a miss infinite; RMS over contacts {_rms_contacts(rows):.3f} m",
-            )
-        )
+        out.append(interception_comparison(who, rows))
     if latencies:
         lat = np.asarray(latencies, float)
         out.append(
@@ -194,8 +175,7 @@ def _figure(by: dict[Key, list[dict[str, Any]]]) -> Any:
                     capsize=2,
                     label=label,
                 )
-                med = [interception(by[k])[0] for k in keys]
-                rms = [_rms_contacts(by[k]) for k in keys]
+                med, rms = zip(*(interception(by[k]) for k in keys), strict=True)
                 bottom.plot(
                     v + shift,
                     [100 * m if math.isfinite(m) else np.nan for m in med],

@@ -362,16 +362,14 @@ class DetectorBase:
         self.s = np.asarray(scenario.target.position, dtype=float)
         self.rng = generator(rng)
         self.min_side_px = float(min_side_px)
-        self._moving = scenario.moving
-        if self._moving:  # a translating tag: where it is is set per frame (move_to)
-            scenario.require_translating_pad()
+        scenario.require_translating_pad()  # a translating tag is placed per frame (move_to)
 
     def move_to(self, t: float) -> None:
         """Place a translating tag where it is at time ``t`` (s): its centre
         ``target.position + target.velocity t``
         (:meth:`~avp_opt.scenario.Scenario.pad_centre_at`); a static tag stays. The image
         blur of the tag's own motion is not rendered (only that of the body rate)."""
-        if self._moving:
+        if self.scenario.moving:
             self.s = self.scenario.pad_centre_at(t)
             pos = (float(self.s[0]), float(self.s[1]), float(self.s[2]))
             self.target = replace(self.scenario.target, position=pos)
