@@ -412,6 +412,23 @@ def run_compare(
 
     Raises the planner's errors (:class:`~avp_opt.errors.InfeasibleError`, ...) when the QP
     itself cannot be planned: there is nothing to start the NLPs from.
+
+    Examples
+    --------
+    The QP against the coefficient NLP (exact FoV cone) solved by ipopt from its answer, on
+    the 60-degree pad (a small run: one repeat, no discretised NLP):
+
+    >>> import dataclasses
+    >>> import avp_opt
+    >>> settings = dataclasses.replace(
+    ...     avp_opt.CompareSettings.quick(), repeats=1, steps=(), qp_backends=("daqp",),
+    ...     coef_solvers=("ipopt",), strict_solvers=(), discrete_strict_solvers=(),
+    ...     free_time_solvers=(), elastic_solvers=(), scp=False)
+    >>> report = avp_opt.run_compare(avp_opt.scenario_from_flags(incline_deg=60.0), settings)
+    >>> sorted({row.formulation for row in report.rows})
+    ['coef-nlp', 'planner', 'qp']
+    >>> all(row.violation_max < 1e-6 for row in report.rows if row.status == "solved")
+    True
     """
     st = settings or CompareSettings()
     say = progress or (lambda _msg: None)

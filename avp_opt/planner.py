@@ -495,6 +495,20 @@ def plan(
     -----
     Runs with BLAS limited to one thread (:func:`avp_opt.threads.one_blas_thread`), as the
     episode does: the matrices are small.
+
+    Examples
+    --------
+    The paper's 3.5 m wall: the plan meets the thrust limits everywhere (exact Sturm check)
+    and touches down at 0.3 m/s into the pad and 2 m/s down its slope.
+
+    >>> import avp_opt
+    >>> result = avp_opt.plan(avp_opt.scenario_from_flags(distance=3.5, incline_deg=90.0))
+    >>> all(check.satisfied for check in result.thrust_checks)
+    True
+    >>> m = result.metrics
+    >>> print(f"v_in {m.v_in:.2f} m/s, v_slope {m.v_slope:.2f} m/s")
+    v_in 0.30 m/s, v_slope -2.00 m/s
+    >>> result.trajectory.save("traj.json")  # avp_opt.trajectory/1
     """
     if scenario.moving:
         return _plan_moving(scenario, solver, options, previous, t0, diagnostics, context)

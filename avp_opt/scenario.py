@@ -773,6 +773,21 @@ def load_scenario(path: str | Path) -> Scenario:
     ------
     ScenarioError
         Missing file, invalid TOML, unknown keys or out-of-range values.
+
+    Examples
+    --------
+    >>> from pathlib import Path
+    >>> import avp_opt
+    >>> _ = Path("wall.toml").write_text(
+    ...     "[target]\\nposition = [3.5, 0.0, 1.5]\\ninclination_deg = 90.0\\n"
+    ...     "[start]\\nposition = [0.0, 0.0, 1.5]\\n")
+    >>> scenario = avp_opt.load_scenario("wall.toml")
+    >>> print(scenario.pad.normal.round(9) + 0.0)  # unit normal out of the pad, to the start
+    [-1.  0.  0.]
+    >>> avp_opt.load_scenario("missing.toml")
+    Traceback (most recent call last):
+    ...
+    avp_opt.errors.ScenarioError: ...
     """
     p = Path(path)
     try:
@@ -813,6 +828,19 @@ def scenario_from_flags(
     ScenarioError
         A non-finite or out-of-range number, a start that is not 3 numbers, an unknown section
         name, or any rule of :meth:`Scenario.validate` (e.g. the pad behind the start).
+
+    Examples
+    --------
+    A 60-degree pad 3.5 m ahead of the start, 1 m to its left and 0.5 m below it:
+
+    >>> import avp_opt
+    >>> s = avp_opt.scenario_from_flags(distance=3.5, incline_deg=60.0, lateral=1.0, height=-0.5)
+    >>> s.target.position
+    (3.5, 1.0, 1.0)
+    >>> avp_opt.scenario_from_flags(distance=-1.0)
+    Traceback (most recent call last):
+    ...
+    avp_opt.errors.ScenarioError: ...
     """
     for name, val, bound, unit in (
         ("distance", distance, 1.0e4, "m"),

@@ -312,6 +312,22 @@ def run_episode(
     small, and a multi-threaded BLAS spends more on waking its threads than on the arithmetic
     (on the 3.5 m demo episode the replanning step is about twice as fast with one thread as
     with OpenBLAS's default threads). The limit is lifted when the episode ends.
+
+    Examples
+    --------
+    One AVP episode onto the 3.5 m wall with the fast analytic detector (``detection=
+    "rendered"``, the default, renders every frame and runs the AprilTag detector):
+
+    >>> import avp_opt
+    >>> scenario = avp_opt.scenario_from_flags(distance=3.5, incline_deg=90.0)
+    >>> episode = avp_opt.run_episode(scenario, avp_opt.AvpSettings(detection="analytic"))
+    >>> episode.exit_status.value
+    'contact'
+    >>> episode.replans > 10  # at 30 Hz, towards the latest detection
+    True
+    >>> doc = episode.as_dict()  # the avp_opt.episode/1 document of `avp-opt simulate --json`
+    >>> sorted(doc["interception_error"])
+    ['lateral', 'normal', 'upslope']
     """
     scenario.require_translating_pad()
     with threadpool_limits(limits=1, user_api="blas"):

@@ -122,6 +122,18 @@ def export_c(
         optional dynamic limits), or a directory that cannot be written.
     ScenarioError
         A rotating pad (``target.yaw_rate_deg`` nonzero), which the planner refuses too.
+
+    Examples
+    --------
+    >>> import avp_opt
+    >>> ex = avp_opt.export_c(avp_opt.scenario_from_flags(distance=3.5), "avp_c")
+    >>> "avp_replan.h" in ex.files and "example.c" in ex.files
+    True
+    >>> ex.layout.coeffs  # spline coefficients: 4 axes x 2 segments x (degree 9 + 1)
+    80
+
+    ``make -C avp_c`` then builds ``libavp_replan.so`` and the example (libc and libm only);
+    :func:`build_c` does it from Python.
     """
     scenario.require_translating_pad()
     if solver not in SOLVERS:
