@@ -14,6 +14,9 @@ Closed loop
 Comparison and export
     :func:`run_compare` (the QP against the nonlinear formulations), :class:`CompareSettings`;
     :func:`export_c` (the replanning step as a C99 library).
+Viewer
+    :func:`view_figure` (an interactive plotly figure of an episode or a trajectory) and
+    :func:`write_view` (the same as one self-contained HTML page, ``avp-opt view``).
 Errors
     :class:`AvpError` and its subclasses, one per exit code of the CLI.
 
@@ -51,6 +54,7 @@ from .scenario import (
     scenario_from_flags,
 )
 from .trajectory import Trajectory, load_trajectory
+from .view import view_figure, write_view
 
 __version__ = "0.1.0"
 
@@ -81,6 +85,9 @@ __all__ = [
     "CompareReport",
     "export_c",
     "ExportResult",
+    # looking at it
+    "view_figure",
+    "write_view",
     # errors
     "AvpError",
     "CodegenError",

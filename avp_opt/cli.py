@@ -40,6 +40,8 @@ from .plotting import plot_trajectory
 from .scenario import Perch, PlannerSettings, Scenario, load_scenario, scenario_from_flags
 from .sim.flight_limits import flight_scenario
 from .solvers import BACKENDS, DEFAULT_FALLBACK, DEFAULT_SOLVER
+from .trajectory import Trajectory
+from .view import load_view_source, write_view
 
 __all__ = ["main", "build_parser"]
 
@@ -155,9 +157,38 @@ def build_parser() -> argparse.ArgumentParser:
         help="use the planner's measured wall-clock latency when above the floor "
         "(the episode then depends on the machine's speed)",
     )
-    p.add_argument("--json", type=Path, help="write the metrics (avp_opt.episode/1) to this file")
+    p.add_argument(
+        "--json",
+        type=Path,
+        help="write the metrics and the log a viewer needs (avp_opt.episode/1: the true state at "
+        "50 Hz, every flown plan, every detection; avp-opt view draws it) to this file",
+    )
     p.add_argument("--plots", type=Path, help="write the episode's plots into this folder")
     p.set_defaults(func=_cmd_simulate)
+
+    p = sub.add_parser(
+        "view",
+        help="write an interactive HTML page of an episode or a trajectory file",
+        description="Write one self-contained HTML page (plotly, works offline) of an episode "
+        "file (avp_opt.episode/1, avp-opt simulate --json: the flown path, the pad, b3 arrows, "
+        "the camera's view, the flown plans with a time slider, the detections, the thrust and "
+        "the body rate) or of a trajectory file (avp_opt.trajectory/1, avp-opt plan --out: the "
+        "planned path, the pad, b3 arrows, the camera along the path, the thrust against the "
+        "vehicle's limits). The file's schema chooses.",
+    )
+    p.add_argument(
+        "file", type=Path, metavar="FILE.json", help="an episode or a trajectory JSON file"
+    )
+    p.add_argument("--out", type=Path, required=True, help="output HTML file")
+    p.add_argument(
+        "--scenario",
+        type=Path,
+        help="scenario TOML file supplying what the file does not hold: an episode file's pad, "
+        "camera and vehicle limits when it has no log.pad/log.camera/log.scenario; a trajectory "
+        "file's camera, tag size, body-rate limit and attitude window (default: the "
+        "conventions' 70 deg front camera)",
+    )
+    p.set_defaults(func=_cmd_view)
 
     p = sub.add_parser(
         "compare",
@@ -201,8 +232,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--solver",
         dest="c_solver",
         default="dual-active-set",
-        help="QP solver of the C library: dual-active-set (the only one; see the README for "
-        "CasADi's qrqp)",
+        help="QP solver of the C library: dual-active-set (the only one; the C export guide, "
+        "docs/guide/c-export.md, says why not CasADi's qrqp)",
     )
     p.add_argument(
         "--formulation",
@@ -518,12 +549,22 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     print(result.table())
     if args.json is not None:
         args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(result.as_dict(), indent=2) + "\n")
+        args.json.write_text(json.dumps(result.as_dict(log=True), indent=2) + "\n")
         print(f"  wrote              {args.json}")
     if args.plots is not None:
         flown = flight_scenario(scenario) if settings.flight_limits else scenario  # its limits
         for path in plot_episode(result, flown, args.plots):
             print(f"  wrote              {path}")
+    return 0
+
+
+def _cmd_view(args: argparse.Namespace) -> int:
+    scenario = load_scenario(args.scenario) if args.scenario is not None else None
+    item = load_view_source(args.file)
+    out = write_view(item, args.out, scenario)
+    what = "trajectory" if isinstance(item, Trajectory) else "episode"
+    print(f"avp-opt view: {what} {args.file}")
+    print(f"  wrote              {out}")
     return 0
 
 

@@ -1,7 +1,9 @@
 """Figures of a planned trajectory (matplotlib, imported only by the CLI and notebooks).
 
 :func:`plot_trajectory` draws the 3-D path with the pad as an inclined square, ``b3`` arrows along
-the path and the visible part of the path highlighted; and the thrust against time with the limits.
+the path and the visible part of the path highlighted (axes fitted to the manoeuvre at one scale,
+seen from the side of the approach plane: :func:`~avp_opt.viewpoint.fit_axes_3d`), the same
+in the side view of that plane, and the thrust against time with the limits.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from .metrics import b3_along, visibility  # noqa: E402
 from .models import evaluate_many, thrust_function  # noqa: E402
 from .scenario import Scenario  # noqa: E402
 from .trajectory import Trajectory  # noqa: E402
+from .viewpoint import PadPose, arrow_length, fit_axes_3d, side_coordinates  # noqa: E402
 
 __all__ = ["plot_trajectory", "plot_paths"]
 
@@ -32,20 +35,6 @@ def _pad_corners(scenario: Scenario, side: float) -> np.ndarray:
             s + h * (a * pad.upslope + b * pad.lateral)
             for a, b in ((-1, -1), (-1, 1), (1, 1), (1, -1))
         ]
-    )
-
-
-def _cube_axes(ax, lo: np.ndarray, hi: np.ndarray, title: str) -> None:
-    """Equal-scale 3-D axes (m) around the box ``[lo, hi]``."""
-    centre, half = (lo + hi) / 2.0, float((hi - lo).max()) / 2.0
-    ax.set(
-        xlim=(centre[0] - half, centre[0] + half),
-        ylim=(centre[1] - half, centre[1] + half),
-        zlim=(centre[2] - half, centre[2] + half),
-        xlabel="x [m]",
-        ylabel="y [m]",
-        zlabel="z [m]",
-        title=title,
     )
 
 
@@ -68,28 +57,57 @@ def plot_trajectory(
     (thrust,) = evaluate_many(thrust_function(), traj.evaluate(t, 2)[:, :3], scenario.vehicle.mass)
     vis = visibility(traj, scenario, t)
 
-    fig = plt.figure(figsize=(12, 5.2))
-    ax = fig.add_subplot(1, 2, 1, projection="3d")
+    fig = plt.figure(figsize=(12, 9))
+    grid = fig.add_gridspec(2, 2, height_ratios=(1.6, 1.0))
+    ax = fig.add_subplot(grid[0, :], projection="3d")
     ax.plot(*pos.T, color="0.6", lw=1.2, label="path")
     shown = np.where(vis, pos[:, 2], np.nan)
     ax.plot(pos[:, 0], pos[:, 1], shown, color="tab:green", lw=2.5, label="tag in view")
     ta = np.linspace(traj.t0, traj.t_final, arrows)
     pa = traj.evaluate(ta, 0)[:, :3]
     b3 = b3_along(traj, ta)
-    scale = 0.08 * max(float(np.ptp(pos, axis=0).max()), 0.5)
-    ax.quiver(*pa.T, *(scale * b3).T, color="tab:red", lw=1.0, label="b3")
     side = max(scenario.target.size * 2.0, 0.4)
-    ax.add_collection3d(
-        Poly3DCollection([_pad_corners(scenario, side)], facecolor="tab:blue", alpha=0.35)
-    )
+    corners = _pad_corners(scenario, side)
+    pad = PadPose.from_scenario(scenario)
+    scale = arrow_length(np.vstack([pos, corners]))
+    ax.quiver(*pa.T, *(scale * b3).T, color="tab:red", lw=1.0, label="b3")
+    ax.add_collection3d(Poly3DCollection([corners], facecolor="tab:blue", alpha=0.35))
     ax.scatter(*pos[0], color="k", s=20, label="start")
     ax.scatter(*scenario.target.position, color="tab:blue", s=25, label="pad centre")
-    lo = np.minimum(pos.min(axis=0), np.asarray(scenario.target.position) - side)
-    hi = np.maximum(pos.max(axis=0), np.asarray(scenario.target.position) + side)
-    _cube_axes(ax, lo, hi, f"{scenario.target.inclination_deg:g} deg pad, {traj.duration:.2f} s")
+    fit_axes_3d(ax, np.vstack([pos, corners]), pad)
+    ax.set_title(f"{scenario.target.inclination_deg:g} deg pad, {traj.duration:.2f} s")
     ax.legend(loc="upper left", fontsize=8)
 
-    ax2 = fig.add_subplot(1, 2, 2)
+    # the side view: the plane of the approach d and e3, which holds the pad normal
+    ax3 = fig.add_subplot(grid[1, 0])
+    d = pad.approach
+    along, z = side_coordinates(pos, pad)
+    ax3.plot(along, z, color="0.6", lw=1.2, label="path")
+    ax3.plot(along, np.where(vis, z, np.nan), color="tab:green", lw=2.5, label="tag in view")
+    a3, z3 = side_coordinates(pa, pad)
+    ax3.quiver(
+        a3,
+        z3,
+        b3 @ d,
+        b3[:, 2],
+        color="tab:red",
+        angles="xy",
+        scale_units="xy",
+        scale=1.0 / scale,
+        width=0.004,
+        label="b3",
+    )
+    ax3.plot(*side_coordinates(np.vstack([corners[0], corners[2]]), pad), color="tab:blue", lw=3)
+    ax3.set_aspect("equal", adjustable="datalim")
+    ax3.set(
+        xlabel="along the approach, from the pad centre [m]",
+        ylabel="z [m]",
+        title="side view (the approach plane)",
+    )
+    ax3.grid(alpha=0.3)
+    ax3.legend(fontsize=8)
+
+    ax2 = fig.add_subplot(grid[1, 1])
     v = scenario.vehicle
     ax2.plot(t - traj.t0, thrust, color="k", label="thrust")
     ax2.axhline(v.thrust_max, color="tab:red", ls="--", label=f"thrust_max {v.thrust_max:g} N")
@@ -143,7 +161,8 @@ def plot_paths(
         ax2.plot(t - traj.t0, thrust, color=colour, label=f"{name} ({traj.duration:.2f} s)")
         lo = np.minimum(lo, pos.min(axis=0))
         hi = np.maximum(hi, pos.max(axis=0))
-    _cube_axes(ax, lo, hi, "paths (solid: tag in view)")
+    fit_axes_3d(ax, np.vstack([lo, hi]), PadPose.from_scenario(scenario))
+    ax.set_title("paths (solid: tag in view)")
     ax.legend(loc="upper left", fontsize=8)
     v = scenario.vehicle
     ax2.axhline(v.thrust_max, color="tab:red", ls="--", lw=0.8)

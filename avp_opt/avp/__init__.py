@@ -3,6 +3,7 @@ detections, the one-shot baseline, and the closed-loop episode that measures bot
 
 from .anticipation import AnticipatedState, anticipate
 from .episode import initial_state, run_episode
+from .episode_file import EpisodeFile, load_episode
 from .pad_estimate import target_from_observation
 from .pad_filter import PadEstimate, PadFilter, TouchdownAim, touchdown_aim
 from .result import EpisodeLog, EpisodeResult, PlanRecord
@@ -15,6 +16,7 @@ __all__ = [
     "MODES",
     "AnticipatedState",
     "AvpSettings",
+    "EpisodeFile",
     "EpisodeLog",
     "EpisodeResult",
     "ExitStatus",
@@ -27,6 +29,7 @@ __all__ = [
     "TouchdownAim",
     "anticipate",
     "initial_state",
+    "load_episode",
     "replan_step",
     "run_episode",
     "target_from_observation",

@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 
 from ..scenario import Scenario
+from ..viewpoint import PadPose, arrow_length, fit_axes_3d, side_coordinates
 from .result import EpisodeResult
 
 __all__ = ["plot_episode"]
@@ -23,42 +24,77 @@ def _figure(figsize: tuple[float, float]) -> tuple[Any, Any]:
     return plt, plt.figure(figsize=figsize)
 
 
-def _pad_square(scenario: Scenario, half: float) -> np.ndarray:
-    pad = scenario.pad
-    s = np.asarray(scenario.target.position, float)
-    corners = [(-1, -1), (1, -1), (1, 1), (-1, 1), (-1, -1)]
-    return np.array([s + half * (a * pad.lateral + b * pad.upslope) for a, b in corners])
-
-
 def _path_3d(result: EpisodeResult, scenario: Scenario, out: Path) -> Path:
+    """The flown path, the reference, the replans, ``b3`` arrows and the pad (a square of the
+    success radius): in 3-D, fitted to the manoeuvre and seen from the side of the approach
+    plane, and in that side view (along the approach against the height)."""
     lg = result.log
-    plt, fig = _figure(figsize=(7, 6))
-    ax = fig.add_subplot(projection="3d")
+    pad = PadPose.from_scenario(scenario)
+    t_end = float(lg.t[-1])
+    plt, fig = _figure(figsize=(10, 8))
+    grid = fig.add_gridspec(2, 1, height_ratios=(1.8, 1.0))
+    ax = fig.add_subplot(grid[0], projection="3d")
+    side = fig.add_subplot(grid[1])
     x, xr = np.asarray(lg.x), np.asarray(lg.x_ref)
+    replans = [traj.evaluate(traj.sample(60))[:, :3] for traj in lg.trajectories[1:]]
+    squares = [pad.square(0.0, 2.0 * result.criteria.radius)]
+    if pad.moving:
+        squares.append(pad.square(t_end, 2.0 * result.criteria.radius))
+    length = arrow_length(np.vstack([x, *squares]))
+    every = max(1, len(x) // 14)
+    R = np.asarray(lg.R)
+    b3 = R[::every, :, 2]
     ax.plot(*x.T, color="C0", label="flown (truth)")
     ax.plot(*xr.T, color="C1", ls="--", lw=1, label="reference")
-    for i, traj in enumerate(lg.trajectories[1:]):
-        p = traj.evaluate(traj.sample(60))[:, :3]
+    for i, p in enumerate(replans):
         ax.plot(*p.T, color="0.6", lw=0.5, label="replans" if i == 0 else None)
-    R = np.asarray(lg.R)
-    every = max(1, len(x) // 14)
-    b3 = R[::every, :, 2]
-    ax.quiver(*x[::every].T, *b3.T, length=0.25, color="C3", lw=0.8, label="b3")
-    sq = _pad_square(scenario, result.criteria.radius)
-    ax.plot(*sq.T, color="k", lw=1.5, label="pad")
-    n = scenario.pad.normal
-    s = np.asarray(scenario.target.position, float)
-    ax.quiver(*s, *n, length=0.3, color="k", lw=1)
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
-    ax.set_zlabel("z (m)")
-    lo, hi = np.minimum(x.min(0), sq.min(0)), np.maximum(x.max(0), sq.max(0))
-    mid, span = (lo + hi) / 2, float(np.max(hi - lo)) / 2 + 0.2
-    ax.set_xlim(mid[0] - span, mid[0] + span)
-    ax.set_ylim(mid[1] - span, mid[1] + span)
-    ax.set_zlim(mid[2] - span, mid[2] + span)
+    ax.quiver(*x[::every].T, *b3.T, length=length, color="C3", lw=0.8, label="b3")
+    for k, sq in enumerate(squares):
+        ax.plot(*sq.T, color="k", lw=1.5, alpha=1.0 if k == 0 else 0.4, label=None if k else "pad")
+    ax.quiver(*pad.position, *pad.normal, length=length, color="k", lw=1)
+    fit_axes_3d(ax, np.vstack([x, *squares]), pad)
     ax.set_title(f"{result.mode}: {result.exit_status.value}, success {result.success}")
     ax.legend(loc="upper left", fontsize=8)
+
+    # the side view: the plane of the approach d and e3, which holds the pad normal
+    d = pad.approach
+    side.plot(*side_coordinates(x, pad), color="C0", label="flown (truth)")
+    side.plot(*side_coordinates(xr, pad), color="C1", ls="--", lw=1, label="reference")
+    for p in replans:
+        side.plot(*side_coordinates(p, pad), color="0.6", lw=0.5)
+    a, z = side_coordinates(x[::every], pad)
+    side.quiver(
+        a,
+        z,
+        b3 @ d,
+        b3[:, 2],
+        color="C3",
+        angles="xy",
+        scale_units="xy",
+        scale=1 / length,
+        width=0.004,
+        label="b3",
+    )
+    for k, sq in enumerate(squares):
+        side.plot(*side_coordinates(sq, pad), color="k", lw=2.5, alpha=1.0 if k == 0 else 0.4)
+    side.quiver(
+        0.0,
+        pad.position[2],
+        pad.normal @ d,
+        pad.normal[2],
+        color="k",
+        angles="xy",
+        scale_units="xy",
+        scale=1 / length,
+        width=0.004,
+    )
+    side.set_aspect("equal", adjustable="datalim")
+    side.set_xlabel("along the approach, from the pad centre (m)")
+    side.set_ylabel("z (m)")
+    side.set_title("side view (the approach plane)")
+    side.grid(alpha=0.3)
+    side.legend(loc="best", fontsize=8)
+    fig.tight_layout()
     path = out / "path3d.png"
     fig.savefig(path, dpi=110, bbox_inches="tight")
     plt.close(fig)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -13,13 +14,12 @@ from ..sim.controller import FlatReference
 from ..sim.detection import PadObservation
 from ..sim.dynamics import QuadState
 from ..trajectory import Trajectory
+from .episode_file import LOG_RATE_HZ, SCHEMA, json_ready, log_block
 from .pad_filter import PadEstimate
 from .settings import AvpSettings, SuccessCriteria
 from .status import ExitStatus
 
 __all__ = ["PlanRecord", "EpisodeLog", "EpisodeResult", "summarise", "SCHEMA"]
-
-SCHEMA = "avp_opt.episode/1"
 
 
 @dataclass
@@ -103,7 +103,8 @@ def _nan3() -> np.ndarray:
 
 @dataclass(frozen=True)
 class EpisodeResult:
-    """The measured episode. ``as_dict()`` is the ``avp-opt simulate --json`` document."""
+    """The measured episode. ``as_dict(log=True)`` is the ``avp-opt simulate --json`` document
+    (``avp_opt.episode/1``: the metrics and the log a viewer needs)."""
 
     mode: str
     detection: str
@@ -148,9 +149,27 @@ class EpisodeResult:
     frames: tuple[tuple[float, np.ndarray, np.ndarray | None], ...] = field(
         repr=False, compare=False
     )
+    scenario: Scenario | None = field(default=None, repr=False, compare=False)
+    settings: AvpSettings | None = field(default=None, repr=False, compare=False)
+    """The settings of the episode (``as_dict``'s ``settings`` block: with the seed and the
+    scenario, what reproduces it); ``None``: unknown."""
+    """The scenario flown (with the flight limits the loop added), the log's pad, camera and
+    scenario blocks; ``None``: unknown."""
 
-    def as_dict(self) -> dict[str, Any]:
-        """JSON-ready metrics (schema ``avp_opt.episode/1``)."""
+    def as_dict(self, log: bool = False, rate_hz: float = LOG_RATE_HZ) -> dict[str, Any]:
+        """JSON-ready metrics (schema ``avp_opt.episode/1``), every number finite or ``None``.
+
+        Parameters
+        ----------
+        log : bool
+            Add the ``log`` a viewer needs (:func:`~avp_opt.avp.episode_file.log_block`: the
+            true state at ``rate_hz``, the flown plans, the detections, the pad, camera and
+            scenario); ``avp-opt simulate --json`` writes it. Off by default: the metrics
+            alone, a few hundred bytes.
+        rate_hz : float
+            Sampling rate of the log's state samples, Hz (the physics samples decimated, the
+            last one kept).
+        """
 
         def clean(v: float) -> float | None:
             return None if not math.isfinite(v) else float(v)
@@ -160,6 +179,11 @@ class EpisodeResult:
             "mode": self.mode,
             "detection": self.detection,
             "seed": self.seed,
+            **(
+                {"settings": json_ready(dataclasses.asdict(self.settings))}
+                if self.settings is not None
+                else {}
+            ),
             "success": self.success,
             "exit_status": self.exit_status.value,
             "failed_criteria": list(self.failed_criteria),
@@ -187,6 +211,7 @@ class EpisodeResult:
             "pad_estimate": {k: clean(v) for k, v in self.pad_estimate.items()},
             "path_length_m": clean(self.path_length_m),
             "message": self.message,
+            **({"log": log_block(self, rate_hz)} if log else {}),
         }
 
     def table(self) -> str:
@@ -370,6 +395,8 @@ def summarise(
         log=lg,
         plans=tuple(plans),
         frames=tuple(frames),
+        scenario=scenario,
+        settings=settings,
     )
 
 
