@@ -37,7 +37,9 @@ broken into their parts (each timed on its own, so they need not add up exactly)
 
 Scaling (``--no-scaling`` skips it): the step's latency against the number of segments (1 to 8),
 FoV points (0 to 32) and the degree (7 to 15), one varied at a time around 2 segments, 8 points,
-degree 9; a table and a plot (``benchmarks/results/scaling.md``, ``scaling.png``).
+degree 9; a table and a plot beside the JSON file, named after it (``--json docs/latency.json``
+writes ``docs/latency_scaling.md`` and ``docs/latency_scaling.png``, the documentation's copy;
+the default, ``benchmarks/results/latest_scaling.md`` and ``.png``).
 
     python -m benchmarks.replan [--quick] [--json F] [--backend B] [--no-scaling] [--profile]
 
@@ -432,8 +434,9 @@ def scaling(backend: str, cfg: Config) -> list[dict[str, Any]]:
     return rows
 
 
-def scaling_outputs(rows: list[dict[str, Any]], backend: str, directory: Path) -> None:
-    """``scaling.md`` (a table per parameter) and ``scaling.png`` (median and p99 against it)."""
+def scaling_outputs(rows: list[dict[str, Any]], backend: str, directory: Path, stem: str) -> None:
+    """``STEM_scaling.md`` (a table per parameter) and ``STEM_scaling.png`` (median and p99
+    against it) in ``directory``."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -492,9 +495,9 @@ def scaling_outputs(rows: list[dict[str, Any]], backend: str, directory: Path) -
     fig.suptitle(f"Replanning step latency, {backend} backend, one core")
     fig.tight_layout()
     directory.mkdir(parents=True, exist_ok=True)
-    fig.savefig(directory / "scaling.png", dpi=110)
+    fig.savefig(directory / f"{stem}_scaling.png", dpi=110)
     plt.close(fig)
-    (directory / "scaling.md").write_text("\n".join(lines))
+    (directory / f"{stem}_scaling.md").write_text("\n".join(lines))
 
 
 def machine_line(info: dict[str, Any], pinned: str) -> str:
@@ -634,7 +637,8 @@ def main(argv: list[str] | None = None) -> int:
     args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps(doc, indent=2))
     if "scaling" in doc:
-        scaling_outputs(doc["scaling"]["rows"], doc["scaling"]["backend"], args.json.parent)
+        rows, backend = doc["scaling"]["rows"], doc["scaling"]["backend"]
+        scaling_outputs(rows, backend, args.json.parent, args.json.stem)
     if args.profile:
         sc = paper_case()
         print(profile(step_case(sc, AvpSettings()), doc["fastest_backend"]))

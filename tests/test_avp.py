@@ -118,7 +118,8 @@ def test_avp_episode_perches_and_replans(avp_15) -> None:
     assert r.replans >= 20  # 30 Hz over about 0.9 s
     # few failed replans, each explained: rejected by the body-rate sanity check, or a typed
     # solver failure (ProxSuite very rarely reports a feasible replan infeasible: its round-off
-    # depends on memory alignment, README "determinism"); the loop keeps the current plan
+    # depends on memory alignment, docs/guide/closed-loop.md on determinism); the loop keeps the
+    # current plan
     errors = [p.error for p in r.plans if not p.ok]
     explained = ("replan rejected", "SolverError:", "InfeasibleError:")
     assert all(e.startswith(explained) for e in errors) and len(errors) <= 3, errors

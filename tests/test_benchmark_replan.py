@@ -55,7 +55,7 @@ def test_quick_replan_benchmark_writes_every_figure(tmp_path, capsys) -> None:
         assert r["variables"] == seg * 4 * (deg + 1)  # x, y, z, yaw per segment
     fov = {r["value"]: r for r in rows if r["parameter"] == "fov_points"}
     assert fov[8]["rows"] > fov[0]["rows"]  # a cone row and seven trust rows per kept point
-    assert (tmp_path / "scaling.png").stat().st_size > 1000
-    assert "| FoV points |" in (tmp_path / "scaling.md").read_text()
+    assert (tmp_path / "latest_scaling.png").stat().st_size > 1000
+    assert "| FoV points |" in (tmp_path / "latest_scaling.md").read_text()
     printed = capsys.readouterr().out
     assert "vs cvxpy" in printed and "episode" in printed

@@ -1,4 +1,4 @@
-"""The GBC thrust-check benchmark's quick mode runs and shows what the README claims of it."""
+"""The GBC thrust-check benchmark's quick mode runs and shows what the planner guide says."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The benchmarks' quick modes run and show what the README claims of them."""
+"""The benchmarks' quick modes run and show what the docs (docs/guide/) claim of them."""
 
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ def test_conditioning_quick_shows_why_equalities_are_eliminated() -> None:
     assert naive.cond > 1e5 and abs(ours.cond - 1.0) < 1e-6
     # At the planner's tolerances ours converges accurately. What the naive formulation does
     # (OSQP at its iteration limit on the 1.5 m wall, 250 iterations here) moves with the
-    # round-off of its data, so the README's table reports it and no test asserts it.
+    # round-off of its data, so the docs table reports it and no test asserts it.
     for key in ("osqp accurate", "proxsuite accurate"):
         status, iters, err = ours.results[key]
         assert status == "solved" and iters < 1000 and err < 1e-6, key
