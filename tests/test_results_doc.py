@@ -104,3 +104,32 @@ def test_update_needs_only(capsys: pytest.CaptureFixture[str]) -> None:
         main(["--out", "x.md", "--update"])
     assert exc.value.code == 2
     assert "--update" in capsys.readouterr().err
+
+
+def test_render_reruns_nothing_and_shows_each_figure(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    doc = tmp_path / "results.md"
+    assert main(["--out", str(doc), "--quick", "--only", "fov-velocity", "--workers", "1"]) == 0
+    record = json.loads((tmp_path / "results.json").read_text())
+    md = (tmp_path / "fov-velocity.md").read_text()
+    doc.write_text("stale\n")
+
+    def no_run(name: str) -> None:
+        raise AssertionError(f"--render ran {name}")
+
+    monkeypatch.setattr("avp_opt.experiments.results_doc.get_experiment", no_run)
+    assert main(["--out", str(doc), "--render"]) == 0
+    text = doc.read_text()
+    assert "This build reran none of the 1 experiments (`--render`)" in text
+    assert json.loads((tmp_path / "results.json").read_text())["runs"] == record["runs"]
+    run = record["runs"][0]
+    assert f"| `{run['commit']}`, {run['date']} |" in text
+    assert md.partition("\n")[2].strip() in text
+    # the figure is shown under its section, the file beside the document
+    shown = re.findall(r"^!\[`fov-velocity`: .*\]\((.+)\)$", text, re.M)
+    assert shown == ["fov-velocity.png"] and (tmp_path / shown[0]).is_file()
+    assert f"| CPU | {record['machine']['CPU']} |" in text
+    with pytest.raises(SystemExit):
+        main(["--out", str(doc), "--render", "--only", "noise"])
+    assert "--render" in capsys.readouterr().err

@@ -14,6 +14,9 @@ the OpenBLAS core type from ``threadpoolctl``; the wall time of each experiment)
 ``NAME.md`` as a section, unedited but for its heading (``## `NAME`: title``). Nothing in it is
 written by hand: a conclusion that is not in an experiment's own paragraph is not in the document.
 
+``--render`` runs nothing and rewrites the document from that record and the ``NAME.md`` files
+(after a change of the document's layout; its header then names the machine of those runs).
+
 A campaign can take an hour, so ``--only NAME ... --update`` reruns those experiments alone and
 keeps the others' sections: the record of every run (its commit, date, command, wall time)
 is kept in ``results.json`` beside the document (:data:`MANIFEST`), each run's commit and date
@@ -135,14 +138,17 @@ def _closed_loop_backend() -> str:
 
 
 def _section(run: ExperimentRun) -> str:
-    """``NAME.md`` with its first heading ``# title`` turned into ``## `NAME`: title``."""
+    """``NAME.md`` with its first heading ``# title`` turned into ``## `NAME`: title``, and its
+    figure ``NAME.png`` shown below it when the run wrote one."""
     first, _, rest = run.text.partition("\n")
     if first.startswith("# "):
         first = f"## `{run.name}`: {first[2:]}"
     else:  # not the heading :func:`markdown` writes: keep the text whole under our own
         rest = run.text
         first = f"## `{run.name}`: {run.title}\n"
-    return f"{first}\n{rest}".rstrip() + "\n"
+    figure = run.files.get("png")
+    shown = f"\n\n![`{run.name}`: {run.title}]({figure.name})" if figure is not None else ""
+    return f"{first}\n{rest}".rstrip() + shown + "\n"
 
 
 def _comparable(machine: dict[str, str]) -> dict[str, str]:
@@ -274,13 +280,22 @@ def render(
         "edit by hand: run it again. -->",
         "",
         f"Each section below is the `NAME.md` written by `avp-opt experiment NAME` ({mode}; "
-        f"seed {SEED}), unedited but for its heading: the settings, our numbers beside the "
-        "paper's (with the trial count and a 95 % confidence interval where trials repeat) and "
-        "the experiment's own paragraph on where we agree with the paper and where and why we "
-        "differ. Each run's table and figure are next to this file (`NAME.csv`, `NAME.png`).",
+        f"seed {SEED}), unedited but for its heading, with its figure below it: the settings, our "
+        "numbers beside the paper's (with the trial count and a 95 % confidence interval where "
+        "trials repeat) and the experiment's own paragraph on where we agree with the paper and "
+        "where and why we differ. Each run's table and figure are next to this file "
+        "(`NAME.csv`, `NAME.png`).",
         "",
     ]
-    if kept:
+    if kept and len(kept) == len(runs):
+        lines += [
+            f"This build reran none of the {len(runs)} experiments (`--render`): it rewrote the "
+            "document from the runs of earlier builds, each with the commit and date of its own "
+            "run (table below; `results.json` records their commands); the machine below is "
+            "theirs.",
+            "",
+        ]
+    elif kept:
         lines += [
             f"This build reran {len(runs) - len(kept)} of the {len(runs)} experiments "
             "(`--update`); the others are kept from earlier builds on the same machine, each "
@@ -329,11 +344,14 @@ def build(
     workers: int | None = None,
     command: str | None = None,
     update: bool = False,
+    render_only: bool = False,
 ) -> Path:
     """Run ``names`` (default: every experiment, in :data:`EXPERIMENT_NAMES`' order), write
     their files into ``out``'s folder and the document to ``out``; returns ``out``. With
     ``update``, the document's other experiments are kept (module docstring); raises
-    :class:`ResultsUpdateError` when they cannot be."""
+    :class:`ResultsUpdateError` when they cannot be. With ``render_only``, nothing runs: the
+    document is rewritten from its record and the ``NAME.md`` files beside it, its header
+    naming the machine of those runs."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -351,6 +369,19 @@ def build(
     machine = machine_info()
     command = command or "python -m avp_opt.experiments.results_doc"
     kept: dict[str, ExperimentRun] = {}
+    if render_only:
+        old_runs, old_machine, old_quick = _read_manifest(doc)
+        return _write_document(
+            doc,
+            old_runs,
+            commit=commit,
+            date=date,
+            machine=old_machine,
+            quick=old_quick,
+            executor="none (nothing rerun)",
+            command=command,
+            fresh=(),
+        )
     if update:
         old_runs, old_machine, old_quick = _read_manifest(doc)
         if old_quick != quick:
@@ -391,7 +422,8 @@ def build(
         )
         print(f"{name}: {_seconds(wall)}", file=sys.stderr, flush=True)
     runs = [fresh.get(n) or kept[n] for n in EXPERIMENT_NAMES if n in fresh or n in kept]
-    text = render(
+    return _write_document(
+        doc,
         runs,
         commit=commit,
         date=date,
@@ -399,10 +431,36 @@ def build(
         quick=quick,
         executor=executor.name,
         command=command,
+        fresh=tuple(fresh),
+    )
+
+
+def _write_document(
+    doc: Path,
+    runs: Sequence[ExperimentRun],
+    *,
+    commit: str,
+    date: str,
+    machine: dict[str, str],
+    quick: bool,
+    executor: str,
+    command: str,
+    fresh: Sequence[str],
+) -> Path:
+    """Write the document of ``runs`` (those not in ``fresh`` kept from earlier builds) and its
+    record; returns ``doc``."""
+    text = render(
+        runs,
+        commit=commit,
+        date=date,
+        machine=machine,
+        quick=quick,
+        executor=executor,
+        command=command,
         loop_backend=_closed_loop_backend(),
         kept=[r.name for r in runs if r.name not in fresh],
     )
-    folder.mkdir(parents=True, exist_ok=True)
+    doc.parent.mkdir(parents=True, exist_ok=True)
     doc.write_text(text)
     _write_manifest(doc, runs, machine, quick)
     print(f"wrote {doc}", file=sys.stderr)
@@ -433,9 +491,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         help="with --only: keep the document's other experiments (made on this machine with "
         "the same settings) and rerun only these",
     )
+    ap.add_argument(
+        "--render",
+        action="store_true",
+        help="run nothing: rewrite the document from results.json and the NAME.md files beside "
+        "it (after a change of the document's layout)",
+    )
     args = ap.parse_args(argv)
     if args.workers is not None and args.workers < 1:
         ap.error("--workers must be at least 1")
+    if args.render and (args.only or args.update or args.quick):
+        ap.error("--render runs nothing: it takes --out alone")
     if args.update and not args.only:
         ap.error("--update reruns the experiments of --only and keeps the others: name them")
     given = list(sys.argv[1:] if argv is None else argv)
@@ -448,6 +514,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             workers=args.workers,
             command=command,
             update=args.update,
+            render_only=args.render,
         )
     except ResultsUpdateError as exc:
         print(f"results_doc: {exc}", file=sys.stderr)
