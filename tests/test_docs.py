@@ -118,3 +118,20 @@ def test_every_page_the_readme_links_exists() -> None:
     assert links
     for link in links:
         assert (ROOT / link).exists(), link
+
+
+def test_the_guide_shows_exactly_the_figures_the_build_draws_and_names_their_commands() -> None:
+    import re
+
+    drawn = {shown for _, files in docs_hooks.FIGURES for shown in files.values()}
+    shown: set[str] = set()
+    for page in (ROOT / "docs" / "guide").glob("*.md"):
+        text = page.read_text(encoding="utf-8")
+        refs = set(re.findall(r"(figures/[\w.-]+)", text))
+        shown |= refs
+        for args, files in docs_hooks.FIGURES:
+            if refs & set(files.values()):
+                # the page names the command that drew what it shows
+                command = " ".join(args[: args.index("--out")] if "--out" in args else args)
+                assert re.sub(r"\s+", " ", text).count("avp-opt " + command), (page.name, command)
+    assert shown == drawn

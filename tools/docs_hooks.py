@@ -6,6 +6,11 @@ runs in a fresh temporary folder holding a copy of ``examples/`` (the examples w
 there and read the example scenarios). A failing example, or an entry point of
 :data:`DOCUMENTED` without one, fails the build with every failure listed: no page shows an
 example that does not work.
+
+The guide's figures are drawn by the build too, by the CLI commands of :data:`FIGURES` (the
+pages name them): the demo plan, one closed-loop episode's plots and its interactive page. They
+are added to the site under ``figures/`` and are not committed. The results pages' figures are
+the committed ones (``make results``): no campaign is rerun.
 """
 
 from __future__ import annotations
@@ -38,6 +43,50 @@ DOCUMENTED = (
     "write_view",
 )
 """The entry points that must carry an example (issue 22: one public API, each with one)."""
+
+FIGURES: tuple[tuple[tuple[str, ...], dict[str, str]], ...] = (
+    (
+        (
+            "plan",
+            "--distance",
+            "3.5",
+            "--incline",
+            "90",
+            "--out",
+            "traj.json",
+            "--plot",
+            "plan.png",
+        ),
+        {"plan.png": "figures/plan.png"},
+    ),
+    (
+        (
+            "simulate",
+            "--distance",
+            "3.5",
+            "--incline",
+            "60",
+            "--seed",
+            "1",
+            "--detection",
+            "analytic",
+            "--json",
+            "episode.json",
+            "--plots",
+            "episode",
+        ),
+        {
+            "episode/path3d.png": "figures/episode_path3d.png",
+            "episode/inputs.png": "figures/episode_inputs.png",
+        },
+    ),
+    (
+        ("view", "episode.json", "--out", "episode.html"),
+        {"episode.html": "figures/episode.html"},
+    ),
+)
+"""``(avp-opt arguments, {file it writes: where the site shows it})``, run in this order in one
+temporary folder (the viewer reads the episode the simulation wrote)."""
 
 FLAGS = doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE | doctest.IGNORE_EXCEPTION_DETAIL
 
@@ -92,6 +141,47 @@ def run_examples(pages: list[Path], examples: Path | None = None) -> tuple[int, 
         finally:
             os.chdir(cwd)
     return count, failures
+
+
+def draw_figures() -> dict[str, bytes]:
+    """Run the commands of :data:`FIGURES` in a temporary folder; ``{site path: content}``.
+
+    Raises
+    ------
+    PluginError
+        A command exits with a non-zero code or does not write its file.
+    """
+    from avp_opt.cli import main
+
+    out: dict[str, bytes] = {}
+    cwd = os.getcwd()
+    with tempfile.TemporaryDirectory(prefix="avp-figures-") as folder:
+        os.chdir(folder)
+        try:
+            for args, files in FIGURES:
+                with contextlib.redirect_stdout(io.StringIO()):
+                    code = main(list(args))
+                command = "avp-opt " + " ".join(args)
+                if code != 0:
+                    raise PluginError(f"{command}: exit code {code}")
+                for written, shown in files.items():
+                    if not Path(written).is_file():
+                        raise PluginError(f"{command} did not write {written}")
+                    out[shown] = Path(written).read_bytes()
+        finally:
+            os.chdir(cwd)
+    return out
+
+
+def on_files(files: Any, config: Any) -> Any:
+    """MkDocs event: add the figures of :data:`FIGURES` to the site."""
+    from mkdocs.structure.files import File
+
+    start = time.perf_counter()
+    for path, content in draw_figures().items():
+        files.append(File.generated(config, path, content=content))
+    log.info("drew the guide's figures in %.1f s", time.perf_counter() - start)
+    return files
 
 
 def on_pre_build(config: Any) -> None:
