@@ -201,23 +201,27 @@ def trajectory_figure(traj: Trajectory, scenario: Scenario | None = None) -> go.
     traces, om_range = body_rate_traces(tl, Omega, vehicle.body_rate_max)
     for trace in traces:
         fig.add_trace(trace, row=2, col=2)
+    top = 1.08 * max(vehicle.thrust_max, float(tau.max()))
     if known is not None:
-        window = min(known.perch.t_k, traj.duration)
-        fig.add_vrect(
-            x0=traj.duration - window,
-            x1=traj.duration,
-            fillcolor="rgb(31, 119, 180)",
-            opacity=0.12,
-            line_width=0,
+        # the attitude window as a filled trace (plotly's add_vrect fails in 5.20 and 6.0 on a
+        # figure with 3-D subplots)
+        t1 = traj.duration
+        t0 = t1 - min(known.perch.t_k, t1)
+        fig.add_trace(
+            go.Scatter(
+                x=[t0, t1, t1, t0, t0],
+                y=[0.0, 0.0, top, top, 0.0],
+                mode="lines",
+                fill="toself",
+                fillcolor="rgba(31, 119, 180, 0.12)",
+                line={"width": 0},
+                hoverinfo="skip",
+                name=f"attitude window, last {1e3 * (t1 - t0):.0f} ms",
+            ),
             row=1,
             col=2,
         )
-    fig.update_yaxes(
-        title_text="thrust (N)",
-        range=[0.0, 1.08 * max(vehicle.thrust_max, tau.max())],
-        row=1,
-        col=2,
-    )
+    fig.update_yaxes(title_text="thrust (N)", range=[0.0, top], row=1, col=2)
     fig.update_yaxes(title_text="body rate (deg/s)", range=list(om_range), row=2, col=2)
     fig.update_xaxes(title_text="t from the plan's start (s)", row=2, col=2)
     solver = traj.meta.get("solver", {})
