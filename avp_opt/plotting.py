@@ -21,7 +21,13 @@ from .metrics import b3_along, visibility  # noqa: E402
 from .models import evaluate_many, thrust_function  # noqa: E402
 from .scenario import Scenario  # noqa: E402
 from .trajectory import Trajectory  # noqa: E402
-from .viewpoint import PadPose, arrow_length, fit_axes_3d, side_coordinates  # noqa: E402
+from .viewpoint import (  # noqa: E402
+    PadPose,
+    arrow_length,
+    fit_axes_3d,
+    side_arrows,
+    side_coordinates,
+)
 
 __all__ = ["plot_trajectory", "plot_paths"]
 
@@ -80,23 +86,10 @@ def plot_trajectory(
 
     # the side view: the plane of the approach d and e3, which holds the pad normal
     ax3 = fig.add_subplot(grid[1, 0])
-    d = pad.approach
     along, z = side_coordinates(pos, pad)
     ax3.plot(along, z, color="0.6", lw=1.2, label="path")
     ax3.plot(along, np.where(vis, z, np.nan), color="tab:green", lw=2.5, label="tag in view")
-    a3, z3 = side_coordinates(pa, pad)
-    ax3.quiver(
-        a3,
-        z3,
-        b3 @ d,
-        b3[:, 2],
-        color="tab:red",
-        angles="xy",
-        scale_units="xy",
-        scale=1.0 / scale,
-        width=0.004,
-        label="b3",
-    )
+    side_arrows(ax3, pa, b3, pad, scale, color="tab:red", label="b3")
     ax3.plot(*side_coordinates(np.vstack([corners[0], corners[2]]), pad), color="tab:blue", lw=3)
     ax3.set_aspect("equal", adjustable="datalim")
     ax3.set(

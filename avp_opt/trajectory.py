@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 from numpy.polynomial import polynomial as npoly
 
+from .documents import check_document, read_json
 from .errors import ScenarioError, finite_number
 from .metrics import compute_metrics
 from .scenario import Scenario
@@ -286,17 +287,7 @@ class Trajectory:
             Not an object, wrong schema, a missing required key, or a malformed value (the
             message names the key or the segment and axis).
         """
-        if not isinstance(doc, Mapping):
-            raise ScenarioError(
-                f"{source}: a trajectory document must be a JSON object, got {type(doc).__name__}"
-            )
-        if doc.get("schema") != SCHEMA:
-            raise ScenarioError(f"{source}: schema must be '{SCHEMA}', got {doc.get('schema')!r}")
-        missing = [k for k in REQUIRED if k not in doc]
-        if missing:
-            raise ScenarioError(
-                f"{source}: missing required keys {missing} (required: {', '.join(REQUIRED)})"
-            )
+        doc = check_document(doc, source, SCHEMA, REQUIRED, "trajectory")
         for key in ("vehicle", "target", "solver", "metrics"):
             if not isinstance(doc[key], Mapping):
                 raise ScenarioError(
@@ -349,13 +340,4 @@ def load_trajectory(path: str | Path) -> Trajectory:
     ScenarioError
         Missing or unreadable file, invalid JSON, or any error of :meth:`Trajectory.from_dict`.
     """
-    p = Path(path)
-    try:
-        doc = json.loads(p.read_text("utf-8"))
-    except FileNotFoundError as e:
-        raise ScenarioError(f"trajectory file not found: {p}") from e
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
-        raise ScenarioError(f"{p} is not a readable JSON trajectory: {e}") from e
-    if not isinstance(doc, dict):
-        raise ScenarioError(f"{p}: a trajectory document must be a JSON object")
-    return Trajectory.from_dict(doc, source=str(p))
+    return Trajectory.from_dict(read_json(path, "trajectory"), source=str(path))

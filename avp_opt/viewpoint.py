@@ -31,6 +31,7 @@ __all__ = [
     "view_angles",
     "fit_axes_3d",
     "side_coordinates",
+    "side_arrows",
     "MIN_EXTENT_M",
 ]
 
@@ -217,3 +218,29 @@ def side_coordinates(points: np.ndarray, pad: PadPose) -> tuple[np.ndarray, np.n
     approach ``d`` from the pad centre (at ``t_ref``) and the height ``z``, m."""
     p = np.asarray(points, float).reshape(-1, 3)
     return (p - pad.position) @ pad.approach, p[:, 2]
+
+
+def side_arrows(
+    ax: Any,
+    points: np.ndarray,
+    directions: np.ndarray,
+    pad: PadPose,
+    length: float,
+    **style: Any,
+) -> Any:
+    """Draw arrows (unit ``directions`` at ``points``, m, shape (K, 3)) of ``length`` m in the
+    side view on the matplotlib axes ``ax``, to the scale of its axes; ``style`` goes to
+    ``quiver`` (colour, label). Returns the quiver."""
+    along, z = side_coordinates(points, pad)
+    u = np.asarray(directions, float).reshape(-1, 3)
+    return ax.quiver(
+        along,
+        z,
+        u @ pad.approach,
+        u[:, 2],
+        angles="xy",
+        scale_units="xy",
+        scale=1.0 / length,
+        width=0.004,
+        **style,
+    )

@@ -28,7 +28,6 @@ Layout (units SI, ``R`` row-major body to world)::
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -37,6 +36,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ..documents import check_document, read_json
 from ..errors import AvpError, ScenarioError, finite_number
 from ..scenario import Camera, Scenario, scenario_from_mapping
 from ..trajectory import Trajectory
@@ -58,7 +58,6 @@ __all__ = [
     "TraceDetection",
     "episode_from_dict",
     "load_episode",
-    "read_json",
     "json_ready",
 ]
 
@@ -426,33 +425,9 @@ def episode_from_dict(doc: Any, source: str = "<dict>") -> EpisodeFile:
         Not an object, wrong schema, a missing required key (conventions.md), or a malformed
         log (the message names the key, e.g. ``log.position``, or the replan's trajectory).
     """
-    if not isinstance(doc, Mapping):
-        raise ScenarioError(
-            f"{source}: an episode document must be a JSON object, got {type(doc).__name__}"
-        )
-    if doc.get("schema") != SCHEMA:
-        raise ScenarioError(f"{source}: schema must be '{SCHEMA}', got {doc.get('schema')!r}")
-    missing = [k for k in REQUIRED if k not in doc]
-    if missing:
-        raise ScenarioError(
-            f"{source}: missing required keys {missing} (required: {', '.join(REQUIRED)})"
-        )
+    doc = check_document(doc, source, SCHEMA, REQUIRED, "episode")
     log = _trace(doc["log"], source) if doc.get("log") is not None else None
     return EpisodeFile(doc=dict(doc), log=log, source=source)
-
-
-def read_json(path: str | Path, what: str) -> Any:
-    """The parsed JSON file at ``path``; a missing or unreadable file or invalid JSON is a
-    :class:`ScenarioError` naming ``what`` the file should be."""
-    p = Path(path)
-    try:
-        return json.loads(p.read_text("utf-8"))
-    except FileNotFoundError as e:
-        raise ScenarioError(f"{what} file not found: {p}") from e
-    except IsADirectoryError as e:
-        raise ScenarioError(f"{p} is a folder, not a JSON {what} file") from e
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
-        raise ScenarioError(f"{p} is not a readable JSON {what} file: {e}") from e
 
 
 def load_episode(path: str | Path) -> EpisodeFile:

@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 
 from ..scenario import Scenario
-from ..viewpoint import PadPose, arrow_length, fit_axes_3d, side_coordinates
+from ..viewpoint import PadPose, arrow_length, fit_axes_3d, side_arrows, side_coordinates
 from .result import EpisodeResult
 
 __all__ = ["plot_episode"]
@@ -57,37 +57,14 @@ def _path_3d(result: EpisodeResult, scenario: Scenario, out: Path) -> Path:
     ax.legend(loc="upper left", fontsize=8)
 
     # the side view: the plane of the approach d and e3, which holds the pad normal
-    d = pad.approach
     side.plot(*side_coordinates(x, pad), color="C0", label="flown (truth)")
     side.plot(*side_coordinates(xr, pad), color="C1", ls="--", lw=1, label="reference")
     for p in replans:
         side.plot(*side_coordinates(p, pad), color="0.6", lw=0.5)
-    a, z = side_coordinates(x[::every], pad)
-    side.quiver(
-        a,
-        z,
-        b3 @ d,
-        b3[:, 2],
-        color="C3",
-        angles="xy",
-        scale_units="xy",
-        scale=1 / length,
-        width=0.004,
-        label="b3",
-    )
+    side_arrows(side, x[::every], b3, pad, length, color="C3", label="b3")
     for k, sq in enumerate(squares):
         side.plot(*side_coordinates(sq, pad), color="k", lw=2.5, alpha=1.0 if k == 0 else 0.4)
-    side.quiver(
-        0.0,
-        pad.position[2],
-        pad.normal @ d,
-        pad.normal[2],
-        color="k",
-        angles="xy",
-        scale_units="xy",
-        scale=1 / length,
-        width=0.004,
-    )
+    side_arrows(side, pad.position, pad.normal, pad, length, color="k")
     side.set_aspect("equal", adjustable="datalim")
     side.set_xlabel("along the approach, from the pad centre (m)")
     side.set_ylabel("z (m)")

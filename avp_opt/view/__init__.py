@@ -22,8 +22,9 @@ from typing import Any
 import plotly.graph_objects as go
 
 from ..avp.episode_file import SCHEMA as EPISODE_SCHEMA
-from ..avp.episode_file import EpisodeFile, episode_from_dict, read_json
+from ..avp.episode_file import EpisodeFile, episode_from_dict
 from ..avp.result import EpisodeResult
+from ..documents import read_json
 from ..errors import ScenarioError
 from ..scenario import Scenario, load_scenario
 from ..trajectory import SCHEMA as TRAJECTORY_SCHEMA

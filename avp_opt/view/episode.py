@@ -25,6 +25,7 @@ from .traces import (
     body_rate_traces,
     frustum_points,
     limit_line,
+    markers,
     pad_traces,
     polyline,
     scene_layout,
@@ -353,19 +354,8 @@ def episode_figure(episode: EpisodeFile, scenario: Scenario | None = None) -> go
     marks = [(pos[0], "start", "black")]
     if end:
         marks.append((end[0], f"contact at t = {contact.get('t', 0.0):.3f} s", "rgb(214, 39, 40)"))
-    for p, name, colour in marks:
-        fig.add_trace(
-            go.Scatter3d(
-                x=[p[0]],
-                y=[p[1]],
-                z=[p[2]],
-                mode="markers",
-                name=name,
-                marker={"size": 5, "color": colour},
-            ),
-            row=1,
-            col=1,
-        )
+    for trace in markers(marks):
+        fig.add_trace(trace, row=1, col=1)
     lims = _timeline(fig, log, vehicle)
 
     # the slider's traces: their initial state is the first plan's

@@ -176,6 +176,21 @@ def scene_layout(points: np.ndarray, pad: PadPose) -> dict[str, Any]:
     }
 
 
+def markers(points: list[tuple[np.ndarray, str, str]]) -> list[go.Scatter3d]:
+    """One 3-D marker trace per ``(position m, name, colour)`` (the start, the touchdown)."""
+    return [
+        go.Scatter3d(
+            x=[p[0]],
+            y=[p[1]],
+            z=[p[2]],
+            mode="markers",
+            name=name,
+            marker={"size": 5, "color": colour},
+        )
+        for p, name, colour in points
+    ]
+
+
 def limit_line(t0: float, t1: float, value: float, name: str, **kw: Any) -> go.Scatter:
     """A dashed horizontal line at ``value`` from ``t0`` to ``t1`` (s): a limit in a time
     panel."""

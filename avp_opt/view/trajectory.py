@@ -26,6 +26,7 @@ from .traces import (
     frustum_points,
     in_cone,
     limit_line,
+    markers,
     pad_traces,
     polyline,
     scene_layout,
@@ -176,19 +177,8 @@ def trajectory_figure(traj: Trajectory, scenario: Scenario | None = None) -> go.
         )
         for trace in pad_traces(pad, traj.t_final, "pad at touchdown", "rgb(31, 119, 180)", 0.2):
             fig.add_trace(trace, row=1, col=1)
-    for p, name, colour in ((pos[0], "start", "black"), (pos[-1], "touchdown", "rgb(214,39,40)")):
-        fig.add_trace(
-            go.Scatter3d(
-                x=[p[0]],
-                y=[p[1]],
-                z=[p[2]],
-                mode="markers",
-                name=name,
-                marker={"size": 5, "color": colour},
-            ),
-            row=1,
-            col=1,
-        )
+    for trace in markers([(pos[0], "start", "black"), (pos[-1], "touchdown", "rgb(214,39,40)")]):
+        fig.add_trace(trace, row=1, col=1)
 
     tl = t - traj.t0
     fig.add_trace(
