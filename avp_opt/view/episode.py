@@ -401,19 +401,26 @@ def episode_figure(episode: EpisodeFile, scenario: Scenario | None = None) -> go
     fig.update_layout(
         title={"text": title, "x": 0.01},
         scene=scene_layout(cloud, pad),
-        height=760,
-        legend={"x": 0.0, "y": -0.02, "orientation": "h", "font": {"size": 10}},
-        margin={"l": 10, "r": 10, "t": 70, "b": 10},
+        # below the plots: the play buttons and the slider under the scene, then the legend
+        height=1000,
+        legend={
+            "x": 0.0,
+            "y": -0.2,
+            "yanchor": "top",
+            "orientation": "h",
+            "font": {"size": 10},
+        },
+        margin={"l": 10, "r": 10, "t": 70, "b": 300},
         sliders=[
             {
                 "active": 0,
                 "steps": steps,
-                "x": 0.0,
-                "len": 0.6,
+                "x": 0.1,
+                "len": 0.5,
                 "y": 0.0,
                 "yanchor": "top",
                 "currentvalue": {"prefix": "plan switched to at t = ", "suffix": " s"},
-                "pad": {"t": 40},
+                "pad": {"t": 30},
             }
         ]
         if steps
@@ -422,9 +429,12 @@ def episode_figure(episode: EpisodeFile, scenario: Scenario | None = None) -> go
             {
                 "type": "buttons",
                 "showactive": False,
+                "direction": "left",
                 "x": 0.0,
-                "y": 0.02,
-                "xanchor": "right",
+                "y": 0.0,
+                "xanchor": "left",
+                "yanchor": "top",
+                "pad": {"t": 60},
                 "buttons": [
                     {
                         "label": "play",

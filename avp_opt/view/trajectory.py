@@ -223,8 +223,8 @@ def trajectory_figure(traj: Trajectory, scenario: Scenario | None = None) -> go.
             "x": 0.01,
         },
         scene=scene_layout(cloud, pad),
-        height=700,
-        legend={"x": 0.0, "y": -0.02, "orientation": "h", "font": {"size": 10}},
-        margin={"l": 10, "r": 10, "t": 60, "b": 10},
+        height=800,
+        legend={"x": 0.0, "y": -0.08, "yanchor": "top", "orientation": "h", "font": {"size": 10}},
+        margin={"l": 10, "r": 10, "t": 60, "b": 120},
     )
     return fig
