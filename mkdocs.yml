@@ -7,6 +7,7 @@ site_dir: build/site
 strict: true
 theme:
   name: material
+  font: false  # the system's fonts: the site loads nothing from elsewhere
   features:
     - navigation.sections
     - navigation.top

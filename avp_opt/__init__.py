@@ -2,23 +2,18 @@
 
 The public API is what this package exports; everything else is reached through its module.
 
-Scenarios
-    :class:`Scenario` and its sections, :func:`load_scenario` (a TOML file),
-    :func:`scenario_from_flags` (the pad placed relative to the start, as the CLI flags do).
-Planning
-    :func:`plan` (the perception-aware QP with exact bound checks), :class:`PlanResult`,
-    :class:`Trajectory` and :func:`load_trajectory` (the ``avp_opt.trajectory/1`` file).
-Closed loop
-    :func:`run_episode` (Active Visual Perching or one-shot, with the rendered camera),
-    :class:`AvpSettings`, :class:`EpisodeResult`.
-Comparison and export
-    :func:`run_compare` (the QP against the nonlinear formulations), :class:`CompareSettings`;
-    :func:`export_c` (the replanning step as a C99 library).
-Viewer
-    :func:`view_figure` (an interactive plotly figure of an episode or a trajectory) and
-    :func:`write_view` (the same as one self-contained HTML page, ``avp-opt view``).
-Errors
-    :class:`AvpError` and its subclasses, one per exit code of the CLI.
+- Scenarios: :class:`Scenario` and its sections, :func:`load_scenario` (a TOML file),
+  :func:`scenario_from_flags` (the pad placed relative to the start, as the CLI flags do).
+- Planning: :func:`plan` (the perception-aware QP with exact bound checks),
+  :class:`PlanResult`, :func:`summary`, :class:`Trajectory` and :func:`load_trajectory` (the
+  ``avp_opt.trajectory/1`` file).
+- Closed loop: :func:`run_episode` (Active Visual Perching or one-shot, with the rendered
+  camera), :class:`AvpSettings`, :class:`EpisodeResult`.
+- Comparison and export: :func:`run_compare` (the QP against the nonlinear formulations),
+  :class:`CompareSettings`; :func:`export_c` (the replanning step as a C99 library).
+- Viewer: :func:`view_figure` (an interactive plotly figure of an episode or a trajectory) and
+  :func:`write_view` (the same as one self-contained HTML page, ``avp-opt view``).
+- Errors: :class:`AvpError` and its subclasses, one per exit code of the CLI.
 
 Examples
 --------
