@@ -76,6 +76,7 @@ nav:
       - Planner: api/planner.md
       - Trajectory: api/trajectory.md
       - Closed loop: api/avp.md
+      - Simulator: api/sim.md
       - Compare: api/compare.md
       - C export: api/codegen.md
       - Viewer and episode file: api/view.md

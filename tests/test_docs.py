@@ -91,7 +91,13 @@ def test_one_line_parameters_are_split_and_bare_types_kept() -> None:
 
         Notes
         -----
-        ratio : not a parameter here.
+        ratio : not a parameter here. The model::
+
+            dx/dt = v
+
+        ::
+
+            x = 1
         """
     )
     out = griffe_docstrings.convert(text).split("\n")
@@ -99,7 +105,8 @@ def test_one_line_parameters_are_split_and_bare_types_kept() -> None:
     i = out.index("scenario")
     assert out[i + 1] == "    the request, m."
     assert "t0 : float" in out  # a bare type stays the type
-    assert "ratio : not a parameter here." in out  # only parameter-like sections change
+    assert "ratio : not a parameter here. The model:" in out  # only parameter sections change
+    assert "::" not in "\n".join(out) and "    dx/dt = v" in out and "    x = 1" in out
 
 
 def test_the_readme_is_short_and_its_python_example_is_what_the_docs_build_runs() -> None:

@@ -8,6 +8,8 @@ Markdown read otherwise:
   the text after the colon is a bare type (``float``, ``str | None``, ``np.ndarray``).
 * Sphinx roles, ``:class:`~avp_opt.metrics.TrajectoryMetrics``` or ``:func:`plan```: they become
   code spans of the name as Sphinx would show it (the last component after ``~``).
+* a literal block announced by ``::`` at the end of a line: the indented block is already a
+  Markdown code block, so the ``::`` becomes ``:`` (a line of ``::`` alone goes).
 
 Nothing else changes: the source stays readable with ``help()`` as it is.
 """
@@ -35,6 +37,8 @@ def _role(match: re.Match[str]) -> str:
 def convert(text: str) -> str:
     """``text`` with its roles as code spans and its one-line parameters split (module doc)."""
     text = ROLE.sub(_role, text)
+    text = re.sub(r"^[ \t]*::[ \t]*$\n?", "", text, flags=re.M)
+    text = re.sub(r"(\S)::[ \t]*$", r"\1:", text, flags=re.M)
     lines = text.split("\n")
     out: list[str] = []
     section = ""
