@@ -32,18 +32,6 @@ from .viewpoint import (  # noqa: E402
 __all__ = ["plot_trajectory", "plot_paths"]
 
 
-def _pad_corners(scenario: Scenario, side: float) -> np.ndarray:
-    pad = scenario.pad
-    s = np.asarray(scenario.target.position, float)
-    h = side / 2.0
-    return np.array(
-        [
-            s + h * (a * pad.upslope + b * pad.lateral)
-            for a, b in ((-1, -1), (-1, 1), (1, 1), (1, -1))
-        ]
-    )
-
-
 def _save(fig: Figure, path: str | Path | None) -> None:
     """Write ``fig`` as a PNG when ``path`` is given (parent folders created)."""
     if path is not None:
@@ -73,8 +61,8 @@ def plot_trajectory(
     pa = traj.evaluate(ta, 0)[:, :3]
     b3 = b3_along(traj, ta)
     side = max(scenario.target.size * 2.0, 0.4)
-    corners = _pad_corners(scenario, side)
     pad = PadPose.from_scenario(scenario)
+    corners = pad.square(0.0, side)[:4]
     scale = arrow_length(np.vstack([pos, corners]))
     ax.quiver(*pa.T, *(scale * b3).T, color="tab:red", lw=1.0, label="b3")
     ax.add_collection3d(Poly3DCollection([corners], facecolor="tab:blue", alpha=0.35))
@@ -136,7 +124,11 @@ def plot_paths(
     ax2 = fig.add_subplot(1, 2, 2)
     side = max(scenario.target.size * 2.0, 0.4)
     ax.add_collection3d(
-        Poly3DCollection([_pad_corners(scenario, side)], facecolor="tab:blue", alpha=0.35)
+        Poly3DCollection(
+            [PadPose.from_scenario(scenario).square(0.0, side)[:4]],
+            facecolor="tab:blue",
+            alpha=0.35,
+        )
     )
     lo = np.asarray(scenario.target.position, float) - side
     hi = np.asarray(scenario.target.position, float) + side

@@ -25,6 +25,7 @@ import shutil
 import tempfile
 import time
 import traceback
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -107,6 +108,18 @@ def api_doctests() -> list[doctest.DocTest]:
     return tests
 
 
+@contextlib.contextmanager
+def _inside_temporary_folder(prefix: str) -> Iterator[Path]:
+    """Work in a fresh temporary folder (the current directory while inside), removed after."""
+    cwd = os.getcwd()
+    with tempfile.TemporaryDirectory(prefix=prefix) as folder:
+        os.chdir(folder)
+        try:
+            yield Path(folder)
+        finally:
+            os.chdir(cwd)
+
+
 def readme_blocks(readme: Path) -> list[str]:
     """The fenced ``python`` blocks of ``readme``, in order."""
     return re.findall(r"^```python\n(.*?)^```", readme.read_text(encoding="utf-8"), re.M | re.S)
@@ -117,29 +130,24 @@ def run_examples(pages: list[Path], examples: Path | None = None) -> tuple[int, 
     (with a copy of the ``examples`` folder when given); ``(examples run, failure reports)``."""
     failures: list[str] = []
     count = 0
-    cwd = os.getcwd()
     blocks = [(page, block) for page in pages for block in readme_blocks(page)]
-    with tempfile.TemporaryDirectory(prefix="avp-docs-") as folder:
+    with _inside_temporary_folder("avp-docs-") as folder:
         if examples is not None:
-            shutil.copytree(examples, Path(folder) / examples.name)
-        os.chdir(folder)
-        try:
-            for test in api_doctests():
-                report: list[str] = []
-                runner = doctest.DocTestRunner(optionflags=FLAGS)
-                result = runner.run(test, out=report.append)
-                count += result.attempted
-                if result.failed:
-                    failures.append("".join(report))
-            for page, block in blocks:
-                count += 1
-                try:
-                    with contextlib.redirect_stdout(io.StringIO()):
-                        exec(compile(block, f"{page.name}, a python block", "exec"), {})
-                except Exception:
-                    failures.append(traceback.format_exc())
-        finally:
-            os.chdir(cwd)
+            shutil.copytree(examples, folder / examples.name)
+        for test in api_doctests():
+            report: list[str] = []
+            runner = doctest.DocTestRunner(optionflags=FLAGS)
+            result = runner.run(test, out=report.append)
+            count += result.attempted
+            if result.failed:
+                failures.append("".join(report))
+        for page, block in blocks:
+            count += 1
+            try:
+                with contextlib.redirect_stdout(io.StringIO()):
+                    exec(compile(block, f"{page.name}, a python block", "exec"), {})
+            except Exception:
+                failures.append(traceback.format_exc())
     return count, failures
 
 
@@ -154,22 +162,17 @@ def draw_figures() -> dict[str, bytes]:
     from avp_opt.cli import main
 
     out: dict[str, bytes] = {}
-    cwd = os.getcwd()
-    with tempfile.TemporaryDirectory(prefix="avp-figures-") as folder:
-        os.chdir(folder)
-        try:
-            for args, files in FIGURES:
-                with contextlib.redirect_stdout(io.StringIO()):
-                    code = main(list(args))
-                command = "avp-opt " + " ".join(args)
-                if code != 0:
-                    raise PluginError(f"{command}: exit code {code}")
-                for written, shown in files.items():
-                    if not Path(written).is_file():
-                        raise PluginError(f"{command} did not write {written}")
-                    out[shown] = Path(written).read_bytes()
-        finally:
-            os.chdir(cwd)
+    with _inside_temporary_folder("avp-figures-"):
+        for args, files in FIGURES:
+            with contextlib.redirect_stdout(io.StringIO()):
+                code = main(list(args))
+            command = "avp-opt " + " ".join(args)
+            if code != 0:
+                raise PluginError(f"{command}: exit code {code}")
+            for written, shown in files.items():
+                if not Path(written).is_file():
+                    raise PluginError(f"{command} did not write {written}")
+                out[shown] = Path(written).read_bytes()
     return out
 
 

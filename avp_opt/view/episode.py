@@ -24,11 +24,11 @@ from .traces import (
     arrows,
     body_rate_traces,
     frustum_points,
-    limit_line,
     markers,
     pad_traces,
     polyline,
     scene_layout,
+    thrust_limit_lines,
 )
 
 __all__ = ["episode_figure"]
@@ -83,18 +83,19 @@ def _scatter(points: np.ndarray, name: str, mode: str = "lines", **kw: Any) -> g
 def _dynamic(
     log: EpisodeTrace,
     k: int,
+    plan: np.ndarray,
     pad: PadPose,
     camera: Camera,
     length: float,
     lims: dict[str, tuple[float, float]],
 ) -> tuple[list[Any], list[Any]]:
-    """The traces the slider moves, at plan ``k``: those of the 3-D scene and the time cursors
-    of the three time panels."""
+    """The traces the slider moves, at plan ``k`` (its path ``plan``, m, from :func:`_plan_path`;
+    empty when the log holds no plan): those of the 3-D scene and the time cursors of the three
+    time panels."""
     t = log.replans[k].t if log.replans else float(log.t[-1])
     i = _pose_at(log, t)
     x, R = log.position[i], log.R[i]
     flown = log.position[: i + 1]
-    plan = _plan_path(log, k) if log.replans else np.zeros((0, 3))
     traces: list[Any] = [
         go.Scatter3d(
             x=flown[:, 0],
@@ -187,8 +188,8 @@ def _timeline(
             col=2,
         )
         tau_hi = max(tau_hi, float(log.tau.max()))
-    for value, label in ((vehicle.thrust_max, "thrust_max"), (vehicle.thrust_min, "thrust_min")):
-        fig.add_trace(limit_line(0.0, t_end, value, f"{label} {value:g} N"), row=2, col=2)
+    for trace in thrust_limit_lines(0.0, t_end, vehicle):
+        fig.add_trace(trace, row=2, col=2)
     om_range = (-1.0, 1.0)
     if log.Omega is not None:
         traces, om_range = body_rate_traces(log.t, log.Omega, vehicle.body_rate_max)
@@ -360,7 +361,8 @@ def episode_figure(episode: EpisodeFile, scenario: Scenario | None = None) -> go
 
     # the slider's traces: their initial state is the first plan's
     first = len(fig.data)
-    scene, cursors = _dynamic(log, 0, pad, camera, length, lims)
+    first_plan = plans[0] if plans else np.zeros((0, 3))
+    scene, cursors = _dynamic(log, 0, first_plan, pad, camera, length, lims)
     for trace in scene:
         fig.add_trace(trace, row=1, col=1)
     for row, trace in enumerate(cursors, start=1):
@@ -370,7 +372,7 @@ def episode_figure(episode: EpisodeFile, scenario: Scenario | None = None) -> go
     frames = []
     for k, plan in enumerate(log.replans):
         name = f"plan {k}"
-        scene, cursors = _dynamic(log, k, pad, camera, length, lims)
+        scene, cursors = _dynamic(log, k, plans[k], pad, camera, length, lims)
         frames.append(go.Frame(name=name, data=scene + cursors, traces=moving))
         steps.append(
             {

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 import plotly.graph_objects as go
 
-from ..scenario import Camera
+from ..scenario import Camera, Vehicle
 from ..sim.camera import PinholeCamera, camera_axis_body
 from ..viewpoint import PadPose, fitted_box, view_direction
 
@@ -25,6 +25,7 @@ __all__ = [
     "pad_traces",
     "scene_layout",
     "limit_line",
+    "thrust_limit_lines",
     "body_rate_traces",
 ]
 
@@ -202,6 +203,14 @@ def limit_line(t0: float, t1: float, value: float, name: str, **kw: Any) -> go.S
         name=name,
         **kw,
     )
+
+
+def thrust_limit_lines(t0: float, t1: float, vehicle: Vehicle) -> list[go.Scatter]:
+    """The vehicle's thrust limits (N) as :func:`limit_line` from ``t0`` to ``t1`` (s)."""
+    return [
+        limit_line(t0, t1, value, f"{what} {value:g} N")
+        for value, what in ((vehicle.thrust_max, "thrust_max"), (vehicle.thrust_min, "thrust_min"))
+    ]
 
 
 def body_rate_traces(

@@ -25,11 +25,11 @@ from .traces import (
     body_rate_traces,
     frustum_points,
     in_cone,
-    limit_line,
     markers,
     pad_traces,
     polyline,
     scene_layout,
+    thrust_limit_lines,
 )
 
 __all__ = ["trajectory_figure", "PLANNED"]
@@ -186,8 +186,8 @@ def trajectory_figure(traj: Trajectory, scenario: Scenario | None = None) -> go.
         row=1,
         col=2,
     )
-    for value, what in ((vehicle.thrust_max, "thrust_max"), (vehicle.thrust_min, "thrust_min")):
-        fig.add_trace(limit_line(0.0, traj.duration, value, f"{what} {value:g} N"), row=1, col=2)
+    for trace in thrust_limit_lines(0.0, traj.duration, vehicle):
+        fig.add_trace(trace, row=1, col=2)
     traces, om_range = body_rate_traces(tl, Omega, vehicle.body_rate_max)
     for trace in traces:
         fig.add_trace(trace, row=2, col=2)
